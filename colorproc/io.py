@@ -955,8 +955,22 @@ def read_image(
 
 
 def _quantise(f: np.ndarray, bits: int, path: str, stacklevel: int) -> np.ndarray:
-    """Clip to [0, 1] (warning with the count), scale to ``2**bits - 1`` and round to nearest."""
-    n = int(np.count_nonzero(f < 0)) + int(np.count_nonzero(f > 1))
+    """Clip to [0, 1] (warning with the count), scale to ``2**bits - 1`` and round to nearest
+    (in bands of rows of about 4 MiB, so that no full-size temporary is made)."""
+    out = np.empty(f.shape, dtype=np.uint8 if bits == 8 else np.uint16)
+    scale = f.dtype.type(2**bits - 1) if f.dtype.kind == "f" else 2**bits - 1
+    rows = max(1, (4 << 20) // max(1, f[:1].nbytes)) if f.ndim else 1
+    n = 0
+    for a in range(0, f.shape[0] if f.ndim else 1, rows):
+        part = f[a:a + rows] if f.ndim else f
+        n += int(np.count_nonzero(part < 0)) + int(np.count_nonzero(part > 1))
+        q = np.clip(part, 0, 1)
+        q *= scale
+        np.rint(q, out=q)
+        if f.ndim:
+            out[a:a + rows] = q
+        else:
+            out[...] = q
     if n:
         warnings.warn(
             ClippingWarning(
@@ -966,9 +980,7 @@ def _quantise(f: np.ndarray, bits: int, path: str, stacklevel: int) -> np.ndarra
             ),
             stacklevel=stacklevel,
         )
-    q = np.clip(f, 0, 1) * (2**bits - 1)
-    np.rint(q, out=q)
-    return q.astype(np.uint8 if bits == 8 else np.uint16)
+    return out
 
 
 def _prepare(image, mode, bit_depth, fmt: str, path: str):
@@ -1039,13 +1051,18 @@ def _png_chunk(ctype: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + ctype + data + struct.pack(">I", zlib.crc32(ctype + data))
 
 
-def _png16_bytes(data: np.ndarray, mode: str, dpi, icc) -> bytes:
+def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
+    """8- or 16-bit grey, RGB or RGBA PNG through OpenCV's libpng (about 2x Pillow's speed at the
+    same level); level 1 uses zlib's run-length strategy, the fastest (2x level 1's default)."""
     cv2 = _cv2()
     if mode == "rgb":
         data = data[..., ::-1]
     elif mode == "rgba":
         data = data[..., [2, 1, 0, 3]]
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(data))
+    params = [cv2.IMWRITE_PNG_COMPRESSION, int(level)]
+    if level == 1:
+        params += [cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(data), params)
     if not ok:
         raise RuntimeError("OpenCV could not encode the PNG")
     png = buf.tobytes()
@@ -1066,9 +1083,9 @@ def _pil_image(data: np.ndarray, mode: str):
     return Image.fromarray(data)  # bool -> "1", uint8 -> "L", "RGB" or "RGBA"
 
 
-def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression) -> None:
-    if fmt == "PNG" and bits == 16:
-        fh.write(_png16_bytes(data, mode, dpi, icc))
+def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression, level=6) -> None:
+    if fmt == "PNG" and mode != "1bit":
+        fh.write(_png_bytes(data, mode, dpi, icc, level))
         return
     if fmt == "TIFF" and compression != "group4":
         tifffile = _tifffile()
@@ -1087,15 +1104,11 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression)
         if dpi is not None:
             kw["resolution"] = (float(dpi[0]), float(dpi[1]))
             kw["resolutionunit"] = "INCH"
-        tifffile.imwrite(
-            fh,
-            data,
-            photometric=photometric,
-            compression="zlib" if compression == "deflate" else None,
-            iccprofile=icc,
-            metadata=None,
-            **kw,
-        )
+        if compression == "deflate":
+            row_bytes = max(1, data[0].nbytes if data.ndim and data.shape[0] else 1)
+            kw.update(compression="zlib", compressionargs={"level": int(level)},
+                      rowsperstrip=max(1, (256 << 10) // row_bytes), maxworkers=os.cpu_count() or 1)
+        tifffile.imwrite(fh, data, photometric=photometric, iccprofile=icc, metadata=None, **kw)
         return
     im = _pil_image(data, mode)
     params = {}
@@ -1110,7 +1123,7 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression)
     elif fmt == "WEBP":
         params.update(lossless=lossless, quality=100 if lossless else quality, exact=True)
     elif fmt == "PNG":
-        params.update(compress_level=6)
+        params.update(compress_level=int(level))
     im.save(fh, format=fmt, **params)
 
 
@@ -1197,6 +1210,7 @@ def write_image(
     quality: int = 95,
     lossless: bool = True,
     compression: str | None = None,
+    compress_level: int | None = None,
     protect=(),
     overwrite: bool = True,
 ) -> str:
@@ -1231,6 +1245,9 @@ def write_image(
         WebP only: lossless (exact) by default.
     compression : {"deflate", "none", "group4"}, optional
         TIFF only. Default ``"deflate"`` for contone and ``"group4"`` for 1-bit images.
+    compress_level : int, optional
+        zlib level (1 fastest .. 9 smallest) for PNG and deflate TIFF; default 6. A deflate TIFF is
+        written in strips of about 256 KiB compressed side by side on all cores (any level).
     protect : path or iterable of paths
         Files that must not be overwritten (pass the input file): an output resolving to one of them
         (same real path, or the same file through a hard link) raises :class:`ImageFileError`.
@@ -1296,6 +1313,13 @@ def write_image(
             raise ImageValueError(f"compression: only TIFF output takes a compression, not {fmt}")
         aliases = {"ZLIB": "deflate", "G4": "group4"}
         compression = _choice(compression, _TIFF_COMPRESSIONS, "compression", aliases)
+    if compress_level is None:
+        level = 6
+    elif isinstance(compress_level, bool) or not isinstance(compress_level, (int, np.integer)) \
+            or not 1 <= compress_level <= 9:
+        raise ImageValueError(f"compress_level: expected an integer from 1 to 9, got {compress_level!r}")
+    else:
+        level = int(compress_level)
 
     hit = _protected_match(p, protect)
     if hit is not None:
@@ -1317,7 +1341,7 @@ def write_image(
         elif compression == "group4" and mode != "1bit":
             raise ImageValueError("compression: 'group4' is for 1-bit images only")
     def encode(fh):
-        _encode(fh, data, mode, bits, fmt, dpi, icc_profile, int(quality), bool(lossless), compression)
+        _encode(fh, data, mode, bits, fmt, dpi, icc_profile, int(quality), bool(lossless), compression, level)
 
     _atomic_write(p, encode)
     return p

@@ -25,10 +25,11 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .screens import _check_angle, _check_geometry, _spot_name, _table, _table_index, _table_layout
+from .screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
+                      _table_layout, _u64)
 from .simulate import PRIMARIES_XYZ, Simulation, _check_n, _finish
 
-__all__ = ["screen_and_simulate", "unpack_plates", "write_packed_plate", "delta_e_2000", "PLATE_COMPRESSIONS"]
+__all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "delta_e_2000", "PLATE_COMPRESSIONS"]
 
 #: 1-bit TIFF compressions for :func:`write_packed_plate` (Pillow/libtiff names in parentheses):
 #: ``deflate`` (Adobe Deflate: on rotated AM screens about 4x smaller and 20x faster to write than
@@ -36,58 +37,84 @@ __all__ = ["screen_and_simulate", "unpack_plates", "write_packed_plate", "delta_
 PLATE_COMPRESSIONS = {"deflate": "tiff_deflate", "group4": "group4", "packbits": "packbits", "none": None}
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _level(v, N):  # pragma: no cover - compiled
+    """How many of the table values ``(r + 1/2) / N``, r = 0 .. N-1, lie below ``v``, computed with
+    the table's own float64 expression, so that ``v > T[j, i]`` exactly when ``_level(v) > rank[j, i]``."""
+    L = int(math.floor(v * N - 0.5)) + 1
+    if L < 0:
+        L = 0
+    elif L > N:
+        L = N
+    while L > 0 and (L - 1 + 0.5) / N >= v:
+        L -= 1
+    while L < N and (L + 0.5) / N < v:
+        L += 1
+    return L
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def _am_fused(cov, f, tables, tn, ca, sa, shift, lut, row0, packed, acc):  # pragma: no cover - compiled
+def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, packed, acc, ink):  # pragma: no cover - compiled
     """One contone row per task: its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
-    XYZ^(1/n) summed per contone pixel. The screen arithmetic per device pixel is am_screen's
-    (``s = X ca - Y sa``, ``t = X sa + Y ca``), only reordered across loops, so the bits are the same."""
+    XYZ^(1/n) summed per contone pixel. Each contone pixel's coverage becomes its level on each
+    plate's threshold table once (:func:`_level`); a device pixel is inked where that level exceeds
+    the rank of its table cell, found in the fixed-point geometry of
+    :func:`halftone.screens._fixed_geometry` (one integer step per pixel): the bits of
+    :func:`halftone.screens.am_screen` exactly."""
     H, W = cov.shape[0], cov.shape[1]
     Wd = W * f
     nb = packed.shape[2]
+    N0, N1, N2, N3 = tn[0] * tn[0], tn[1] * tn[1], tn[2] * tn[2], tn[3] * tn[3]
+    n0, n1, n2, n3 = np.uint64(tn[0]), np.uint64(tn[1]), np.uint64(tn[2]), np.uint64(tn[3])
+    R0, R1, R2, R3 = ranks[0], ranks[1], ranks[2], ranks[3]
     for r in prange(H):
+        lev = np.empty((W, 4), np.int32)
+        i0 = i1 = i2 = i3 = 0
         for c in range(W):
+            lev[c, 0] = _level(cov[r, c, 0], N0)
+            lev[c, 1] = _level(cov[r, c, 1], N1)
+            lev[c, 2] = _level(cov[r, c, 2], N2)
+            lev[c, 3] = _level(cov[r, c, 3], N3)
             acc[r, c, 0] = 0.0
             acc[r, c, 1] = 0.0
             acc[r, c, 2] = 0.0
         for dy in range(f):
             yd = r * f + dy
-            Y = float(yd + row0) + 0.5
-            ys0, ys1, ys2, ys3 = Y * sa[0], Y * sa[1], Y * sa[2], Y * sa[3]
-            yc0, yc1, yc2, yc3 = Y * ca[0], Y * ca[1], Y * ca[2], Y * ca[3]
+            y2 = row0 + np.uint64(2 * yd)
+            one = np.uint64(1)
+            s0, t0, ds0, dt0 = _row_start(one, y2, A[0], B[0], SH[0])
+            s1, t1, ds1, dt1 = _row_start(one, y2, A[1], B[1], SH[1])
+            s2, t2, ds2, dt2 = _row_start(one, y2, A[2], B[2], SH[2])
+            s3, t3, ds3, dt3 = _row_start(one, y2, A[3], B[3], SH[3])
             b0 = b1 = b2 = b3 = 0
             for c in range(W):
-                v0, v1, v2, v3 = cov[r, c, 0], cov[r, c, 1], cov[r, c, 2], cov[r, c, 3]
+                l0, l1, l2, l3 = lev[c, 0], lev[c, 1], lev[c, 2], lev[c, 3]
                 a0 = 0.0
                 a1 = 0.0
                 a2 = 0.0
                 for dx in range(f):
                     xd = c * f + dx
-                    X = float(xd) + 0.5
-                    idx = 0
-                    for k in range(4):
-                        if k == 0:
-                            s_ = X * ca[0] - ys0
-                            t_ = X * sa[0] + yc0
-                            v = v0
-                        elif k == 1:
-                            s_ = X * ca[1] - ys1
-                            t_ = X * sa[1] + yc1
-                            v = v1
-                        elif k == 2:
-                            s_ = X * ca[2] - ys2
-                            t_ = X * sa[2] + yc2
-                            v = v2
-                        else:
-                            s_ = X * ca[3] - ys3
-                            t_ = X * sa[3] + yc3
-                            v = v3
-                        i, j = _table_index(s_, t_, tn[k], shift[k])
-                        if v > tables[k, j, i]:
-                            idx |= 8 >> k
-                    b0 = (b0 << 1) | (0 if idx & 8 else 1)
-                    b1 = (b1 << 1) | (0 if idx & 4 else 1)
-                    b2 = (b2 << 1) | (0 if idx & 2 else 1)
-                    b3 = (b3 << 1) | (0 if idx & 1 else 1)
+                    k0 = 1 if l0 > R0[_cell(t0, n0), _cell(s0, n0)] else 0
+                    k1 = 1 if l1 > R1[_cell(t1, n1), _cell(s1, n1)] else 0
+                    k2 = 1 if l2 > R2[_cell(t2, n2), _cell(s2, n2)] else 0
+                    k3 = 1 if l3 > R3[_cell(t3, n3), _cell(s3, n3)] else 0
+                    s0 += ds0
+                    t0 += dt0
+                    s1 += ds1
+                    t1 += dt1
+                    s2 += ds2
+                    t2 += dt2
+                    s3 += ds3
+                    t3 += dt3
+                    idx = (k0 << 3) | (k1 << 2) | (k2 << 1) | k3
+                    i0 += k0
+                    i1 += k1
+                    i2 += k2
+                    i3 += k3
+                    b0 = (b0 << 1) | (1 - k0)
+                    b1 = (b1 << 1) | (1 - k1)
+                    b2 = (b2 << 1) | (1 - k2)
+                    b3 = (b3 << 1) | (1 - k3)
                     if (xd & 7) == 7:
                         q = xd >> 3
                         packed[0, yd, q] = b0
@@ -108,6 +135,66 @@ def _am_fused(cov, f, tables, tn, ca, sa, shift, lut, row0, packed, acc):  # pra
                 packed[1, yd, q] = b1 << (8 - rem)
                 packed[2, yd, q] = b2 << (8 - rem)
                 packed[3, yd, q] = b3 << (8 - rem)
+        ink[r, 0] = i0
+        ink[r, 1] = i1
+        ink[r, 2] = i2
+        ink[r, 3] = i3
+
+
+def _check_cmyk(arr, who):
+    if arr.ndim != 3 or arr.shape[2] != 4:
+        raise ValueError(f"{who}: cmyk must be (H, W, 4), got shape {arr.shape}")
+    if arr.size and not (float(arr.min()) >= 0.0 and float(arr.max()) <= 1.0):
+        from colorproc import ImageValueError
+
+        raise ImageValueError(f"{who}: coverages must be finite and in [0, 1]")
+
+
+class _Fused:
+    """The screens of one page prepared for :func:`_am_fused`: rank tables and fixed-point geometry."""
+
+    def __init__(self, dpi, ppi, lpi, angles, spot, yn_n, who):
+        p = _check_geometry(dpi, lpi, who)
+        ratio = float(dpi) / float(ppi)
+        f = int(round(ratio))
+        if f < 1 or abs(ratio - f) > 1e-9:
+            raise ValueError(f"{who}: dpi / ppi must be a whole number, got {dpi} / {ppi}")
+        spots = [spot] * 4 if isinstance(spot, str) else list(spot)
+        angles = [_check_angle(a, who) for a in angles]
+        if len(angles) != 4 or len(spots) != 4:
+            raise ValueError(f"{who}: give 4 angles and 1 or 4 spot shapes (C, M, Y, K)")
+        layouts = [_table_layout(p, a) for a in angles]
+        nmax = max(n for n, _ in layouts)
+        self.ranks = np.zeros((4, nmax, nmax), np.uint16)
+        self.tn = np.zeros(4, np.int64)
+        geometry = np.zeros((4, 3), np.uint64)
+        for k, ((n, edges), s, a) in enumerate(zip(layouts, spots, angles)):
+            # the table's values are (rank + 1/2) / n^2 with every rank once: recover the ranks exactly
+            self.ranks[k, :n, :n] = np.rint(_table(_spot_name(s), n, edges) * (n * n) - 0.5).astype(np.uint16)
+            self.tn[k] = n
+            geometry[k] = _fixed_geometry(p, a, n, edges)[:3]
+        self.A, self.B, self.SH = (np.ascontiguousarray(geometry[:, i]) for i in range(3))
+        self.n = _check_n(yn_n)
+        self.lut = np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / self.n))
+        self.f = f
+
+    def run(self, arr, row0, who, check=True):
+        """``(packed, xyz, ink)`` of a band: packed plates, the simulated XYZ (float64) and the inked
+        device pixels per contone row and plate (``check=False``: the band is known to be valid)."""
+        arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
+        if check:
+            _check_cmyk(arr, who)
+        H, W = arr.shape[:2]
+        f = self.f
+        packed = np.empty((4, H * f, (W * f + 7) // 8), dtype=np.uint8)
+        acc = np.empty((H, W, 3), dtype=np.float64)
+        ink = np.empty((H, 4), dtype=np.int64)
+        _am_fused(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, _u64(2 * int(row0) + 1),
+                  packed, acc, ink)
+        acc /= float(f * f)
+        np.maximum(acc, 0.0, out=acc)
+        acc **= self.n
+        return packed, acc, ink
 
 
 def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, yn_n: float = 1.7,
@@ -116,44 +203,69 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
     its print at ``ppi`` in one pass. ``row0``: the global device row of the first row (bands of a
     page). Returns ``(packed, simulation)``: ``packed`` (4, H f, ceil(W f / 8)) uint8 plates C, M, Y,
     K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.simulate.Simulation`."""
-    arr = np.ascontiguousarray(np.asarray(cmyk, dtype=np.float32))
-    if arr.ndim != 3 or arr.shape[2] != 4:
-        raise ValueError(f"screen_and_simulate: cmyk must be (H, W, 4), got shape {arr.shape}")
-    if arr.size and not (float(arr.min()) >= 0.0 and float(arr.max()) <= 1.0):
-        from colorproc import ImageValueError
-
-        raise ImageValueError("screen_and_simulate: coverages must be finite and in [0, 1]")
-    p = _check_geometry(dpi, lpi, "screen_and_simulate")
-    ratio = float(dpi) / float(ppi)
-    f = int(round(ratio))
-    if f < 1 or abs(ratio - f) > 1e-9:
-        raise ValueError(f"screen_and_simulate: dpi / ppi must be a whole number, got {dpi} / {ppi}")
-    spots = [spot] * 4 if isinstance(spot, str) else list(spot)
-    angles = [_check_angle(a, "screen_and_simulate") for a in angles]
-    if len(angles) != 4 or len(spots) != 4:
-        raise ValueError("screen_and_simulate: give 4 angles and 1 or 4 spot shapes (C, M, Y, K)")
-    layouts = [_table_layout(p, a) for a in angles]
-    nmax = max(n for n, _ in layouts)
-    tables = np.zeros((4, nmax, nmax))
-    tn = np.zeros(4, np.int64)
-    shift = np.zeros(4)
-    for k, ((n, edges), s) in enumerate(zip(layouts, spots)):
-        tables[k, :n, :n] = _table(_spot_name(s), n, edges)
-        tn[k] = n
-        shift[k] = 0.5 if edges else 0.0
-    rad = np.radians(np.asarray(angles, dtype=np.float64))
-    ca = np.array([math.cos(a) / p for a in rad])
-    sa = np.array([math.sin(a) / p for a in rad])
-    n = _check_n(yn_n)
-    lut = np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / n))
-    H, W = arr.shape[:2]
-    packed = np.empty((4, H * f, (W * f + 7) // 8), dtype=np.uint8)
-    acc = np.empty((H, W, 3), dtype=np.float64)
-    _am_fused(arr, f, tables, tn, ca, sa, shift, lut, int(row0), packed, acc)
-    acc /= float(f * f)
-    np.maximum(acc, 0.0, out=acc)
-    acc **= n
+    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate")
+    packed, acc, _ = job.run(cmyk, row0, "screen_and_simulate")
     return packed, _finish_rows(acc)
+
+
+def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
+                          yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, band_rows=None,
+                          progress=None):
+    """:func:`screen_and_simulate` over a whole page band by band, keeping no plate in memory.
+
+    Each band of contone rows is tone-corrected (``curves``: four
+    :class:`halftone.separation.ToneCurve`, applied by :func:`halftone.separation.linearize`),
+    screened and simulated; its packed rows go to ``sinks`` (four callables, C, M, Y, K, each given
+    the band's ``(rows, ceil(W f / 8))`` packed rows in page order, e.g.
+    :meth:`halftone.tiffstrip.BilevelTiffWriter.write_rows`) and are then dropped. ``keep_rows``:
+    an optional device-row range ``(y0, y1)`` whose packed rows are kept and returned (a loupe).
+    ``band_rows``: contone rows per band (default: about 256 device rows). ``progress``: optional
+    callable given the number of contone rows done after each band.
+
+    Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.simulate.Simulation` of the
+    page (its ``linear_rgb`` is None: not kept), inked device pixels per plate (4,) and the kept packed
+    rows ``(4, y1 - y0, nb)`` or None. Bits and simulation equal :func:`screen_and_simulate` on the
+    whole page (tested)."""
+    who = "screen_simulate_bands"
+    arr = np.asarray(cmyk)
+    _check_cmyk(arr, who)
+    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, who)
+    f = job.f
+    H, W = arr.shape[:2]
+    if band_rows is None:
+        band_rows = max(1, 256 // f)
+    band_rows = int(band_rows)
+    if band_rows < 1:
+        raise ValueError(f"{who}: band_rows must be >= 1, got {band_rows}")
+    srgb = np.empty((H, W, 3), np.float32)
+    xyz = np.empty((H, W, 3), np.float32)
+    ink = np.zeros(4, np.int64)
+    kept = None
+    if keep_rows is not None:
+        y0, y1 = (int(v) for v in keep_rows)
+        if not 0 <= y0 <= y1 <= H * f:
+            raise ValueError(f"{who}: keep_rows {keep_rows!r} outside the page's {H * f} device rows")
+        kept = np.empty((4, y1 - y0, (W * f + 7) // 8), np.uint8)
+    if curves is not None:
+        from .separation import linearize
+    for a in range(0, H, band_rows):
+        b = min(H, a + band_rows)
+        band = arr[a:b]
+        if curves is not None:  # monotone maps of [0, 1] onto itself: the band stays valid
+            band = linearize(band, curves).astype(np.float32, copy=False)
+        packed, acc, band_ink = job.run(band, a * f, who, check=False)
+        _, srgb[a:b], xyz[a:b] = _finish(acc)
+        ink += band_ink.sum(axis=0)
+        if kept is not None:
+            lo, hi = max(y0, a * f), min(y1, b * f)
+            if lo < hi:
+                kept[:, lo - y0:hi - y0] = packed[:, lo - a * f:hi - a * f]
+        if sinks is not None:
+            for k in range(4):
+                sinks[k](packed[k])
+        if progress is not None:
+            progress(b)
+    return Simulation(None, srgb, xyz), ink, kept
 
 
 def _finish_rows(xyz, rows: int = 256) -> Simulation:

@@ -48,10 +48,11 @@ import colorproc
 from colorproc.errors import ImageFileError, ImageValueError
 from colorproc.io import read_image, write_image
 
-from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_and_simulate, unpack_plates, write_packed_plate
+from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates, write_packed_plate
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
 from .separation import DEFAULT_GRID, INTENTS, linearize, media_relative_xyz, separate_model, tone_curves
-from .simulate import PRIMARY_SOURCE, contone_prediction, simulate_print
+from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print
+from .tiffstrip import BilevelTiffWriter
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "load", "separate", "screen", "screen_plates",
            "screening_method", "simulate", "print_preview", "screening_info"]
@@ -59,6 +60,16 @@ __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "load", "separate", "scre
 #: The colour-error statistics of the report are taken over a regular subsample of at most this
 #: many pixels (every k-th row and column), which leaves their mean and 95th percentile to about 0.01.
 COMPARE_PIXELS = 1 << 20
+
+#: Plate compressions written strip by strip while the page is screened (the others are written by
+#: Pillow from the whole packed plate once it is screened).
+STREAMED_COMPRESSIONS = ("deflate", "none")
+
+#: zlib levels of the preview PNG and the 16-bit separation TIFF (the plates':
+#: :data:`halftone.tiffstrip.DEFLATE_LEVEL`). On an A4 page at 300 ppi level 1 writes the PNG 2x
+#: and the TIFF 1.5x faster than zlib's default 6, for the same PNG size and 6 % more TIFF bytes.
+PNG_LEVEL = 1
+SEPARATION_LEVEL = 1
 
 #: Separation methods of :func:`separate`.
 SEPARATIONS = ("model", "naive")
@@ -252,18 +263,11 @@ def simulate(plates, dpi=600, ppi=None, yn_n: float = 1.7):
     return simulate_print(plates, dpi, yn_n=yn_n, view_ppi=ppi)
 
 
-def _delta_e(rgb_a, rgb_b):
-    """CIEDE2000 between two encoded sRGB images (sRGB's Lab, D65; :func:`halftone.fused.delta_e_2000`)."""
-    lab_a = colorproc.rgb_to_lab(np.asarray(rgb_a, np.float64))
-    lab_b = colorproc.rgb_to_lab(np.asarray(rgb_b, np.float64))
-    return delta_e_2000(lab_a, lab_b)
-
-
-def _delta_e_xyz(rgb_a, xyz_b):
-    """CIEDE2000 between encoded sRGB ``rgb_a`` and XYZ (D65) ``xyz_b`` (both in sRGB's Lab, D65)."""
-    lab_a = colorproc.rgb_to_lab(np.asarray(rgb_a, np.float64))
-    lab_b = colorproc.xyz_to_lab(np.asarray(xyz_b, np.float64))
-    return delta_e_2000(lab_a, lab_b)
+def _lab(rgb=None, xyz=None):
+    """sRGB's Lab (D65) of encoded sRGB or of XYZ, float64."""
+    if rgb is not None:
+        return colorproc.rgb_to_lab(np.asarray(rgb, np.float64))
+    return colorproc.xyz_to_lab(np.asarray(xyz, np.float64))
 
 
 _POPCOUNT = np.array([bin(i).count("1") for i in range(256)], dtype=np.uint8)
@@ -395,131 +399,152 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         times["tone_curves"] = time.perf_counter() - t
 
     fused = screening == "am" and float(factor).is_integer()
-    if fused:
-        say("screen + simulate")
-        t = time.perf_counter()
-        lin = cmyk if curves is None else linearize(cmyk, curves).astype(np.float32)
-        packed, sim = screen_and_simulate(lin, dpi, ppi, lpi, angles, spot, yn_n=yn_n)
-        del lin
-        Hd, Wd = packed.shape[1], cmyk.shape[1] * int(factor)
-        times["screen_simulate"] = time.perf_counter() - t
-        t = time.perf_counter()
-        area = {n: _ink_fraction(packed[i], Wd) for i, n in enumerate(PLATE_NAMES)}
-    else:
-        say("screen")
-        t = time.perf_counter()
-        if screening == "am":
-            plates = screen(cmyk, dpi, lpi, angles, spot, ppi=ppi, curves=curves)
-        else:
-            plates = screen_plates(upsample(cmyk, dpi, ppi), screening)
-        times["screen"] = time.perf_counter() - t
-        say("simulate")
-        t = time.perf_counter()
-        sim = simulate(plates, dpi, ppi, yn_n)
-        Hd, Wd = plates.shape[:2]
-        area = {n: float(plates[..., i].mean()) for i, n in enumerate(PLATE_NAMES)}
-    preview = sim.srgb
-    if preview.shape[:2] != original.shape[:2]:  # non-integer dpi/ppi rounding: compare at the smaller
-        h, w = min(preview.shape[0], original.shape[0]), min(preview.shape[1], original.shape[1])
-        preview_cmp, original_cmp = preview[:h, :w], original[:h, :w]
-    else:
-        preview_cmp, original_cmp = preview, original
-    s = min(int(loupe_size), Hd, Wd)
-    y0, x0 = (Hd - s) // 2, (Wd - s) // 2
-    crop = (unpack_plates(packed, Wd, slice(y0, y0 + s), slice(x0, x0 + s)) if fused
-            else plates[y0:y0 + s, x0:x0 + s])
-    loupe = simulate_print(crop, dpi, yn_n=yn_n).srgb
-    loupe = np.repeat(np.repeat(loupe, int(loupe_zoom), axis=0), int(loupe_zoom), axis=1)
-    times["loupe" if fused else "simulate"] = time.perf_counter() - t
-
-    say("compare")
-    t = time.perf_counter()
-    # colour errors on a regular subsample of at most COMPARE_PIXELS pixels (every k-th row and column)
-    k = max(1, int(np.ceil(np.sqrt(preview_cmp.shape[0] * preview_cmp.shape[1] / COMPARE_PIXELS))))
-    sub = (slice(None, None, k), slice(None, None, k))
-    de = _delta_e(original_cmp[sub], preview_cmp[sub])
-    xyz_cmp = sim.xyz[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]
-    de_rel = _delta_e_xyz(original_cmp[sub], media_relative_xyz(xyz_cmp))
-    # the separation alone (the model's contone colour, no screening): separation + gamut error
-    xyz_contone = contone_prediction(cmyk[sub].astype(np.float64), yn_n).xyz.astype(np.float64)
-    rel = separation == "model" and intent == "relative"
-    de_contone = _delta_e_xyz(rgb[sub], media_relative_xyz(xyz_contone) if rel else xyz_contone)
-    times["compare"] = time.perf_counter() - t
-
-    total = cmyk.astype(np.float64).sum(axis=-1)
-    report = {
-        "input": str(image) if isinstance(image, (str, os.PathLike)) else ("<scene>" if scene else "<array>"),
-        "sizes": {"image": list(original.shape[:2]), "device": [Hd, Wd], "preview": list(preview.shape[:2]),
-                  "loupe": list(loupe.shape[:2]), "loupe_origin_device": [y0, x0]},
-        "parameters": {"dpi": float(dpi), "lpi": lpi, "ppi": float(ppi), "device_pixels_per_image_pixel": factor,
-                       "gcr": float(gcr), "ink_limit": None if ink_limit is None else float(ink_limit),
-                       "angles": [float(a) for a in angles],
-                       "spot": spot if isinstance(spot, str) else list(spot), "yn_n": float(yn_n),
-                       "equalize": equalize, "screening": SCREENINGS.get(screening, f"halftone.dither({screening!r}) per plate"),
-                       "screening_pass": "fused (halftone.fused)" if fused else "step by step",
-                       "plate_compression": plate_compression,
-                       "upsampling": "nearest",
-                       "separation": separation, "intent": intent if separation == "model" else None,
-                       "tone_linearisation": bool(linearize_tone),
-                       "printer_model": "Neugebauer + Yule-Nielsen, " + PRIMARY_SOURCE},
-        "separation": ink,
-        "screening": screening_info(dpi, lpi, angles, spot) if screening == "am" else {"method": screening},
-        "tone_curves": None if curves is None else {c.plate: c.as_dict() for c in curves},
-        "ink": {
-            "definitions": {"area_touched": "fraction of device pixels inked on the plate (Ghostscript's "
-                                            "inkcov)",
-                            "mean_ink": "mean contone coverage of the separation (ink_cov)",
-                            "max_total, mean_total": "total C+M+Y+K of the separation per pixel"},
-            "area_touched": area,
-            "mean_ink": {n: float(cmyk[..., i].mean(dtype=np.float64)) for i, n in enumerate(PLATE_NAMES)},
-            "max_total": float(total.max()),
-            "mean_total": float(total.mean()),
-            "limit_report": {key: ink[key] for key in ("ink_limit", "pixels", "pixels_over_limit",
-                                                       "max_total_after") if key in ink},
-        },
-        "color_error": {"metric": "CIEDE2000, original vs preview, at preview resolution (sRGB, D65)",
-                        "subsample": f"every {k}th row and column" if k > 1 else "every pixel",
-                        **_stats(de)},
-        "color_error_media_relative": {
-            "metric": "CIEDE2000, original vs preview with the paper mapped back to display white "
-                      "(XYZ scaled by white / paper), the relative intent's yardstick", **_stats(de_rel)},
-        "color_error_contone": {
-            "metric": "CIEDE2000, separated image (after equalisation) vs the printer model's contone "
-                      "colour of its separation (no screening), media-relative for the relative intent: "
-                      "the separation and gamut-mapping error without the halftone's texture",
-            **_stats(de_contone)},
-        "render": render_info,
-        "files": list(OUTPUT_FILES),
-        "time_s": times,
-    }
-
-    say("write")
-    t = time.perf_counter()
     final = [outdir / name for name in OUTPUT_FILES]
     _protected(final + [outdir], protect)
     stage = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(stage, 0o777 & ~umask)
-        jobs = [lambda: write_image(stage / "preview.png", preview, bit_depth=8, dpi=float(ppi)),
-                lambda: write_image(stage / "loupe.png", loupe, bit_depth=8),
-                lambda: write_image(stage / "separation.tif", cmyk, mode="cmyk", bit_depth=16, dpi=float(ppi))]
-        for i, n in enumerate(PLATE_NAMES):
-            if fused:
-                jobs.append(lambda i=i, n=n: write_packed_plate(stage / f"plate-{n}.tif", packed[i], Wd, float(dpi),
-                                                                plate_compression))
-            else:
-                jobs.append(lambda i=i, n=n: write_image(
-                    stage / f"plate-{n}.tif", ~plates[..., i], mode="1bit", dpi=float(dpi),
-                    compression=plate_compression if plate_compression != "packbits" else "none"))
-        # the encoders (zlib, libtiff, libpng) release the GIL: the files are written side by side
-        from concurrent.futures import ThreadPoolExecutor
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(stage, 0o777 & ~umask)
+    from concurrent.futures import ThreadPoolExecutor
 
-        with ThreadPoolExecutor(max_workers=min(len(jobs), os.cpu_count() or 1)) as pool:
-            for fut in [pool.submit(job) for job in jobs]:
-                fut.result()
-        times["write"] = time.perf_counter() - t
+    pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)
+    writers = []
+    try:
+        if fused:
+            say("screen + simulate")
+            t = time.perf_counter()
+            f = int(factor)
+            Hd, Wd = cmyk.shape[0] * f, cmyk.shape[1] * f
+            s = min(int(loupe_size), Hd, Wd)
+            y0, x0 = (Hd - s) // 2, (Wd - s) // 2
+            if plate_compression in STREAMED_COMPRESSIONS:
+                # plates are compressed and written strip by strip while the next band is screened
+                writers = [BilevelTiffWriter(stage / f"plate-{n}.tif", Wd, Hd, float(dpi),
+                                             compression=plate_compression, rows_per_strip=256, pool=pool)
+                           for n in PLATE_NAMES]
+                sinks = [w.write_rows for w in writers]
+            else:
+                bands = [[] for _ in PLATE_NAMES]
+                sinks = [b.append for b in bands]
+            sim, inked, kept = screen_simulate_bands(cmyk, dpi, ppi, lpi, angles, spot, yn_n=yn_n, curves=curves,
+                                                     sinks=sinks, keep_rows=(y0, y0 + s))
+            for w in writers:
+                w.close()
+            if plate_compression not in STREAMED_COMPRESSIONS:
+                jobs = [pool.submit(write_packed_plate, stage / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
+                                    float(dpi), plate_compression) for i, n in enumerate(PLATE_NAMES)]
+                del bands, sinks
+                for job in jobs:
+                    job.result()
+            times["screen_simulate"] = time.perf_counter() - t
+            t = time.perf_counter()
+            area = {n: float(inked[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
+            crop = unpack_plates(kept, Wd, slice(None), slice(x0, x0 + s))
+        else:
+            say("screen")
+            t = time.perf_counter()
+            if screening == "am":
+                plates = screen(cmyk, dpi, lpi, angles, spot, ppi=ppi, curves=curves)
+            else:
+                plates = screen_plates(upsample(cmyk, dpi, ppi), screening)
+            times["screen"] = time.perf_counter() - t
+            say("simulate")
+            t = time.perf_counter()
+            sim = simulate(plates, dpi, ppi, yn_n)
+            Hd, Wd = plates.shape[:2]
+            area = {n: float(plates[..., i].mean()) for i, n in enumerate(PLATE_NAMES)}
+            s = min(int(loupe_size), Hd, Wd)
+            y0, x0 = (Hd - s) // 2, (Wd - s) // 2
+            crop = plates[y0:y0 + s, x0:x0 + s]
+        preview = sim.srgb
+        if preview.shape[:2] != original.shape[:2]:  # non-integer dpi/ppi rounding: compare at the smaller
+            h, w = min(preview.shape[0], original.shape[0]), min(preview.shape[1], original.shape[1])
+            preview_cmp, original_cmp = preview[:h, :w], original[:h, :w]
+        else:
+            preview_cmp, original_cmp = preview, original
+        loupe = simulate_print(crop, dpi, yn_n=yn_n).srgb
+        loupe = np.repeat(np.repeat(loupe, int(loupe_zoom), axis=0), int(loupe_zoom), axis=1)
+        times["loupe" if fused else "simulate"] = time.perf_counter() - t
+        # the contone outputs are encoded on the pool while the colour error is measured
+        writes = [pool.submit(write_image, stage / "preview.png", preview, bit_depth=8, dpi=float(ppi),
+                              compress_level=PNG_LEVEL),
+                  pool.submit(write_image, stage / "loupe.png", loupe, bit_depth=8),
+                  pool.submit(write_image, stage / "separation.tif", cmyk, mode="cmyk", bit_depth=16,
+                              dpi=float(ppi), compress_level=SEPARATION_LEVEL)]
+        if not fused:
+            for i, n in enumerate(PLATE_NAMES):
+                writes.append(pool.submit(
+                    write_image, stage / f"plate-{n}.tif", ~plates[..., i], mode="1bit", dpi=float(dpi),
+                    compression=plate_compression if plate_compression != "packbits" else "none"))
+        say("compare")
+        t = time.perf_counter()
+        # colour errors on a regular subsample of at most COMPARE_PIXELS pixels (every k-th row and column)
+        k = max(1, int(np.ceil(np.sqrt(preview_cmp.shape[0] * preview_cmp.shape[1] / COMPARE_PIXELS))))
+        sub = (slice(None, None, k), slice(None, None, k))
+        # CIEDE2000 (halftone.fused.delta_e_2000) in sRGB's Lab (D65); each image's Lab made once
+        lab_original = _lab(rgb=original_cmp[sub])
+        de = delta_e_2000(lab_original, _lab(rgb=preview_cmp[sub]))
+        xyz_cmp = sim.xyz[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]
+        de_rel = delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp)))
+        # the separation alone (the model's contone colour, no screening): separation + gamut error
+        xyz_contone = contone_xyz(cmyk[sub], yn_n)
+        rel = separation == "model" and intent == "relative"
+        lab_separated = lab_original if rgb is original and original_cmp is original else _lab(rgb=rgb[sub])
+        de_contone = delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone) if rel else xyz_contone))
+        times["compare"] = time.perf_counter() - t
+
+        total = cmyk.sum(axis=-1, dtype=np.float64)
+        report = {
+            "input": str(image) if isinstance(image, (str, os.PathLike)) else ("<scene>" if scene else "<array>"),
+            "sizes": {"image": list(original.shape[:2]), "device": [Hd, Wd], "preview": list(preview.shape[:2]),
+                      "loupe": list(loupe.shape[:2]), "loupe_origin_device": [y0, x0]},
+            "parameters": {"dpi": float(dpi), "lpi": lpi, "ppi": float(ppi), "device_pixels_per_image_pixel": factor,
+                           "gcr": float(gcr), "ink_limit": None if ink_limit is None else float(ink_limit),
+                           "angles": [float(a) for a in angles],
+                           "spot": spot if isinstance(spot, str) else list(spot), "yn_n": float(yn_n),
+                           "equalize": equalize, "screening": SCREENINGS.get(screening, f"halftone.dither({screening!r}) per plate"),
+                           "screening_pass": "fused (halftone.fused)" if fused else "step by step",
+                           "plate_compression": plate_compression,
+                           "upsampling": "nearest",
+                           "separation": separation, "intent": intent if separation == "model" else None,
+                           "tone_linearisation": bool(linearize_tone),
+                           "printer_model": "Neugebauer + Yule-Nielsen, " + PRIMARY_SOURCE},
+            "separation": ink,
+            "screening": screening_info(dpi, lpi, angles, spot) if screening == "am" else {"method": screening},
+            "tone_curves": None if curves is None else {c.plate: c.as_dict() for c in curves},
+            "ink": {
+                "definitions": {"area_touched": "fraction of device pixels inked on the plate (Ghostscript's "
+                                                "inkcov)",
+                                "mean_ink": "mean contone coverage of the separation (ink_cov)",
+                                "max_total, mean_total": "total C+M+Y+K of the separation per pixel"},
+                "area_touched": area,
+                "mean_ink": {n: float(cmyk[..., i].mean(dtype=np.float64)) for i, n in enumerate(PLATE_NAMES)},
+                "max_total": float(total.max()),
+                "mean_total": float(total.mean()),
+                "limit_report": {key: ink[key] for key in ("ink_limit", "pixels", "pixels_over_limit",
+                                                           "max_total_after") if key in ink},
+            },
+            "color_error": {"metric": "CIEDE2000, original vs preview, at preview resolution (sRGB, D65)",
+                            "subsample": f"every {k}th row and column" if k > 1 else "every pixel",
+                            **_stats(de)},
+            "color_error_media_relative": {
+                "metric": "CIEDE2000, original vs preview with the paper mapped back to display white "
+                          "(XYZ scaled by white / paper), the relative intent's yardstick", **_stats(de_rel)},
+            "color_error_contone": {
+                "metric": "CIEDE2000, separated image (after equalisation) vs the printer model's contone "
+                          "colour of its separation (no screening), media-relative for the relative intent: "
+                          "the separation and gamut-mapping error without the halftone's texture",
+                **_stats(de_contone)},
+            "render": render_info,
+            "files": list(OUTPUT_FILES),
+            "time_s": times,
+        }
+
+        say("write")
+        t = time.perf_counter()
+        for job in writes:
+            job.result()
+        times["write"] = time.perf_counter() - t  # what remained of the encoding after the compare
         times["total"] = time.perf_counter() - t_all
         with open(stage / "report.json", "w", encoding="utf-8") as fh:
             json.dump(report, fh, indent=2)
@@ -532,6 +557,10 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                 os.replace(stage / name, outdir / name)
             os.rmdir(stage)
     except BaseException:
+        for w in writers:
+            w.abort()
+        pool.shutdown(wait=True, cancel_futures=True)
         shutil.rmtree(stage, ignore_errors=True)
         raise
+    pool.shutdown(wait=True)
     return report

@@ -49,8 +49,10 @@ Conventions
   ``1 / (2 n**2)`` (with the 64 x 64 table a symmetric dot on such a lattice grows by 4-8 pixels at a
   time: tone errors up to ``4 / p**2`` were measured).
 
-The per-pixel work (rotation, lookup, compare) is one numba pass over the plate; a 2048 x 2048 plate
-takes a few tens of milliseconds.
+The per-pixel work (rotation, lookup, compare) is one numba pass over the plate, the table position
+held as a 64-bit fixed-point fraction of a cell (:func:`_fixed_geometry`) so that a step along a row
+is one exact wrapping integer addition and no floor or modulo is paid per pixel; a 2048 x 2048 plate
+takes a few milliseconds.
 """
 
 from __future__ import annotations
@@ -148,31 +150,61 @@ def spot_thresholds(spot: str = "round", n: int = TABLE_SIZE) -> np.ndarray:
     return _table(_spot_name(spot), int(n))
 
 
+_MASK = (1 << 64) - 1
+
+
+def _fixed_geometry(p, angle, n, edges):
+    """The screen's integer geometry for the table lookup: ``(A, B, SH, n)``, the first three uint64.
+
+    A device pixel with centre ``X = x + 1/2``, ``Y = y + 1/2`` (global) has screen coordinates
+    ``s = (X cos a - Y sin a) / p`` and ``t = (X sin a + Y cos a) / p`` (in cells); its table cell is
+    ``i = floor(n frac(s) + shift)`` (wrapped to ``n``), likewise ``j`` from ``t``. Here the fraction
+    of a cell is held in 64-bit fixed point, in units of ``2**-64`` cell, where wrapping unsigned
+    arithmetic *is* the ``frac``: with ``A = cos(a) / (2p) * 2**64`` and ``B = sin(a) / (2p) * 2**64``
+    (rounded, two's complement)::
+
+        S = (2x + 1) A - (2y + 1) B + SH   (mod 2**64),   T = (2x + 1) B + (2y + 1) A + SH,
+        SH = shift / n * 2**64,            i = ((S >> 32) n) >> 32,   j = ((T >> 32) n) >> 32.
+
+    All integer, so a pixel's cell is the same whether it is reached directly or by stepping along
+    the row (``S += 2A``), at any distance from the origin, and a tile gives the bits of the whole
+    page exactly. The rounding of ``A`` and ``B`` moves a pixel by at most ``|2x + 1| 2**-65`` cell
+    (1e-12 cell ten million pixels out); keeping 32 bits of the fraction before scaling by ``n``
+    moves a cell boundary by under ``n 2**-32`` of a sub-cell. Rational supercells place every pixel
+    half a sub-cell from a boundary, so they are unaffected."""
+    a = math.radians(float(angle))
+    A = int(round(math.cos(a) / (2.0 * p) * 2.0 ** 64)) & _MASK
+    B = int(round(math.sin(a) / (2.0 * p) * 2.0 ** 64)) & _MASK
+    SH = int(round((0.5 if edges else 0.0) / n * 2.0 ** 64)) & _MASK
+    return np.uint64(A), np.uint64(B), np.uint64(SH), np.uint64(n)
+
+
+def _u64(v: int) -> np.uint64:
+    """A Python int as uint64, two's complement (negative origins)."""
+    return np.uint64(int(v) & _MASK)
+
+
 @njit(cache=True, nogil=True, inline="always")
-def _table_index(s, t, n, shift):  # pragma: no cover - compiled
-    """The threshold-table cell (column i, row j) of the screen coordinates (s, t) (cells per cell
-    period: n; ``shift`` 0.5 for edge-sampled supercell tables): the fractional parts, scaled, wrapped."""
-    i = int((s - math.floor(s)) * n + shift)
-    j = int((t - math.floor(t)) * n + shift)
-    if i >= n:
-        i -= n
-    if j >= n:
-        j -= n
-    return i, j
+def _row_start(x2, y2, A, B, SH):  # pragma: no cover - compiled
+    """``(S, T, 2A, 2B)`` (uint64) for the pixel with ``2x+1 = x2``, ``2y+1 = y2`` (uint64)."""
+    return x2 * A - y2 * B + SH, x2 * B + y2 * A + SH, A + A, B + B
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _cell(u, n):  # pragma: no cover - compiled
+    """The sub-cell index ``floor(n frac)`` of a 64-bit cell fraction ``u``."""
+    return ((u >> np.uint64(32)) * n) >> np.uint64(32)
 
 
 @njit(cache=True, nogil=True)
-def _screen_kernel(cov, table, ca, sa, oy, ox, shift, out):  # pragma: no cover - compiled
+def _screen_kernel(cov, table, A, B, SH, n, oy2, ox2, out):  # pragma: no cover - compiled
     H, W = cov.shape
-    n = table.shape[0]
     for y in range(H):
-        Y = float(y + oy) + 0.5
+        us, ut, ds, dt = _row_start(ox2, oy2 + np.uint64(2 * y), A, B, SH)
         for x in range(W):
-            X = float(x + ox) + 0.5
-            s = X * ca - Y * sa
-            t = X * sa + Y * ca
-            i, j = _table_index(s, t, n, shift)
-            out[y, x] = cov[y, x] > table[j, i]
+            out[y, x] = cov[y, x] > table[_cell(ut, n), _cell(us, n)]
+            us += ds
+            ut += dt
 
 
 def _check_geometry(dpi, lpi, who):
@@ -230,17 +262,14 @@ def _table_layout(p, angle):
 
 
 @njit(cache=True, nogil=True)
-def _threshold_kernel(table, ca, sa, oy, ox, shift, out):  # pragma: no cover - compiled
+def _threshold_kernel(table, A, B, SH, n, oy2, ox2, out):  # pragma: no cover - compiled
     H, W = out.shape
-    n = table.shape[0]
     for y in range(H):
-        Y = float(y + oy) + 0.5
+        us, ut, ds, dt = _row_start(ox2, oy2 + np.uint64(2 * y), A, B, SH)
         for x in range(W):
-            X = float(x + ox) + 0.5
-            s = X * ca - Y * sa
-            t = X * sa + Y * ca
-            i, j = _table_index(s, t, n, shift)
-            out[y, x] = table[j, i]
+            out[y, x] = table[_cell(ut, n), _cell(us, n)]
+            us += ds
+            ut += dt
 
 
 def screen_thresholds(shape, dpi, lpi, angle=45.0, spot="round", *, origin=(0, 0), dtype=np.float32) -> np.ndarray:
@@ -260,7 +289,6 @@ def screen_thresholds(shape, dpi, lpi, angle=45.0, spot="round", *, origin=(0, 0
         raise ValueError(f"screen_thresholds: shape must be (H, W), got {shape!r}") from None
     if H < 0 or W < 0:
         raise ValueError(f"screen_thresholds: shape must be non-negative, got {shape!r}")
-    a = math.radians(angle)
     n, edges = _table_layout(p, angle)
     dtype = np.dtype(dtype)
     if dtype not in (np.float32, np.float64):
@@ -272,8 +300,8 @@ def screen_thresholds(shape, dpi, lpi, angle=45.0, spot="round", *, origin=(0, 0
         t32[up] = np.nextafter(t32[up], np.float32(-np.inf))
         table = t32
     out = np.empty((H, W), dtype=dtype)
-    _threshold_kernel(np.ascontiguousarray(table), math.cos(a) / p, math.sin(a) / p, origin[0], origin[1],
-                      0.5 if edges else 0.0, out)
+    _threshold_kernel(np.ascontiguousarray(table), *_fixed_geometry(p, angle, n, edges),
+                      _u64(2 * origin[0] + 1), _u64(2 * origin[1] + 1), out)
     return out
 
 
@@ -329,10 +357,9 @@ class CachedScreen:
 
 
 def _screen_plate(cov, p, angle, spot, origin, out):
-    a = math.radians(float(angle))
     n, edges = _table_layout(p, angle)
-    _screen_kernel(cov, _table(spot, n, edges), math.cos(a) / p, math.sin(a) / p,
-                   origin[0], origin[1], 0.5 if edges else 0.0, out)
+    _screen_kernel(cov, _table(spot, n, edges), *_fixed_geometry(p, angle, n, edges),
+                   _u64(2 * origin[0] + 1), _u64(2 * origin[1] + 1), out)
 
 
 def _check_angle(angle, who):

@@ -840,24 +840,16 @@ def pixel_thresholds(dpi, lpi, angle, spot="round", *, size=None) -> np.ndarray:
     """The smallest float32 coverage that inks each device pixel of a flat ``size x size`` patch
     screened by :func:`halftone.am_screen` at the global origin (as the pipeline screens it).
 
-    Found by bisection on float32 coverages (screening is monotone: a pixel inks iff coverage > its
-    threshold), to adjacent float32 values: exact for float32 input. ``size`` default: at least 48
-    cells and 384 pixels, at most 1024.
+    A pixel inks exactly where ``coverage > T``, with ``T`` its threshold rounded down to float32
+    (:func:`halftone.screens.screen_thresholds`), so the smallest float32 coverage that inks it is
+    the next float32 above ``T``: exact for float32 input (checked against screening in the tests).
+    ``size`` default: at least 48 cells and 384 pixels, at most 1024.
     """
-    from .screens import am_screen
+    from .screens import screen_thresholds
 
     size = _patch_size(dpi, lpi, size)
-    lo = np.zeros((size, size), np.float32)
-    hi = np.ones((size, size), np.float32)  # coverage 1 inks every pixel, 0 none
-    for _ in range(64):
-        mid = ((lo.astype(np.float64) + hi) * 0.5).astype(np.float32)
-        active = (mid > lo) & (mid < hi)
-        if not active.any():
-            break
-        on = am_screen(mid, dpi, lpi, angle, spot)
-        hi = np.where(active & on, mid, hi)
-        lo = np.where(active & ~on, mid, lo)
-    return hi
+    t = screen_thresholds((size, size), dpi, lpi, angle, spot, dtype=np.float32)
+    return np.nextafter(t, np.float32(np.inf))
 
 
 def tone_response(dpi, lpi, angle, spot="round", levels=None, *, size=None) -> np.ndarray:
@@ -906,10 +898,19 @@ def tone_curves(dpi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", steps: i
     return _curves(float(dpi), float(lpi), angles, spots, int(steps))
 
 
+#: Buckets per unit of coverage of :func:`_interp_planes`' knot index (each bucket holds the knots
+#: that can bracket a value in it, so a lookup searches one or two knots, not all of them).
+_BUCKETS = 4096
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def _interp_planes(arr, xp, fp, n, out):  # pragma: no cover - compiled
-    """np.interp per plate (same formula and the same exact-knot rule), planes interleaved, in parallel."""
+def _interp_planes(arr, xp, fp, n, seg, out):  # pragma: no cover - compiled
+    """np.interp per plate (same formula and the same exact-knot rule), planes interleaved, in parallel.
+    ``seg[k, g]``: the last knot of plate k at or below ``g / G`` (-1 if none), so that a value in
+    bucket ``g`` lies between knots ``seg[k, g]`` and ``seg[k, g + 1] + 1``: the binary search
+    starts from that bracket and finds the same knot as over the whole plate."""
     rows = arr.shape[0]
+    G = seg.shape[1] - 1
     for r in prange(rows):
         for k in range(4):
             m = n[k]
@@ -919,7 +920,19 @@ def _interp_planes(arr, xp, fp, n, out):  # pragma: no cover - compiled
             elif x >= xp[k, m - 1]:
                 res = fp[k, m - 1]
             else:
-                lo, hi = 0, m - 1
+                g = int(x * G)
+                if g < 0:
+                    g = 0
+                elif g > G - 1:
+                    g = G - 1
+                lo = seg[k, g]
+                if lo < 0:
+                    lo = 0
+                hi = seg[k, g + 1] + 1
+                if hi > m - 1:
+                    hi = m - 1
+                if not (xp[k, lo] <= x and x < xp[k, hi]):  # outside the bracket (cannot happen): all
+                    lo, hi = 0, m - 1
                 while hi - lo > 1:
                     mid = (lo + hi) >> 1
                     if xp[k, mid] <= x:
@@ -950,7 +963,9 @@ def linearize(cmyk, curves) -> np.ndarray:
         n[i] = len(lv)
         xp[i, :len(lv)] = lv
         fp[i, :len(lv)] = centres
+    grid = np.arange(_BUCKETS + 1) / _BUCKETS
+    seg = np.stack([np.searchsorted(xp[i, :n[i]], grid, side="right") - 1 for i in range(4)]).astype(np.int64)
     flat = np.ascontiguousarray(arr.reshape(-1, 4))
     out = np.empty(flat.shape, dtype=dtype)
-    _interp_planes(flat, xp, fp, n, out)
+    _interp_planes(flat, xp, fp, n, seg, out)
     return out.reshape(arr.shape)

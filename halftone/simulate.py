@@ -45,6 +45,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit, prange
 
 from colorproc.cie import D65_WHITE, LINEAR_RGB_FROM_XYZ, XYZ_FROM_LINEAR_RGB
 from colorproc.transfer import linear_to_srgb
@@ -59,6 +60,7 @@ __all__ = [
     "Simulation",
     "combination_index",
     "contone_prediction",
+    "contone_xyz",
     "lab_d50_to_xyz_d65",
     "xyz_d65_to_lab_d50",
     "simulate_print",
@@ -278,18 +280,39 @@ def contone_prediction(cmyk, yn_n: float = 1.7) -> Simulation:
     >>> [round(v, 2) + 0.0 for v in xyz_d65_to_lab_d50(sim.xyz.astype(float)).tolist()]
     [95.0, 0.0, -2.0]
     """
+    return _finish(contone_xyz(cmyk, yn_n, "contone_prediction"))
+
+
+def contone_xyz(cmyk, yn_n: float = 1.7, who: str = "contone_xyz") -> np.ndarray:
+    """The XYZ (D65, float64, shape ``(..., 3)``) of :func:`contone_prediction` alone."""
     c = np.asarray(cmyk, dtype=np.float64)
     if c.shape[-1:] != (4,):
-        raise ValueError(f"contone_prediction: cmyk must have 4 channels last, got shape {c.shape}")
+        raise ValueError(f"{who}: cmyk must have 4 channels last, got shape {c.shape}")
     if not np.all(np.isfinite(c)) or c.min(initial=0) < 0 or c.max(initial=0) > 1:
-        raise ValueError("contone_prediction: coverages must be finite and in [0, 1]")
+        raise ValueError(f"{who}: coverages must be finite and in [0, 1]")
     n = _check_n(yn_n)
-    acc = np.zeros(c.shape[:-1] + (3,))
-    root = PRIMARIES_XYZ ** (1.0 / n)
-    for i in range(16):
-        w = np.ones(c.shape[:-1])
-        for j in range(4):
-            bit = (i >> (3 - j)) & 1
-            w = w * (c[..., j] if bit else 1.0 - c[..., j])
-        acc += w[..., None] * root[i]
-    return _finish(acc ** n)
+    root = np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / n))
+    flat = np.ascontiguousarray(c.reshape(-1, 4))
+    acc = np.empty((flat.shape[0], 3))
+    _demichel(flat, root, acc)
+    return acc.reshape(c.shape[:-1] + (3,)) ** n
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _demichel(c, root, acc):  # pragma: no cover - compiled
+    """Sum over the 16 ink combinations of their Demichel weight times the primary's XYZ^(1/n)."""
+    for p in prange(c.shape[0]):
+        c0, c1, c2, c3 = c[p, 0], c[p, 1], c[p, 2], c[p, 3]
+        x = y = z = 0.0
+        for i in range(16):
+            w = 1.0
+            w = w * (c0 if (i >> 3) & 1 else 1.0 - c0)
+            w = w * (c1 if (i >> 2) & 1 else 1.0 - c1)
+            w = w * (c2 if (i >> 1) & 1 else 1.0 - c2)
+            w = w * (c3 if i & 1 else 1.0 - c3)
+            x += w * root[i, 0]
+            y += w * root[i, 1]
+            z += w * root[i, 2]
+        acc[p, 0] = x
+        acc[p, 1] = y
+        acc[p, 2] = z

@@ -223,6 +223,25 @@ def test_dpi_and_icc_preserved(tmp_path, rng, srgb_icc, name, bits):
             im.verify()  # chunk order and CRCs are valid
 
 
+@pytest.mark.parametrize("name,channels", [("z.png", 1), ("z.png", 3), ("z.png", 4), ("z.tif", 1), ("z.tif", 3)])
+def test_compress_level_is_lossless(tmp_path, rng, name, channels):
+    # every zlib level writes the same pixels and resolution (Pillow reads them back)
+    y, x = np.mgrid[0:64, 0:96]
+    smooth = ((x + y) % 256).astype(np.uint8)
+    a = np.repeat(smooth[..., None], channels, axis=2) if channels > 1 else smooth
+    a = a.copy()
+    a[::7, ::5] = rng.integers(0, 256, a[::7, ::5].shape, dtype=np.uint8)
+    for level in (1, 6, 9):
+        path = tmp_path / f"{level}-{name}"
+        write_image(path, a, compress_level=level, dpi=150)
+        with Image.open(path) as im:
+            np.testing.assert_array_equal(np.asarray(im), a)
+            assert im.info["dpi"] == pytest.approx((150, 150), abs=0.05)  # PNG: pixels per metre
+    for bad in (0, 10, 2.5, True):
+        with pytest.raises(ImageValueError, match="compress_level"):
+            write_image(tmp_path / name, a, compress_level=bad)
+
+
 def test_tiff_metadata_tags_written(tmp_path, rng, srgb_icc):
     write_image(tmp_path / "t.tif", _random(rng, 16, 3), dpi=300, icc_profile=srgb_icc)
     with tifffile.TiffFile(tmp_path / "t.tif") as tf:
@@ -753,15 +772,15 @@ def _temp_files(directory):
 
 
 def test_failed_encoder_leaves_target_untouched(tmp_path, rng, monkeypatch):
-    target = tmp_path / "out.png"
+    target = tmp_path / "out.jpg"  # a format Pillow encodes (8-bit PNG goes through OpenCV)
     target.write_bytes(b"previous content")
 
     def broken_save(self, fp, *args, **kwargs):
-        fp.write(b"\x89PNG half written")
+        fp.write(b"\xff\xd8 half written")
         raise RuntimeError("encoder exploded")
 
     monkeypatch.setattr(Image.Image, "save", broken_save)
-    with pytest.raises(ImageFileError, match="out.png.*encoder exploded"):
+    with pytest.raises(ImageFileError, match="out.jpg.*encoder exploded"):
         write_image(target, _random(rng, 8, 3))
     assert target.read_bytes() == b"previous content"
     assert _temp_files(tmp_path) == []
@@ -776,7 +795,9 @@ def test_failed_encoder_leaves_target_untouched(tmp_path, rng, monkeypatch):
     monkeypatch.setattr(cv2, "imencode", lambda *a, **k: (False, None))
     with pytest.raises(ImageFileError, match="new16.png"):
         write_image(tmp_path / "new16.png", _random(rng, 16, 3))
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.png"]
+    with pytest.raises(ImageFileError, match="new8.png"):
+        write_image(tmp_path / "new8.png", _random(rng, 8, 3))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.jpg"]
 
 
 def test_failed_rename_leaves_no_temp_file(tmp_path, rng, monkeypatch):

@@ -80,3 +80,81 @@ def test_delta_e_2000_matches_colour_science():
     np.testing.assert_allclose(delta_e_2000(a, b), ref, rtol=1e-9, atol=1e-9)
     # Sharma, Wu and Dalal's test pair 1: (50, 2.6772, -79.7751) vs (50, 0, -82.7485) = 2.0425
     assert delta_e_2000([50, 2.6772, -79.7751], [50, 0, -82.7485]) == pytest.approx(2.0425, abs=1e-4)
+
+
+@pytest.mark.parametrize("band_rows", [1, 7, 64])
+def test_banded_pass_equals_the_whole_page(band_rows):
+    # Bands of any height give the whole page's bits (through the sinks, in order), simulation,
+    # ink counts and kept rows; with tone curves the bands equal linearize-then-screen.
+    from halftone.fused import screen_simulate_bands
+    from halftone.separation import linearize, tone_curves
+
+    rng = np.random.default_rng(8)
+    cmyk = rng.uniform(0, 1, (29, 21, 4)).astype(np.float32)
+    curves = tone_curves(1200, 150)
+    whole, sim = screen_and_simulate(linearize(cmyk, curves).astype(np.float32), 1200, 300, 150)
+    got = [[] for _ in range(4)]
+    bsim, inked, kept = screen_simulate_bands(cmyk, 1200, 300, 150, curves=curves, band_rows=band_rows,
+                                              sinks=[g.append for g in got], keep_rows=(30, 70))
+    for k in range(4):
+        np.testing.assert_array_equal(np.concatenate(got[k]), whole[k])
+    np.testing.assert_array_equal(kept, whole[:, 30:70])
+    np.testing.assert_array_equal(bsim.xyz, sim.xyz)
+    np.testing.assert_array_equal(bsim.srgb, sim.srgb)
+    assert bsim.linear_rgb is None
+    ink = unpack_plates(whole, 21 * 4)
+    np.testing.assert_array_equal(inked, ink.sum(axis=(0, 1)))
+    with pytest.raises(ValueError, match="keep_rows"):
+        screen_simulate_bands(cmyk, 1200, 300, 150, keep_rows=(0, 10_000))
+    with pytest.raises(ValueError, match="in \\[0, 1\\]"):
+        screen_simulate_bands(cmyk * 2, 1200, 300, 150)
+
+
+@pytest.mark.parametrize("compression", ["deflate", "none"])
+def test_streamed_plate_tiff_reads_back(tmp_path, compression):
+    # Rows arrive in bands that do not align with the strips; Pillow and tifffile read the same
+    # pixels, the resolution and the 1-bit layout back.
+    from concurrent.futures import ThreadPoolExecutor
+
+    import tifffile
+
+    from halftone.tiffstrip import BilevelTiffWriter
+
+    rng = np.random.default_rng(3)
+    W, H = 75, 101  # width not a multiple of 8
+    ink = rng.random((H, W)) < 0.4
+    packed = np.packbits(~ink, axis=1)
+    path = tmp_path / "plate.tif"
+    with ThreadPoolExecutor(2) as pool, BilevelTiffWriter(path, W, H, 1200, compression=compression,
+                                                         rows_per_strip=16, pool=pool) as w:
+        for a in range(0, H, 23):
+            w.write_rows(packed[a:a + 23])
+    assert [p.name for p in tmp_path.iterdir()] == ["plate.tif"]
+    with Image.open(path) as im:
+        assert im.mode == "1" and im.size == (W, H) and round(im.info["dpi"][0]) == 1200
+        np.testing.assert_array_equal(~np.asarray(im, dtype=bool), ink)
+    with tifffile.TiffFile(path) as tf:
+        page = tf.pages[0]
+        assert page.bitspersample == 1 and page.compression == (8 if compression == "deflate" else 1)
+        assert len(page.dataoffsets) == -(-H // 16)
+        np.testing.assert_array_equal(~page.asarray().astype(bool), ink)
+
+
+def test_streamed_plate_tiff_errors_leave_nothing(tmp_path):
+    from halftone.tiffstrip import BilevelTiffWriter
+
+    rows = np.zeros((4, 2), np.uint8)
+    with pytest.raises(ValueError, match="3 of 8 rows"):
+        with BilevelTiffWriter(tmp_path / "a.tif", 16, 8, 600) as w:
+            w.write_rows(rows[:3])
+    with pytest.raises(ValueError, match="packed rows"):
+        with BilevelTiffWriter(tmp_path / "b.tif", 17, 8, 600) as w:
+            w.write_rows(rows)  # 17 pixels need 3 bytes a row
+    with pytest.raises(ValueError, match="12 rows for an image of 8"):
+        with BilevelTiffWriter(tmp_path / "c.tif", 16, 8, 600) as w:
+            w.write_rows(rows)
+            w.write_rows(rows)
+            w.write_rows(rows)
+    with pytest.raises(ValueError, match="compression"):
+        BilevelTiffWriter(tmp_path / "d.tif", 16, 8, 600, compression="group4")
+    assert list(tmp_path.iterdir()) == []

@@ -396,7 +396,7 @@ def test_fused_plates_equal_the_step_by_step_functions(tmp_path):
     assert rep2["parameters"]["screening_pass"] == "step by step"
 
 
-@pytest.mark.parametrize("compression", ["group4", "none"])
+@pytest.mark.parametrize("compression", ["group4", "packbits", "none"])
 def test_plate_compressions_read_back(tmp_path, compression):
     from colorproc import read_image
 

@@ -330,3 +330,16 @@ def test_linearize_equals_each_curve_bit_for_bit():
         assert got.dtype == dtype
         for i in range(4):
             np.testing.assert_array_equal(got[..., i], curves[i].correct(arr[..., i]))
+
+
+@pytest.mark.parametrize("angle", [0.0, 15.0, 45.0])
+def test_pixel_thresholds_are_the_smallest_inking_coverages(angle):
+    # Each pixel inks at its threshold and not at the float32 just below it (screened directly).
+    from halftone.screens import am_screen
+    from halftone.separation import pixel_thresholds
+
+    t = pixel_thresholds(1200, 150, angle, "round", size=96)
+    assert t.dtype == np.float32 and t.shape == (96, 96)
+    assert am_screen(t, 1200, 150, angle).all()
+    below = np.nextafter(t, np.float32(-np.inf))
+    assert not am_screen(below, 1200, 150, angle).any()

@@ -1,0 +1,225 @@
+"""A streaming writer of 1-bit plate TIFFs: packed rows in, compressed strips out as they come.
+
+Pillow and tifffile both want a whole plate in memory before they write it, and tifffile wants it
+unpacked (one byte per pixel: 139 MB for one plate of an A4 page at 1200 dpi). A screened plate is
+made band by band, already packed 8 pixels to a byte in the layout of a 1-bit TIFF row, so
+:class:`BilevelTiffWriter` takes those bands as they are made: each full strip is compressed (zlib,
+TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (zlib releases
+the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
+at the end, PhotometricInterpretation BlackIsZero with bit 1 = white paper and 0 = ink (the bits of
+:func:`halftone.fused.screen_and_simulate`), resolution in dots per inch. It is written to a
+temporary name beside ``path`` and renamed into place by :meth:`BilevelTiffWriter.close`; an error
+(or leaving the ``with`` block by an exception) removes it.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import struct
+import zlib
+from collections import deque
+from fractions import Fraction
+
+import numpy as np
+
+__all__ = ["BilevelTiffWriter", "DEFLATE_LEVEL"]
+
+#: zlib level of the plates: on rotated AM screens level 2 is 4.4x faster than zlib's default 6
+#: for 25 % more bytes (the cyan plate of an A4 photo page at 1200 dpi, 16.6 MB packed: 0.23 s and
+#: 5.4 MB against 1.02 s and 4.3 MB; Group 4 makes 3.5 MB in 14 s through libtiff). The four
+#: plates stay smaller than Ghostscript's Group 4 plates of the same page.
+DEFLATE_LEVEL = 2
+
+_SHORT, _LONG, _RATIONAL, _ASCII = 3, 4, 5, 2
+_SOFTWARE = b"printkit halftone\x00"
+
+
+def _rational(v: float) -> tuple[int, int]:
+    f = Fraction(float(v)).limit_denominator(1 << 16)
+    if f.numerator >= 1 << 32 or f.numerator <= 0:
+        raise ValueError(f"BilevelTiffWriter: resolution {v!r} cannot be stored")
+    return f.numerator, f.denominator
+
+
+class BilevelTiffWriter:
+    """Write a ``width x height`` 1-bit TIFF from packed rows (``(rows, ceil(width / 8))`` uint8,
+    most significant bit first, bit 1 = paper), band by band, top to bottom.
+
+    ``compression``: ``"deflate"`` (level ``level``) or ``"none"``; ``rows_per_strip``: rows per
+    TIFF strip (bands need not align with strips); ``pool``: an executor to compress strips on
+    (default: compress in the calling thread). Use as a context manager or call :meth:`close`."""
+
+    def __init__(self, path, width: int, height: int, dpi: float, *, compression: str = "deflate",
+                 level: int = DEFLATE_LEVEL, rows_per_strip: int = 256, pool=None):
+        if compression not in ("deflate", "none"):
+            raise ValueError(f"BilevelTiffWriter: compression must be 'deflate' or 'none', got {compression!r}")
+        width, height, rows_per_strip = int(width), int(height), int(rows_per_strip)
+        if not (0 < width < 1 << 32 and 0 < height < 1 << 32 and rows_per_strip > 0):
+            raise ValueError(f"BilevelTiffWriter: bad size {width} x {height} (rows per strip {rows_per_strip})")
+        if not 1 <= int(level) <= 9:
+            raise ValueError(f"BilevelTiffWriter: level must be 1 to 9, got {level!r}")
+        self.path = os.fspath(path)
+        self.width, self.height, self.rows_per_strip = width, height, min(rows_per_strip, height)
+        self.row_bytes = (width + 7) // 8
+        self.compression, self.level, self.pool = compression, int(level), pool
+        self._res = _rational(dpi)
+        self._rows = 0
+        self._buffer: list[np.ndarray] = []
+        self._buffered = 0
+        self._pending: deque = deque()
+        self._offsets: list[int] = []
+        self._counts: list[int] = []
+        directory = os.path.dirname(os.path.abspath(self.path))
+        self._tmp = os.path.join(directory, f".{os.path.basename(self.path)[:180]}.{secrets.token_hex(4)}.tmp")
+        self._fh = open(self._tmp, "xb")
+        self._fh.write(b"II*\x00\x00\x00\x00\x00")  # the IFD offset is patched in by close()
+
+    # -- rows in -------------------------------------------------------------------------------
+    def write_rows(self, rows) -> None:
+        """Append packed rows (``(r, ceil(width / 8))`` uint8)."""
+        rows = np.asarray(rows)
+        if rows.ndim != 2 or rows.shape[1] != self.row_bytes or rows.dtype != np.uint8:
+            raise ValueError(f"BilevelTiffWriter: expected ({'r'}, {self.row_bytes}) uint8 packed rows, "
+                             f"got {rows.shape} {rows.dtype}")
+        if self._rows + rows.shape[0] > self.height:
+            raise ValueError(f"BilevelTiffWriter: {self._rows + rows.shape[0]} rows for an image of {self.height}")
+        self._rows += rows.shape[0]
+        a = 0
+        while a < rows.shape[0]:
+            take = min(self.rows_per_strip - self._buffered, rows.shape[0] - a)
+            self._buffer.append(rows[a:a + take])
+            self._buffered += take
+            a += take
+            if self._buffered == self.rows_per_strip or self._rows == self.height and a == rows.shape[0]:
+                self._emit()
+
+    def _emit(self) -> None:
+        parts, self._buffer, self._buffered = self._buffer, [], 0
+        data = parts[0].tobytes() if len(parts) == 1 else b"".join(p.tobytes() for p in parts)
+        if self.compression == "deflate":
+            job = (self.pool.submit(zlib.compress, data, self.level) if self.pool is not None
+                   else _Done(zlib.compress(data, self.level)))
+        else:
+            job = _Done(data)
+        self._pending.append(job)
+        while self._pending and (self._pending[0].done() or len(self._pending) > 8):
+            self._write(self._pending.popleft().result())
+
+    def _write(self, blob: bytes) -> None:
+        self._offsets.append(self._fh.tell())
+        self._counts.append(len(blob))
+        self._fh.write(blob)
+
+    # -- file out ------------------------------------------------------------------------------
+    def close(self) -> str:
+        """Finish the file (all ``height`` rows must have been written) and move it into place."""
+        if self._fh is None:
+            return self.path
+        try:
+            if self._rows != self.height:
+                raise ValueError(f"BilevelTiffWriter: {self._rows} of {self.height} rows were written")
+            while self._pending:
+                self._write(self._pending.popleft().result())
+            self._finish()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            self._fh = None
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        return self.path
+
+    def abort(self) -> None:
+        """Drop the unfinished file."""
+        for job in self._pending:
+            job.cancel()
+        self._pending.clear()
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+        try:
+            os.unlink(self._tmp)
+        except OSError:
+            pass
+
+    def _finish(self) -> None:
+        fh = self._fh
+        end = fh.tell()
+        if end + 64 + 8 * len(self._offsets) >= 1 << 32:
+            raise ValueError("BilevelTiffWriter: the plate exceeds the 4 GiB of a classic TIFF; "
+                             "use compression='deflate'")
+        if end & 1:
+            fh.write(b"\x00")
+        n = len(self._offsets)
+        extra = bytearray()
+        base = fh.tell()
+
+        def place(blob: bytes) -> int:
+            off = base + len(extra)
+            extra.extend(blob)
+            if len(extra) & 1:
+                extra.extend(b"\x00")
+            return off
+
+        res_off = place(struct.pack("<II", *self._res))
+        soft_off = place(_SOFTWARE)
+        offs = place(struct.pack(f"<{n}I", *self._offsets)) if n > 1 else self._offsets[0]
+        cnts = place(struct.pack(f"<{n}I", *self._counts)) if n > 1 else self._counts[0]
+        entries = [
+            (254, _LONG, 1, 0),
+            (256, _LONG, 1, self.width),
+            (257, _LONG, 1, self.height),
+            (258, _SHORT, 1, 1),
+            (259, _SHORT, 1, 8 if self.compression == "deflate" else 1),
+            (262, _SHORT, 1, 1),  # BlackIsZero: bit 1 = white paper
+            (273, _LONG, n, offs),
+            (277, _SHORT, 1, 1),
+            (278, _LONG, 1, self.rows_per_strip),
+            (279, _LONG, n, cnts),
+            (282, _RATIONAL, 1, res_off),
+            (283, _RATIONAL, 1, res_off),
+            (284, _SHORT, 1, 1),
+            (296, _SHORT, 1, 2),  # inches
+            (305, _ASCII, len(_SOFTWARE), soft_off),
+        ]
+        fh.write(bytes(extra))
+        ifd = fh.tell()
+        out = bytearray(struct.pack("<H", len(entries)))
+        for tag, typ, count, value in entries:
+            if typ == _SHORT and count == 1:
+                out += struct.pack("<HHIHH", tag, typ, count, value, 0)
+            else:
+                out += struct.pack("<HHII", tag, typ, count, value)
+        out += struct.pack("<I", 0)
+        fh.write(bytes(out))
+        fh.seek(4)
+        fh.write(struct.pack("<I", ifd))
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
+
+
+class _Done:
+    """A finished job with the executor future's interface."""
+
+    def __init__(self, value):
+        self._value = value
+
+    def done(self):
+        return True
+
+    def result(self):
+        return self._value
+
+    def cancel(self):
+        return False
