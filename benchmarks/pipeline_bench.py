@@ -128,7 +128,8 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
         d = work / f"ours{repeat - 1}"
         result["rows"].append({"name": "printkit print_preview", "role": "ours", "seconds": dt, "peak_rss_mib": rss,
                                "steps_s": report.get("time_s"), "output_mib": sum(
-                                   p.stat().st_size for p in d.iterdir() if p.suffix == ".tif") / 2**20,
+                                   p.stat().st_size for p in d.iterdir() if p.name.startswith("plate-")) / 2**20,
+                               "all_outputs_mib": sum(p.stat().st_size for p in d.iterdir()) / 2**20,
                                "colour_error": report.get("color_error")})
         if log:
             log.write(f"  ours: {dt:.2f} s, {rss:.0f} MiB\n")

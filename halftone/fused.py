@@ -25,9 +25,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from colorproc._kernels import SRGB_ENCODE_T
+from colorproc.cie import LINEAR_RGB_FROM_XYZ
+
 from .screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
                       _table_layout, _u64)
-from .simulate import PRIMARIES_XYZ, Simulation, _check_n, _finish
+from .separation import _interp_one
+from .simulate import PRIMARIES_XYZ, Simulation, _check_n
 
 __all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "delta_e_2000", "PLATE_COMPRESSIONS"]
 
@@ -35,6 +39,14 @@ __all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "wri
 #: ``deflate`` (Adobe Deflate: on rotated AM screens about 4x smaller and 20x faster to write than
 #: Group 4 here), ``group4`` (CCITT T.6), ``packbits``, ``none``.
 PLATE_COMPRESSIONS = {"deflate": "tiff_deflate", "group4": "group4", "packbits": "packbits", "none": None}
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _table_value(r, N):  # pragma: no cover - compiled
+    """``(r + 1/2) / N`` as the table computes it (a power-of-two N divides exactly by multiplying)."""
+    if N & (N - 1) == 0:
+        return (r + 0.5) * (1.0 / N)
+    return (r + 0.5) / N
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -46,19 +58,34 @@ def _level(v, N):  # pragma: no cover - compiled
         L = 0
     elif L > N:
         L = N
-    while L > 0 and (L - 1 + 0.5) / N >= v:
+    while L > 0 and _table_value(L - 1, N) >= v:
         L -= 1
-    while L < N and (L + 0.5) / N < v:
+    while L < N and _table_value(L, N) < v:
         L += 1
     return L
 
 
+_ENC_T32 = np.float32(SRGB_ENCODE_T)
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _encode32(v):  # pragma: no cover - compiled
+    """The sRGB encoding of a float32 linear value, in float32 arithmetic."""
+    if v <= _ENC_T32:
+        return v * np.float32(12.92)
+    return np.float32(1.055) * v ** np.float32(1.0 / 2.4) - np.float32(0.055)
+
+
 @njit(cache=True, nogil=True, parallel=True)
-def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, packed, acc, ink):  # pragma: no cover - compiled
+def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
+              packed, srgb, xyz, ink):  # pragma: no cover - compiled
     """One contone row per task: its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
-    XYZ^(1/n) summed per contone pixel. Each contone pixel's coverage becomes its level on each
-    plate's threshold table once (:func:`_level`); a device pixel is inked where that level exceeds
-    the rank of its table cell, found in the fixed-point geometry of
+    XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
+
+    Each contone pixel's coverage is tone-corrected (``curved``: np.interp on the knots, as
+    :func:`halftone.separation.linearize` does it, rounded to float32 as the pipeline screens it)
+    and becomes its level on each plate's threshold table once (:func:`_level`); a device pixel is
+    inked where that level exceeds the rank of its table cell, found in the fixed-point geometry of
     :func:`halftone.screens._fixed_geometry` (one integer step per pixel): the bits of
     :func:`halftone.screens.am_screen` exactly."""
     H, W = cov.shape[0], cov.shape[1]
@@ -67,17 +94,22 @@ def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, packed, acc, ink):  # prag
     N0, N1, N2, N3 = tn[0] * tn[0], tn[1] * tn[1], tn[2] * tn[2], tn[3] * tn[3]
     n0, n1, n2, n3 = np.uint64(tn[0]), np.uint64(tn[1]), np.uint64(tn[2]), np.uint64(tn[3])
     R0, R1, R2, R3 = ranks[0], ranks[1], ranks[2], ranks[3]
+    inv_area = 1.0 / (f * f)
     for r in prange(H):
         lev = np.empty((W, 4), np.int32)
+        acc = np.zeros((W, 3))
         i0 = i1 = i2 = i3 = 0
         for c in range(W):
-            lev[c, 0] = _level(cov[r, c, 0], N0)
-            lev[c, 1] = _level(cov[r, c, 1], N1)
-            lev[c, 2] = _level(cov[r, c, 2], N2)
-            lev[c, 3] = _level(cov[r, c, 3], N3)
-            acc[r, c, 0] = 0.0
-            acc[r, c, 1] = 0.0
-            acc[r, c, 2] = 0.0
+            v0, v1, v2, v3 = cov[r, c, 0], cov[r, c, 1], cov[r, c, 2], cov[r, c, 3]
+            if curved:
+                v0 = np.float32(_interp_one(np.float64(v0), xp, fp, sl, kn[0], seg, 0))
+                v1 = np.float32(_interp_one(np.float64(v1), xp, fp, sl, kn[1], seg, 1))
+                v2 = np.float32(_interp_one(np.float64(v2), xp, fp, sl, kn[2], seg, 2))
+                v3 = np.float32(_interp_one(np.float64(v3), xp, fp, sl, kn[3], seg, 3))
+            lev[c, 0] = _level(v0, N0)
+            lev[c, 1] = _level(v1, N1)
+            lev[c, 2] = _level(v2, N2)
+            lev[c, 3] = _level(v3, N3)
         for dy in range(f):
             yd = r * f + dy
             y2 = row0 + np.uint64(2 * yd)
@@ -125,9 +157,9 @@ def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, packed, acc, ink):  # prag
                     a0 += lut[idx, 0]
                     a1 += lut[idx, 1]
                     a2 += lut[idx, 2]
-                acc[r, c, 0] += a0
-                acc[r, c, 1] += a1
-                acc[r, c, 2] += a2
+                acc[c, 0] += a0
+                acc[c, 1] += a1
+                acc[c, 2] += a2
             rem = Wd & 7
             if rem:
                 q = nb - 1
@@ -139,6 +171,19 @@ def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, packed, acc, ink):  # prag
         ink[r, 1] = i1
         ink[r, 2] = i2
         ink[r, 3] = i3
+        # the mean of XYZ^(1/n) over the contone pixel's device pixels, to the power n (Yule-Nielsen);
+        # the powers in float32 (the outputs' precision: powf is several times cheaper than pow)
+        yn32 = np.float32(yn)
+        for c in range(W):
+            X = np.float32(max(acc[c, 0] * inv_area, 0.0)) ** yn32
+            Y = np.float32(max(acc[c, 1] * inv_area, 0.0)) ** yn32
+            Z = np.float32(max(acc[c, 2] * inv_area, 0.0)) ** yn32
+            xyz[r, c, 0] = X
+            xyz[r, c, 1] = Y
+            xyz[r, c, 2] = Z
+            for ch in range(3):
+                lin = m_rgb[ch, 0] * np.float64(X) + m_rgb[ch, 1] * np.float64(Y) + m_rgb[ch, 2] * np.float64(Z)
+                srgb[r, c, ch] = _encode32(np.float32(min(max(lin, 0.0), 1.0)))
 
 
 def _check_cmyk(arr, who):
@@ -178,23 +223,28 @@ class _Fused:
         self.lut = np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / self.n))
         self.f = f
 
-    def run(self, arr, row0, who, check=True):
-        """``(packed, xyz, ink)`` of a band: packed plates, the simulated XYZ (float64) and the inked
-        device pixels per contone row and plate (``check=False``: the band is known to be valid)."""
+    def run(self, arr, row0, who, check=True, curves=None, packed=None):
+        """``(packed, srgb, xyz, ink)`` of a band: packed plates, the simulated print (float32) and
+        the inked device pixels per contone row and plate (``check=False``: the band is known to be
+        valid; ``curves``: :func:`halftone.separation.curve_tables` of the tone corrections)."""
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
             _check_cmyk(arr, who)
         H, W = arr.shape[:2]
         f = self.f
-        packed = np.empty((4, H * f, (W * f + 7) // 8), dtype=np.uint8)
-        acc = np.empty((H, W, 3), dtype=np.float64)
+        shape = (4, H * f, (W * f + 7) // 8)
+        if packed is None or packed.shape != shape:
+            packed = np.empty(shape, dtype=np.uint8)
+        srgb = np.empty((H, W, 3), dtype=np.float32)
+        xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
+        xp, fp, sl, kn, seg = curves if curves is not None else _NO_CURVES
         _am_fused(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, _u64(2 * int(row0) + 1),
-                  packed, acc, ink)
-        acc /= float(f * f)
-        np.maximum(acc, 0.0, out=acc)
-        acc **= self.n
-        return packed, acc, ink
+                  curves is not None, xp, fp, sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink)
+        return packed, srgb, xyz, ink
+
+
+_NO_CURVES = (np.zeros((4, 1)), np.zeros((4, 1)), np.zeros((4, 1)), np.ones(4, np.int64), np.zeros((4, 2), np.int64))
 
 
 def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, yn_n: float = 1.7,
@@ -204,8 +254,9 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
     page). Returns ``(packed, simulation)``: ``packed`` (4, H f, ceil(W f / 8)) uint8 plates C, M, Y,
     K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.simulate.Simulation`."""
     job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate")
-    packed, acc, _ = job.run(cmyk, row0, "screen_and_simulate")
-    return packed, _finish_rows(acc)
+    packed, srgb, xyz, _ = job.run(cmyk, row0, "screen_and_simulate")
+    lin = (xyz.astype(np.float64) @ LINEAR_RGB_FROM_XYZ.T).astype(np.float32)
+    return packed, Simulation(lin, srgb, xyz)
 
 
 def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
@@ -217,7 +268,8 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
     :class:`halftone.separation.ToneCurve`, applied by :func:`halftone.separation.linearize`),
     screened and simulated; its packed rows go to ``sinks`` (four callables, C, M, Y, K, each given
     the band's ``(rows, ceil(W f / 8))`` packed rows in page order, e.g.
-    :meth:`halftone.tiffstrip.BilevelTiffWriter.write_rows`) and are then dropped. ``keep_rows``:
+    :meth:`halftone.tiffstrip.BilevelTiffWriter.write_rows`; the array is reused for the next
+    band, so a sink that keeps rows must copy them). ``keep_rows``:
     an optional device-row range ``(y0, y1)`` whose packed rows are kept and returned (a loupe).
     ``band_rows``: contone rows per band (default: about 256 device rows). ``progress``: optional
     callable given the number of contone rows done after each band.
@@ -246,15 +298,17 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
         if not 0 <= y0 <= y1 <= H * f:
             raise ValueError(f"{who}: keep_rows {keep_rows!r} outside the page's {H * f} device rows")
         kept = np.empty((4, y1 - y0, (W * f + 7) // 8), np.uint8)
+    tables = None
     if curves is not None:
-        from .separation import linearize
+        from .separation import curve_tables
+
+        tables = curve_tables(curves)
     for a in range(0, H, band_rows):
         b = min(H, a + band_rows)
-        band = arr[a:b]
-        if curves is not None:  # monotone maps of [0, 1] onto itself: the band stays valid
-            band = linearize(band, curves).astype(np.float32, copy=False)
-        packed, acc, band_ink = job.run(band, a * f, who, check=False)
-        _, srgb[a:b], xyz[a:b] = _finish(acc)
+        # the tone curves are applied inside the pass (monotone maps of [0, 1]: the band stays valid);
+        # one plate buffer serves every band (the sinks copy what they keep)
+        packed, srgb[a:b], xyz[a:b], band_ink = job.run(arr[a:b], a * f, who, check=False, curves=tables,
+                                                        packed=packed if a else None)
         ink += band_ink.sum(axis=0)
         if kept is not None:
             lo, hi = max(y0, a * f), min(y1, b * f)
@@ -266,18 +320,6 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
         if progress is not None:
             progress(b)
     return Simulation(None, srgb, xyz), ink, kept
-
-
-def _finish_rows(xyz, rows: int = 256) -> Simulation:
-    """:func:`halftone.simulate._finish` in bands of rows (the same numbers, a fraction of the memory)."""
-    H, W = xyz.shape[:2]
-    lin = np.empty((H, W, 3), np.float32)
-    srgb = np.empty((H, W, 3), np.float32)
-    out_xyz = np.empty((H, W, 3), np.float32)
-    for a in range(0, H, rows):
-        part = _finish(xyz[a:a + rows])
-        lin[a:a + rows], srgb[a:a + rows], out_xyz[a:a + rows] = part
-    return Simulation(lin, srgb, out_xyz)
 
 
 def unpack_plates(packed, width: int, rows=slice(None), cols=slice(None)) -> np.ndarray:

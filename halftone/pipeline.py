@@ -43,6 +43,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit, prange
 
 import colorproc
 from colorproc.errors import ImageFileError, ImageValueError
@@ -280,6 +281,42 @@ def _ink_fraction(packed_plate, width: int) -> float:
     return 1.0 - white / float(rows * width)
 
 
+def _ink_stats(cmyk):
+    """(mean coverage per plate, max and mean total C+M+Y+K) of a separation, in one parallel pass."""
+    flat = np.ascontiguousarray(cmyk).reshape(-1, 4)
+    if flat.shape[0] == 0:
+        return np.zeros(4), 0.0, 0.0
+    sums, tmax = _ink_kernel(flat)
+    n = float(flat.shape[0])
+    return sums[:4] / n, float(tmax), float(sums[4] / n)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _ink_kernel(flat):  # pragma: no cover - compiled
+    chunks = 64
+    n = flat.shape[0]
+    part = np.zeros((chunks, 5))
+    pmax = np.zeros(chunks)
+    for ch in prange(chunks):
+        a = n * ch // chunks
+        b = n * (ch + 1) // chunks
+        s0 = s1 = s2 = s3 = st = 0.0
+        mx = 0.0
+        for i in range(a, b):
+            c0, c1, c2, c3 = np.float64(flat[i, 0]), np.float64(flat[i, 1]), np.float64(flat[i, 2]), np.float64(flat[i, 3])
+            t = c0 + c1 + c2 + c3
+            s0 += c0
+            s1 += c1
+            s2 += c2
+            s3 += c3
+            st += t
+            if t > mx:
+                mx = t
+        part[ch, 0], part[ch, 1], part[ch, 2], part[ch, 3], part[ch, 4] = s0, s1, s2, s3, st
+        pmax[ch] = mx
+    return part.sum(axis=0), pmax.max()
+
+
 def _stats(de):
     return {"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
 
@@ -425,7 +462,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                 sinks = [w.write_rows for w in writers]
             else:
                 bands = [[] for _ in PLATE_NAMES]
-                sinks = [b.append for b in bands]
+                sinks = [lambda rows, b=b: b.append(rows.copy()) for b in bands]  # the pass reuses its rows
             sim, inked, kept = screen_simulate_bands(cmyk, dpi, ppi, lpi, angles, spot, yn_n=yn_n, curves=curves,
                                                      sinks=sinks, keep_rows=(y0, y0 + s))
             for w in writers:
@@ -493,7 +530,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         de_contone = delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone) if rel else xyz_contone))
         times["compare"] = time.perf_counter() - t
 
-        total = cmyk.sum(axis=-1, dtype=np.float64)
+        mean_ink, max_total, mean_total = _ink_stats(cmyk)
         report = {
             "input": str(image) if isinstance(image, (str, os.PathLike)) else ("<scene>" if scene else "<array>"),
             "sizes": {"image": list(original.shape[:2]), "device": [Hd, Wd], "preview": list(preview.shape[:2]),
@@ -518,9 +555,9 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                                 "mean_ink": "mean contone coverage of the separation (ink_cov)",
                                 "max_total, mean_total": "total C+M+Y+K of the separation per pixel"},
                 "area_touched": area,
-                "mean_ink": {n: float(cmyk[..., i].mean(dtype=np.float64)) for i, n in enumerate(PLATE_NAMES)},
-                "max_total": float(total.max()),
-                "mean_total": float(total.mean()),
+                "mean_ink": {n: float(mean_ink[i]) for i, n in enumerate(PLATE_NAMES)},
+                "max_total": max_total,
+                "mean_total": mean_total,
                 "limit_report": {key: ink[key] for key in ("ink_limit", "pixels", "pixels_over_limit",
                                                            "max_total_after") if key in ink},
             },

@@ -35,20 +35,24 @@ RAYTRACE_LIGHT_SAMPLES = 2
 
 def is_scene_input(spec) -> bool:
     """True for a :class:`render3d.Scene`, a ``.json``/``.obj`` path, ``demo`` or a bundled scene name
-    that is not an existing file."""
-    import render3d
+    that is not an existing file. The renderer is imported only when the answer needs it (a photo
+    path never pays for it)."""
+    import sys
 
-    if isinstance(spec, render3d.Scene):
-        return True
     if not isinstance(spec, (str, os.PathLike)):
-        return False
+        r3d = sys.modules.get("render3d")  # a Scene exists only once render3d is imported
+        return r3d is not None and isinstance(spec, r3d.Scene)
     text = os.fspath(spec)
     if Path(text).suffix.lower() in SCENE_SUFFIXES:
         return True
     if Path(text).exists():
         return False
     key = text.strip().lower().replace("_", "-")
-    return key == "demo" or key in render3d.scenes.names()
+    if key == "demo":
+        return True
+    import render3d
+
+    return key in render3d.scenes.names()
 
 
 def _size(scene, size, print_width_mm, ppi):

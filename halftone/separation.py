@@ -903,57 +903,55 @@ def tone_curves(dpi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", steps: i
 _BUCKETS = 4096
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _interp_planes(arr, xp, fp, n, seg, out):  # pragma: no cover - compiled
-    """np.interp per plate (same formula and the same exact-knot rule), planes interleaved, in parallel.
+@njit(cache=True, nogil=True, inline="always")
+def _interp_one(x, xp, fp, sl, m, seg, k):  # pragma: no cover - compiled
+    """np.interp of ``x`` on plate ``k``'s knots (same formula, same exact-knot rule).
     ``seg[k, g]``: the last knot of plate k at or below ``g / G`` (-1 if none), so that a value in
     bucket ``g`` lies between knots ``seg[k, g]`` and ``seg[k, g + 1] + 1``: the binary search
-    starts from that bracket and finds the same knot as over the whole plate."""
-    rows = arr.shape[0]
+    starts from that bracket and finds the same knot as over the whole plate. ``sl``: the segments'
+    slopes, divided as np.interp divides them."""
+    if not x >= xp[k, 0]:
+        return fp[k, 0] if x == x else x
+    if x >= xp[k, m - 1]:
+        return fp[k, m - 1]
     G = seg.shape[1] - 1
+    g = int(x * G)
+    if g < 0:
+        g = 0
+    elif g > G - 1:
+        g = G - 1
+    lo = seg[k, g]
+    if lo < 0:
+        lo = 0
+    hi = seg[k, g + 1] + 1
+    if hi > m - 1:
+        hi = m - 1
+    if not (xp[k, lo] <= x and x < xp[k, hi]):  # outside the bracket (cannot happen): search all
+        lo, hi = 0, m - 1
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if xp[k, mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    if x == xp[k, lo]:
+        return fp[k, lo]
+    return sl[k, lo] * (x - xp[k, lo]) + fp[k, lo]
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _interp_planes(arr, xp, fp, sl, n, seg, out):  # pragma: no cover - compiled
+    """np.interp per plate (:func:`_interp_one`), planes interleaved, in parallel."""
+    rows = arr.shape[0]
     for r in prange(rows):
         for k in range(4):
-            m = n[k]
-            x = np.float64(arr[r, k])
-            if not x >= xp[k, 0]:
-                res = fp[k, 0] if x == x else x
-            elif x >= xp[k, m - 1]:
-                res = fp[k, m - 1]
-            else:
-                g = int(x * G)
-                if g < 0:
-                    g = 0
-                elif g > G - 1:
-                    g = G - 1
-                lo = seg[k, g]
-                if lo < 0:
-                    lo = 0
-                hi = seg[k, g + 1] + 1
-                if hi > m - 1:
-                    hi = m - 1
-                if not (xp[k, lo] <= x and x < xp[k, hi]):  # outside the bracket (cannot happen): all
-                    lo, hi = 0, m - 1
-                while hi - lo > 1:
-                    mid = (lo + hi) >> 1
-                    if xp[k, mid] <= x:
-                        lo = mid
-                    else:
-                        hi = mid
-                if x == xp[k, lo]:
-                    res = fp[k, lo]
-                else:
-                    slope = (fp[k, lo + 1] - fp[k, lo]) / (xp[k, lo + 1] - xp[k, lo])
-                    res = slope * (x - xp[k, lo]) + fp[k, lo]
-            out[r, k] = res
+            out[r, k] = _interp_one(np.float64(arr[r, k]), xp, fp, sl, n[k], seg, k)
 
 
-def linearize(cmyk, curves) -> np.ndarray:
-    """Apply the four plates' corrections to contone ``cmyk`` (..., 4) before screening (each plate
-    as :meth:`ToneCurve.correct` computes it, in one parallel pass)."""
-    arr = np.asarray(cmyk)
-    dtype = arr.dtype if arr.dtype.kind == "f" else np.float64
-    if arr.shape[-1:] != (4,):
-        raise ValueError(f"linearize: expected (..., 4) coverages, got shape {arr.shape}")
+def curve_tables(curves):
+    """The knots of four :class:`ToneCurve` corrections as arrays for the compiled lookups:
+    ``(xp, fp, sl, n, seg)`` (knot levels, corrected coverages, segment slopes, knots per plate,
+    bucket index)."""
     knots = [curves[i]._knots for i in range(4)]
     m = max(len(c) for c, _ in knots)
     xp = np.full((4, m), np.inf)
@@ -965,7 +963,23 @@ def linearize(cmyk, curves) -> np.ndarray:
         fp[i, :len(lv)] = centres
     grid = np.arange(_BUCKETS + 1) / _BUCKETS
     seg = np.stack([np.searchsorted(xp[i, :n[i]], grid, side="right") - 1 for i in range(4)]).astype(np.int64)
+    sl = np.zeros((4, m))
+    for i in range(4):
+        k = n[i]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            sl[i, :k - 1] = (fp[i, 1:k] - fp[i, :k - 1]) / (xp[i, 1:k] - xp[i, :k - 1])
+    return xp, fp, sl, n, seg
+
+
+def linearize(cmyk, curves) -> np.ndarray:
+    """Apply the four plates' corrections to contone ``cmyk`` (..., 4) before screening (each plate
+    as :meth:`ToneCurve.correct` computes it, in one parallel pass)."""
+    arr = np.asarray(cmyk)
+    dtype = arr.dtype if arr.dtype.kind == "f" else np.float64
+    if arr.shape[-1:] != (4,):
+        raise ValueError(f"linearize: expected (..., 4) coverages, got shape {arr.shape}")
+    xp, fp, sl, n, seg = curve_tables(curves)
     flat = np.ascontiguousarray(arr.reshape(-1, 4))
     out = np.empty(flat.shape, dtype=dtype)
-    _interp_planes(flat, xp, fp, n, seg, out)
+    _interp_planes(flat, xp, fp, sl, n, seg, out)
     return out.reshape(arr.shape)

@@ -74,10 +74,12 @@ class BilevelTiffWriter:
         self._tmp = os.path.join(directory, f".{os.path.basename(self.path)[:180]}.{secrets.token_hex(4)}.tmp")
         self._fh = open(self._tmp, "xb")
         self._fh.write(b"II*\x00\x00\x00\x00\x00")  # the IFD offset is patched in by close()
+        self._end = 8  # bytes written so far (tell() on a buffered file costs a system call)
 
     # -- rows in -------------------------------------------------------------------------------
     def write_rows(self, rows) -> None:
-        """Append packed rows (``(r, ceil(width / 8))`` uint8)."""
+        """Append packed rows (``(r, ceil(width / 8))`` uint8). The caller may reuse ``rows`` once
+        this returns (rows of an unfinished strip are copied)."""
         rows = np.asarray(rows)
         if rows.ndim != 2 or rows.shape[1] != self.row_bytes or rows.dtype != np.uint8:
             raise ValueError(f"BilevelTiffWriter: expected ({'r'}, {self.row_bytes}) uint8 packed rows, "
@@ -88,11 +90,14 @@ class BilevelTiffWriter:
         a = 0
         while a < rows.shape[0]:
             take = min(self.rows_per_strip - self._buffered, rows.shape[0] - a)
-            self._buffer.append(rows[a:a + take])
+            part = rows[a:a + take]
             self._buffered += take
             a += take
             if self._buffered == self.rows_per_strip or self._rows == self.height and a == rows.shape[0]:
+                self._buffer.append(part)
                 self._emit()
+            else:  # the start of a strip that a later call completes: keep a copy
+                self._buffer.append(np.array(part))
 
     def _emit(self) -> None:
         parts, self._buffer, self._buffered = self._buffer, [], 0
@@ -107,9 +112,10 @@ class BilevelTiffWriter:
             self._write(self._pending.popleft().result())
 
     def _write(self, blob: bytes) -> None:
-        self._offsets.append(self._fh.tell())
+        self._offsets.append(self._end)
         self._counts.append(len(blob))
         self._fh.write(blob)
+        self._end += len(blob)
 
     # -- file out ------------------------------------------------------------------------------
     def close(self) -> str:
@@ -147,7 +153,7 @@ class BilevelTiffWriter:
 
     def _finish(self) -> None:
         fh = self._fh
-        end = fh.tell()
+        end = self._end
         if end + 64 + 8 * len(self._offsets) >= 1 << 32:
             raise ValueError("BilevelTiffWriter: the plate exceeds the 4 GiB of a classic TIFF; "
                              "use compression='deflate'")

@@ -95,7 +95,8 @@ def test_banded_pass_equals_the_whole_page(band_rows):
     whole, sim = screen_and_simulate(linearize(cmyk, curves).astype(np.float32), 1200, 300, 150)
     got = [[] for _ in range(4)]
     bsim, inked, kept = screen_simulate_bands(cmyk, 1200, 300, 150, curves=curves, band_rows=band_rows,
-                                              sinks=[g.append for g in got], keep_rows=(30, 70))
+                                              sinks=[lambda rows, g=g: g.append(rows.copy()) for g in got],
+                                              keep_rows=(30, 70))
     for k in range(4):
         np.testing.assert_array_equal(np.concatenate(got[k]), whole[k])
     np.testing.assert_array_equal(kept, whole[:, 30:70])

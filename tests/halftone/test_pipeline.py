@@ -494,3 +494,14 @@ def test_bad_screening(tmp_path, capsys):
     with pytest.raises(ValueError, match="screening"):
         print_preview(_image(), tmp_path / "x", screening="mezzotint")
     assert not (tmp_path / "x").exists()
+
+
+def test_ink_statistics_equal_numpy():
+    from halftone.pipeline import _ink_stats
+
+    cmyk = np.random.default_rng(4).uniform(0, 1, (37, 53, 4)).astype(np.float32)
+    means, tmax, tmean = _ink_stats(cmyk)
+    total = cmyk.astype(np.float64).sum(axis=-1)
+    np.testing.assert_allclose(means, cmyk.astype(np.float64).mean(axis=(0, 1)), rtol=1e-12)
+    assert tmax == total.max() and tmean == pytest.approx(total.mean(), rel=1e-12)
+    assert _ink_stats(np.zeros((0, 5, 4), np.float32))[1:] == (0.0, 0.0)
