@@ -31,7 +31,7 @@ from colorproc.cie import LINEAR_RGB_FROM_XYZ
 from .screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
                       _table_layout, _u64)
 from .separation import _interp_one
-from .simulate import PRIMARIES_XYZ, Simulation, _check_n
+from .simulate import Simulation, _check_n, check_primaries
 
 __all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "delta_e_2000", "PLATE_COMPRESSIONS"]
 
@@ -198,7 +198,7 @@ def _check_cmyk(arr, who):
 class _Fused:
     """The screens of one page prepared for :func:`_am_fused`: rank tables and fixed-point geometry."""
 
-    def __init__(self, dpi, ppi, lpi, angles, spot, yn_n, who):
+    def __init__(self, dpi, ppi, lpi, angles, spot, yn_n, who, primaries=None):
         p = _check_geometry(dpi, lpi, who)
         ratio = float(dpi) / float(ppi)
         f = int(round(ratio))
@@ -220,7 +220,7 @@ class _Fused:
             geometry[k] = _fixed_geometry(p, a, n, edges)[:3]
         self.A, self.B, self.SH = (np.ascontiguousarray(geometry[:, i]) for i in range(3))
         self.n = _check_n(yn_n)
-        self.lut = np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / self.n))
+        self.lut = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / self.n))
         self.f = f
 
     def run(self, arr, row0, who, check=True, curves=None, packed=None):
@@ -248,12 +248,13 @@ _NO_CURVES = (np.zeros((4, 1)), np.zeros((4, 1)), np.zeros((4, 1)), np.ones(4, n
 
 
 def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, yn_n: float = 1.7,
-                        row0: int = 0):
+                        row0: int = 0, primaries=None):
     """Screen ``cmyk`` ((H, W, 4) coverage in [0, 1] at ``ppi``; ``dpi / ppi`` an integer) and simulate
     its print at ``ppi`` in one pass. ``row0``: the global device row of the first row (bands of a
     page). Returns ``(packed, simulation)``: ``packed`` (4, H f, ceil(W f / 8)) uint8 plates C, M, Y,
-    K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.simulate.Simulation`."""
-    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate")
+    K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.simulate.Simulation`
+    (``primaries``: the printer's, as for :func:`halftone.simulate.simulate_print`)."""
+    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate", primaries)
     packed, srgb, xyz, _ = job.run(cmyk, row0, "screen_and_simulate")
     lin = (xyz.astype(np.float64) @ LINEAR_RGB_FROM_XYZ.T).astype(np.float32)
     return packed, Simulation(lin, srgb, xyz)
@@ -261,7 +262,7 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
 
 def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
                           yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, band_rows=None,
-                          progress=None):
+                          progress=None, primaries=None):
     """:func:`screen_and_simulate` over a whole page band by band, keeping no plate in memory.
 
     Each band of contone rows is tone-corrected (``curves``: four
@@ -272,7 +273,8 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
     band, so a sink that keeps rows must copy them). ``keep_rows``:
     an optional device-row range ``(y0, y1)`` whose packed rows are kept and returned (a loupe).
     ``band_rows``: contone rows per band (default: about 256 device rows). ``progress``: optional
-    callable given the number of contone rows done after each band.
+    callable given the number of contone rows done after each band. ``primaries``: the printer's
+    Neugebauer primaries (default the standard ones).
 
     Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.simulate.Simulation` of the
     page (its ``linear_rgb`` is None: not kept), inked device pixels per plate (4,) and the kept packed
@@ -281,7 +283,7 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
     who = "screen_simulate_bands"
     arr = np.asarray(cmyk)
     _check_cmyk(arr, who)
-    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, who)
+    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
     f = job.f
     H, W = arr.shape[:2]
     if band_rows is None:

@@ -52,7 +52,7 @@ from colorproc.io import read_image, write_image
 from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates, write_packed_plate
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
 from .separation import DEFAULT_GRID, INTENTS, linearize, media_relative_xyz, separate_model, tone_curves
-from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print
+from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print, xyz_d65_to_lab_d50
 from .tiffstrip import BilevelTiffWriter
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "load", "separate", "screen", "screen_plates",
@@ -259,9 +259,10 @@ def screening_info(dpi, lpi, angles=DEFAULT_ANGLES, spot="round") -> dict:
             "device_pixels_per_cell": p * p, "rotated_table_size": TABLE_SIZE, "plates": plates}
 
 
-def simulate(plates, dpi=600, ppi=None, yn_n: float = 1.7):
-    """The simulated print of ``plates`` seen at ``ppi`` (see :func:`halftone.simulate.simulate_print`)."""
-    return simulate_print(plates, dpi, yn_n=yn_n, view_ppi=ppi)
+def simulate(plates, dpi=600, ppi=None, yn_n: float = 1.7, *, primaries=None):
+    """The simulated print of ``plates`` seen at ``ppi`` (see :func:`halftone.simulate.simulate_print`;
+    ``primaries``: the printer's, e.g. :func:`halftone.icc.profile_primaries`)."""
+    return simulate_print(plates, dpi, yn_n=yn_n, view_ppi=ppi, primaries=primaries)
 
 
 def _lab(rgb=None, xyz=None):
@@ -348,7 +349,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                   angles=DEFAULT_ANGLES, spot="round", yn_n=1.7, equalize=None, loupe_size=128,
                   loupe_zoom=4, progress=None, separation="model", intent="relative",
                   linearize_tone=True, plate_compression="deflate", render_method="auto",
-                  print_width_mm=None, screening="am") -> dict:
+                  print_width_mm=None, screening="am", profile=None, black_point_compensation=False) -> dict:
     """Run the whole pipeline on ``image`` (path or array) and write its outputs into ``outdir``.
 
     The image is taken to be at ``ppi``: the preview has its size, the plates are ``dpi / ppi`` times
@@ -369,6 +370,13 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     diffusion) or any :func:`halftone.dither` method name applied to each plate (see
     :func:`screen_plates`). ``plate_compression``: ``"deflate"`` (default),
     ``"group4"``, ``"packbits"`` or ``"none"`` for the 1-bit plate TIFFs.
+
+    ``profile``: an ICC output profile (path or bytes) that replaces the printer model
+    (:mod:`halftone.icc`): the separation is LittleCMS's (``intent`` ``relative``, ``absolute`` or
+    ``perceptual``; ``black_point_compensation``), the simulation of the plates prints with the
+    profile's paper and solid inks (:func:`halftone.icc.profile_primaries`), and ``soft-proof.png``
+    (the profile's own prediction of the separation, absolute colorimetric) is written too, with its
+    colour error in the report. ``gcr`` is then the profile's (unused); ``ink_limit`` is enforced.
 
     ``image`` may also be a scene (:func:`halftone.scene_input.is_scene_input`: ``"demo"`` = the
     bundled ``still-life``, a bundled scene name, a JSON or OBJ scene file, a
@@ -392,7 +400,22 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     if equalize is not None and equalize not in ("yiq", "hsi", "lab"):
         raise ValueError(f"equalize: expected yiq, hsi or lab, got {equalize!r}")
     separation = _check_choice("separation", separation, SEPARATIONS)
-    intent = _check_choice("intent", intent, INTENTS)
+    primaries = None
+    if profile is None and black_point_compensation:
+        raise ValueError("black-point compensation applies to an ICC separation: give a profile")
+    if profile is not None:
+        from . import icc
+
+        if separation != "model":
+            raise ValueError(f"separation {separation!r} and an ICC profile exclude each other: the profile "
+                             "separates")
+
+        intent = _check_choice("intent", intent, tuple(icc.ICC_INTENTS))
+        icc_profile = icc.load_profile(profile)
+        primaries = icc.profile_primaries(icc_profile)
+        separation = "icc"
+    else:
+        intent = _check_choice("intent", intent, INTENTS)
     if plate_compression not in PLATE_COMPRESSIONS:
         raise ValueError(f"plate_compression: expected one of {', '.join(PLATE_COMPRESSIONS)}, "
                          f"got {plate_compression!r}")
@@ -424,7 +447,11 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
 
     say("separate")
     t = time.perf_counter()
-    cmyk, ink = separate(rgb, gcr=gcr, ink_limit=ink_limit, method=separation, intent=intent, yn_n=yn_n)
+    if profile is not None:
+        cmyk, ink = icc.separate_icc(rgb, icc_profile, intent=intent, ink_limit=ink_limit,
+                                     black_point_compensation=black_point_compensation)
+    else:
+        cmyk, ink = separate(rgb, gcr=gcr, ink_limit=ink_limit, method=separation, intent=intent, yn_n=yn_n)
     times["separate"] = time.perf_counter() - t
 
     screening = screening_method(screening)
@@ -436,7 +463,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         times["tone_curves"] = time.perf_counter() - t
 
     fused = screening == "am" and float(factor).is_integer()
-    final = [outdir / name for name in OUTPUT_FILES]
+    names = OUTPUT_FILES + (("soft-proof.png",) if profile is not None else ())
+    final = [outdir / name for name in names]
     _protected(final + [outdir], protect)
     stage = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
     umask = os.umask(0)
@@ -464,7 +492,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                 bands = [[] for _ in PLATE_NAMES]
                 sinks = [lambda rows, b=b: b.append(rows.copy()) for b in bands]  # the pass reuses its rows
             sim, inked, kept = screen_simulate_bands(cmyk, dpi, ppi, lpi, angles, spot, yn_n=yn_n, curves=curves,
-                                                     sinks=sinks, keep_rows=(y0, y0 + s))
+                                                     sinks=sinks, keep_rows=(y0, y0 + s), primaries=primaries)
             for w in writers:
                 w.close()
             if plate_compression not in STREAMED_COMPRESSIONS:
@@ -487,7 +515,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
             times["screen"] = time.perf_counter() - t
             say("simulate")
             t = time.perf_counter()
-            sim = simulate(plates, dpi, ppi, yn_n)
+            sim = simulate(plates, dpi, ppi, yn_n, primaries=primaries)
             Hd, Wd = plates.shape[:2]
             area = {n: float(plates[..., i].mean()) for i, n in enumerate(PLATE_NAMES)}
             s = min(int(loupe_size), Hd, Wd)
@@ -499,7 +527,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
             preview_cmp, original_cmp = preview[:h, :w], original[:h, :w]
         else:
             preview_cmp, original_cmp = preview, original
-        loupe = simulate_print(crop, dpi, yn_n=yn_n).srgb
+        loupe = simulate_print(crop, dpi, yn_n=yn_n, primaries=primaries).srgb
         loupe = np.repeat(np.repeat(loupe, int(loupe_zoom), axis=0), int(loupe_zoom), axis=1)
         times["loupe" if fused else "simulate"] = time.perf_counter() - t
         # the contone outputs are encoded on the pool while the colour error is measured
@@ -508,6 +536,10 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                   pool.submit(write_image, stage / "loupe.png", loupe, bit_depth=8),
                   pool.submit(write_image, stage / "separation.tif", cmyk, mode="cmyk", bit_depth=16,
                               dpi=float(ppi), compress_level=SEPARATION_LEVEL)]
+        if profile is not None:
+            proof = icc.soft_proof(cmyk, icc_profile, intent="absolute")
+            writes.append(pool.submit(write_image, stage / "soft-proof.png", proof, bit_depth=8, dpi=float(ppi),
+                                      compress_level=PNG_LEVEL))
         if not fused:
             for i, n in enumerate(PLATE_NAMES):
                 writes.append(pool.submit(
@@ -522,12 +554,18 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         lab_original = _lab(rgb=original_cmp[sub])
         de = delta_e_2000(lab_original, _lab(rgb=preview_cmp[sub]))
         xyz_cmp = sim.xyz[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]
-        de_rel = delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp)))
+        paper = None if primaries is None else primaries[0]
+        de_rel = delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp, paper)))
         # the separation alone (the model's contone colour, no screening): separation + gamut error
-        xyz_contone = contone_xyz(cmyk[sub], yn_n)
-        rel = separation == "model" and intent == "relative"
+        xyz_contone = contone_xyz(cmyk[sub], yn_n, primaries)
+        rel = separation in ("model", "icc") and intent == "relative"
         lab_separated = lab_original if rgb is original and original_cmp is original else _lab(rgb=rgb[sub])
-        de_contone = delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone) if rel else xyz_contone))
+        de_contone = delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper) if rel
+                                                      else xyz_contone))
+        de_proof = None
+        if profile is not None:  # LittleCMS's own prediction of the separation (absolute, as the preview)
+            de_proof = delta_e_2000(_lab(rgb=original_cmp[sub]), _lab(rgb=proof[:preview_cmp.shape[0],
+                                                                                 :preview_cmp.shape[1]][sub]))
         times["compare"] = time.perf_counter() - t
 
         mean_ink, max_total, mean_total = _ink_stats(cmyk)
@@ -543,9 +581,17 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                            "screening_pass": "fused (halftone.fused)" if fused else "step by step",
                            "plate_compression": plate_compression,
                            "upsampling": "nearest",
-                           "separation": separation, "intent": intent if separation == "model" else None,
+                           "separation": separation, "intent": intent if separation in ("model", "icc") else None,
                            "tone_linearisation": bool(linearize_tone),
-                           "printer_model": "Neugebauer + Yule-Nielsen, " + PRIMARY_SOURCE},
+                           "printer_model": "Neugebauer + Yule-Nielsen, " + (
+                               PRIMARY_SOURCE if profile is None else
+                               "primaries from the ICC profile (absolute colorimetric, 8-bit Lab through "
+                               "LittleCMS)")},
+            "profile": None if profile is None else {
+                **icc.profile_info(icc_profile), "black_point_compensation": bool(black_point_compensation),
+                "primaries_lab_d50": {n: [round(float(v), 2) for v in lab] for n, lab in zip(
+                    ("paper", "C", "M", "Y", "K", "CM", "CY", "MY", "CMY"),
+                    xyz_d65_to_lab_d50(primaries[[0, 8, 4, 2, 1, 12, 10, 6, 14]]))}},
             "separation": ink,
             "screening": screening_info(dpi, lpi, angles, spot) if screening == "am" else {"method": screening},
             "tone_curves": None if curves is None else {c.plate: c.as_dict() for c in curves},
@@ -572,8 +618,11 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                           "colour of its separation (no screening), media-relative for the relative intent: "
                           "the separation and gamut-mapping error without the halftone's texture",
                 **_stats(de_contone)},
+            "color_error_soft_proof": None if de_proof is None else {
+                "metric": "CIEDE2000, original vs the ICC profile's own rendering of the separation "
+                          "(soft-proof.png: LittleCMS, absolute colorimetric, no screening)", **_stats(de_proof)},
             "render": render_info,
-            "files": list(OUTPUT_FILES),
+            "files": list(names),
             "time_s": times,
         }
 
@@ -590,7 +639,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
             os.rename(stage, outdir)
         else:
             _protected(final, protect)
-            for name in OUTPUT_FILES:
+            for name in names:
                 os.replace(stage / name, outdir / name)
             os.rmdir(stage)
     except BaseException:

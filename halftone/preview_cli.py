@@ -21,6 +21,9 @@ examples:
   print-preview scene.json --render-method zbuffer --print-width 120
   print-preview photo.png --separation naive        colorproc's GCR separation, ignoring the printer
   print-preview photo.png --intent absolute         keep absolute colours (paper not mapped to white)
+  print-preview photo.png --profile press.icc --intent perceptual
+      separate through an ICC output profile (LittleCMS) and simulate that printer's paper and inks;
+      soft-proof.png shows the profile's own prediction
   print-preview photo.png --screening fm            stochastic (blue-noise FM) plates instead of AM
   print-preview a.jpg b.png photos/ --out-dir previews --jobs 2 --no-overwrite
   print-preview photos/ --out-dir previews --scheduler local      the batch on a local Dask cluster
@@ -35,7 +38,8 @@ INPUT is an image (PNG, JPEG, TIFF, BMP, WebP), a camera RAW file, a scene (a JS
 bundled scene name) or 'demo'. An image is taken to be at --ppi: the preview has its size, the
 plates are dpi/ppi times larger; a scene is rendered at --print-width millimetres (default: its
 camera's resolution) at --ppi. Outputs in OUTDIR: preview.png, loupe.png, plate-C/M/Y/K.tif (1-bit,
-at --dpi), separation.tif (CMYK contone), report.json. Nothing is left in OUTDIR when a step fails.
+at --dpi), separation.tif (CMYK contone), report.json (and soft-proof.png with --profile). Nothing is
+left in OUTDIR when a step fails.
 With several inputs (or --out-dir) each gets OUT_DIR/<name>-preview, a manifest records what is
 done, an interrupted run resumes, and a failing input is reported without stopping the others.
 """
@@ -71,8 +75,12 @@ def _parser():
     p.add_argument("--equalize", choices=("yiq", "hsi", "lab"), help="luminance equalisation before separation")
     p.add_argument("--separation", choices=("model", "naive"), default="model",
                    help="model: invert the printer model (default); naive: colorproc's GCR model")
-    p.add_argument("--intent", choices=("relative", "absolute"), default="relative",
-                   help="rendering intent of the model separation (default relative: white -> paper)")
+    p.add_argument("--intent", choices=("relative", "absolute", "perceptual"), default="relative",
+                   help="rendering intent of the separation (default relative: white -> paper; perceptual "
+                        "with --profile only)")
+    p.add_argument("--profile", metavar="FILE.icc", help="separate through this CMYK ICC output profile "
+                   "(LittleCMS) instead of the printer model, and soft-proof with it")
+    p.add_argument("--bpc", action="store_true", help="with --profile: black-point compensation")
     p.add_argument("--no-linearize", action="store_true", help="do not tone-linearise the screens")
     p.add_argument("--screening", default="am", help="am (default), fm (blue noise), fm-ed (error diffusion) "
                                                       "or any halftone method (python -m halftone --list)")
@@ -99,7 +107,8 @@ def _options(args, angles) -> dict:
                 angles=angles, spot=args.spot, yn_n=args.yn_n, equalize=args.equalize,
                 separation=args.separation, intent=args.intent, linearize_tone=not args.no_linearize,
                 plate_compression=args.plate_compression, render_method=args.render_method,
-                print_width_mm=args.print_width, screening=args.screening)
+                print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
+                black_point_compensation=args.bpc)
 
 
 def _step_bar(quiet: bool):

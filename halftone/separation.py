@@ -374,9 +374,11 @@ def target_lab(srgb, intent: str = "relative") -> np.ndarray:
     return xyz_d65_to_lab_d50(xyz)
 
 
-def media_relative_xyz(xyz_print) -> np.ndarray:
-    """Inverse of the relative intent's white mapping: print XYZ (D65-adapted) scaled by white/paper."""
-    return np.asarray(xyz_print, dtype=np.float64) * (_WHITE_XYZ / PRIMARIES_XYZ[0])
+def media_relative_xyz(xyz_print, paper=None) -> np.ndarray:
+    """Inverse of the relative intent's white mapping: print XYZ (D65-adapted) scaled by white/paper
+    (``paper``: the paper's XYZ, default the standard primaries' paper)."""
+    paper = PRIMARIES_XYZ[0] if paper is None else np.asarray(paper, dtype=np.float64)
+    return np.asarray(xyz_print, dtype=np.float64) * (_WHITE_XYZ / paper)
 
 
 # ---------------------------------------------------------------------------------------------------

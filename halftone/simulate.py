@@ -61,6 +61,7 @@ __all__ = [
     "combination_index",
     "contone_prediction",
     "contone_xyz",
+    "check_primaries",
     "lab_d50_to_xyz_d65",
     "xyz_d65_to_lab_d50",
     "simulate_print",
@@ -177,6 +178,19 @@ def _finish(xyz) -> Simulation:
     return Simulation(lin.astype(np.float32), np.asarray(srgb, dtype=np.float32), xyz.astype(np.float32))
 
 
+def check_primaries(primaries, who: str = "primaries") -> np.ndarray:
+    """The 16 Neugebauer primaries' XYZ (D65-adapted, rows :func:`combination_index`) as a
+    read-only float64 (16, 3) array; None means the standard :data:`PRIMARIES_XYZ`."""
+    if primaries is None:
+        return PRIMARIES_XYZ
+    arr = np.array(primaries, dtype=np.float64)
+    if arr.shape != (16, 3) or not np.all(np.isfinite(arr)) or not np.all(arr > 0):
+        raise ValueError(f"{who}: expected (16, 3) positive finite XYZ values (one row per ink combination), "
+                         f"got shape {arr.shape}")
+    arr.flags.writeable = False
+    return arr
+
+
 def _check_n(yn_n):
     n = float(yn_n)
     if not np.isfinite(n) or n < 1.0:
@@ -210,7 +224,7 @@ def _box(img: np.ndarray, out_h: int, out_w: int) -> np.ndarray:
     return np.stack([(A @ (B @ img[..., ch].T).T) for ch in range(img.shape[2])], axis=-1)
 
 
-def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None) -> Simulation:
+def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=None) -> Simulation:
     """Simulate the print of screened plates.
 
     Parameters
@@ -225,6 +239,9 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None) -> Simulati
         Resolution of the output: each output pixel is the Yule-Nielsen average over the device pixels
         it covers (box filter, fractional edge pixels weighted by area). None: device resolution (one
         output pixel per device pixel, the primaries themselves).
+    primaries : array_like (16, 3), optional
+        The printer's Neugebauer primaries (XYZ, D65-adapted; e.g. from an ICC profile,
+        :func:`halftone.icc.profile_primaries`); default :data:`PRIMARIES_XYZ`.
 
     Returns
     -------
@@ -243,22 +260,23 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None) -> Simulati
     if not np.isfinite(dpi) or dpi <= 0:
         raise ValueError(f"simulate_print: dpi must be positive, got {dpi}")
     n = _check_n(yn_n)
+    prim = check_primaries(primaries, "simulate_print")
     idx = (arr[..., 0].astype(np.uint8) << 3) | (arr[..., 1].astype(np.uint8) << 2) \
         | (arr[..., 2].astype(np.uint8) << 1) | arr[..., 3].astype(np.uint8)
     H, W = idx.shape
     if view_ppi is None:
-        return _finish(PRIMARIES_XYZ[idx])
+        return _finish(prim[idx])
     view_ppi = float(view_ppi)
     if not np.isfinite(view_ppi) or view_ppi <= 0 or view_ppi > dpi:
         raise ValueError(f"simulate_print: view_ppi must be in (0, dpi], got {view_ppi}")
     out_h = max(1, int(round(H * view_ppi / dpi)))
     out_w = max(1, int(round(W * view_ppi / dpi)))
-    lut = (PRIMARIES_XYZ ** (1.0 / n)).astype(np.float32)
+    lut = (prim ** (1.0 / n)).astype(np.float32)
     avg = _box(lut[idx], out_h, out_w)
     return _finish(np.maximum(avg, 0.0) ** n)
 
 
-def contone_prediction(cmyk, yn_n: float = 1.7) -> Simulation:
+def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None) -> Simulation:
     """The printer model's colour for flat patches of contone coverage (Demichel-weighted
     Yule-Nielsen-modified Neugebauer).
 
@@ -280,10 +298,10 @@ def contone_prediction(cmyk, yn_n: float = 1.7) -> Simulation:
     >>> [round(v, 2) + 0.0 for v in xyz_d65_to_lab_d50(sim.xyz.astype(float)).tolist()]
     [95.0, 0.0, -2.0]
     """
-    return _finish(contone_xyz(cmyk, yn_n, "contone_prediction"))
+    return _finish(contone_xyz(cmyk, yn_n, primaries, "contone_prediction"))
 
 
-def contone_xyz(cmyk, yn_n: float = 1.7, who: str = "contone_xyz") -> np.ndarray:
+def contone_xyz(cmyk, yn_n: float = 1.7, primaries=None, who: str = "contone_xyz") -> np.ndarray:
     """The XYZ (D65, float64, shape ``(..., 3)``) of :func:`contone_prediction` alone."""
     c = np.asarray(cmyk, dtype=np.float64)
     if c.shape[-1:] != (4,):
@@ -291,7 +309,7 @@ def contone_xyz(cmyk, yn_n: float = 1.7, who: str = "contone_xyz") -> np.ndarray
     if not np.all(np.isfinite(c)) or c.min(initial=0) < 0 or c.max(initial=0) > 1:
         raise ValueError(f"{who}: coverages must be finite and in [0, 1]")
     n = _check_n(yn_n)
-    root = np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / n))
+    root = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / n))
     flat = np.ascontiguousarray(c.reshape(-1, 4))
     acc = np.empty((flat.shape[0], 3))
     _demichel(flat, root, acc)

@@ -1,0 +1,191 @@
+"""Separation and soft proofing through an ICC output profile, with LittleCMS (Pillow's ImageCms).
+
+When the user has a characterised press or printer, its ICC output profile replaces the built-in
+printer model (:mod:`halftone.separation`) in the pipeline:
+
+* :func:`separate_icc`: encoded sRGB -> the profile's CMYK by LittleCMS (the profile's own black
+  generation and ink limit; ours is then enforced on top, see :func:`limit_ink`), with the rendering
+  intent ``relative`` (media-relative colorimetric: display white -> paper, the default),
+  ``absolute`` or ``perceptual``, and optionally black-point compensation.
+* :func:`profile_primaries`: the 16 Neugebauer primaries of the profile's printer (paper, the solid
+  inks and their overprints), read from its CMYK -> Lab table (absolute colorimetric), so that the
+  halftone simulation of the screened plates (:func:`halftone.simulate.simulate_print`) prints
+  with that printer's paper and inks. Pillow's ImageCms exchanges Lab in 8 bits (L* in steps of
+  100/255, a* and b* in steps of 1): the primaries are known to about 0.2 L* and 0.5 a*/b*.
+* :func:`soft_proof`: CMYK -> sRGB through the profile (LittleCMS's prediction of the print as a
+  whole, no screening), absolute colorimetric (the paper as paper) or relative.
+
+Pillow's ImageCms converts 8-bit images only: the separation is made from the image quantised to
+8 bits per channel and has 8-bit plates (256 levels), which the screens' 64 x 64-cell tables
+resolve (4097 levels) without banding from the separation itself.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from colorproc.errors import ImageFileError
+
+from .simulate import lab_d50_to_xyz_d65
+
+__all__ = ["ICC_INTENTS", "load_profile", "profile_info", "separate_icc", "profile_primaries", "soft_proof",
+           "limit_ink"]
+
+#: Rendering intents of the ICC path (ImageCms names in the values).
+ICC_INTENTS = {"relative": "RELATIVE_COLORIMETRIC", "absolute": "ABSOLUTE_COLORIMETRIC", "perceptual": "PERCEPTUAL"}
+
+
+def _cms():
+    from PIL import Image, ImageCms
+
+    return Image, ImageCms
+
+
+def load_profile(profile):
+    """Open an ICC output profile (a path, bytes, or an ImageCms profile) and check that it is a
+    CMYK profile that converts to and from the PCS. Raises :class:`colorproc.ImageFileError` for a
+    missing or unreadable file and :class:`ValueError` for a profile of the wrong kind."""
+    Image, ImageCms = _cms()
+    if isinstance(profile, ImageCms.ImageCmsProfile):
+        prof, name = profile, "<profile>"
+    elif isinstance(profile, (bytes, bytearray)):
+        name = "<bytes>"
+        try:
+            prof = ImageCms.ImageCmsProfile(__import__("io").BytesIO(bytes(profile)))
+        except (OSError, ImageCms.PyCMSError, TypeError, ValueError) as exc:
+            raise ValueError(f"ICC profile: cannot read it ({exc})") from None
+    else:
+        name = os.fspath(profile)
+        if not os.path.isfile(name):
+            raise ImageFileError(name, "ICC profile not found")
+        try:
+            prof = ImageCms.getOpenProfile(name)
+        except (OSError, ImageCms.PyCMSError) as exc:
+            raise ImageFileError(name, f"not a readable ICC profile ({exc})") from None
+    space = prof.profile.xcolor_space.strip()
+    if space != "CMYK":
+        raise ValueError(f"ICC profile {name}: a CMYK output profile is needed, this one is {space} "
+                         f"({prof.profile.device_class.strip()} class)")
+    for direction in (ImageCms.Direction.INPUT, ImageCms.Direction.OUTPUT):
+        if not prof.profile.is_intent_supported(int(ImageCms.Intent.RELATIVE_COLORIMETRIC), int(direction)):
+            raise ValueError(f"ICC profile {name}: it cannot convert both to and from CMYK (no colorimetric "
+                             "tables)")
+    return prof
+
+
+def profile_info(profile) -> dict:
+    """Description, class, version and media white point of a profile (for the report)."""
+    Image, ImageCms = _cms()
+    prof = load_profile(profile)
+    p = prof.profile
+    return {"description": ImageCms.getProfileDescription(prof).strip(), "class": p.device_class.strip(),
+            "colour_space": p.xcolor_space.strip(), "version": float(p.version),
+            "media_white_point_xyz": [float(v) for v in p.media_white_point[0]] if p.media_white_point else None}
+
+
+def _intent(intent):
+    Image, ImageCms = _cms()
+    if intent not in ICC_INTENTS:
+        raise ValueError(f"intent: expected one of {', '.join(ICC_INTENTS)} with an ICC profile, got {intent!r}")
+    return getattr(ImageCms.Intent, ICC_INTENTS[intent])
+
+
+def _srgb8(rgb) -> np.ndarray:
+    arr = np.asarray(rgb)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise ValueError(f"separate_icc: expected (H, W, 3) encoded sRGB, got shape {arr.shape}")
+    if arr.dtype == np.uint8:
+        return np.ascontiguousarray(arr)
+    f = np.asarray(arr, dtype=np.float32)
+    if f.size and not np.all(np.isfinite(f)):
+        raise ValueError("separate_icc: the image has NaN or infinite values")
+    return np.rint(np.clip(f, 0.0, 1.0) * 255.0).astype(np.uint8)
+
+
+def _apply(arr8, src, dst, in_mode, out_mode, intent, flags=0):
+    Image, ImageCms = _cms()
+    h, w = arr8.shape[:2]
+    transform = ImageCms.buildTransform(src, dst, in_mode, out_mode, renderingIntent=intent, flags=flags)
+    im = Image.frombytes(in_mode, (w, h), np.ascontiguousarray(arr8).tobytes())
+    out = ImageCms.applyTransform(im, transform)
+    return np.frombuffer(out.tobytes(), np.uint8).reshape(h, w, len(out_mode) if out_mode != "LAB" else 3)
+
+
+def limit_ink(cmyk, ink_limit):
+    """Enforce a total-ink limit on a CMYK separation: where C+M+Y+K exceeds it, C, M and Y are
+    scaled down together (black kept, as it carries the shadow detail; black alone is cut to the
+    limit). Returns ``(cmyk, report)`` with the pixels over the limit and the totals before/after."""
+    c = np.asarray(cmyk, dtype=np.float32)
+    total = c.sum(axis=-1, dtype=np.float64)
+    rep = {"ink_limit": None if ink_limit is None else float(ink_limit), "pixels": int(total.size),
+           "max_total_before": float(total.max(initial=0.0))}
+    if ink_limit is None:
+        return c, {**rep, "pixels_over_limit": 0, "max_total_after": rep["max_total_before"]}
+    limit = float(ink_limit)
+    if not np.isfinite(limit) or not 0.0 < limit <= 4.0:
+        raise ValueError(f"ink_limit: expected a total coverage in (0, 4], got {ink_limit!r}")
+    over = total > limit
+    out = c.copy()
+    if over.any():
+        k = np.minimum(out[..., 3][over], limit)
+        cmy = out[..., :3][over].astype(np.float64)
+        room = limit - k
+        s = cmy.sum(axis=-1)
+        scale = np.where(s > 0, np.minimum(1.0, room / np.where(s > 0, s, 1.0)), 0.0)
+        # rounding down so that the float32 total never exceeds the limit
+        new = np.nextafter((cmy * scale[:, None]).astype(np.float32), np.float32(0))
+        out[..., :3][over] = np.maximum(new, 0)
+        out[..., 3][over] = k
+    after = out.sum(axis=-1, dtype=np.float64)
+    return out, {**rep, "pixels_over_limit": int(over.sum()), "max_total_after": float(after.max(initial=0.0))}
+
+
+def separate_icc(rgb, profile, *, intent: str = "relative", ink_limit: float | None = 3.0,
+                 black_point_compensation: bool = False):
+    """Separate encoded sRGB ``rgb`` (H, W, 3; float in [0, 1] or uint8) through an ICC output profile.
+
+    Returns ``(cmyk, report)``: float32 coverages (H, W, 4) in [0, 1] (multiples of 1/255) and a
+    dict: ``method`` ``"icc"``, the profile's description, intent, the ink-limit report of
+    :func:`limit_ink`."""
+    Image, ImageCms = _cms()
+    prof = load_profile(profile)
+    arr8 = _srgb8(rgb)
+    flags = int(ImageCms.Flags.BLACKPOINTCOMPENSATION) if black_point_compensation else 0
+    cmyk8 = _apply(arr8, ImageCms.createProfile("sRGB"), prof, "RGB", "CMYK", _intent(intent), flags)
+    cmyk = cmyk8.astype(np.float32) / np.float32(255.0)
+    cmyk, rep = limit_ink(cmyk, ink_limit)
+    return cmyk, {"method": "icc", "profile": ImageCms.getProfileDescription(prof).strip(), "intent": intent,
+                  "black_point_compensation": bool(black_point_compensation), "precision_bits": 8, **rep}
+
+
+def profile_primaries(profile) -> np.ndarray:
+    """The profile printer's 16 Neugebauer primaries as XYZ (D65-adapted, rows in
+    :func:`halftone.simulate.combination_index` order): each ink combination (solid or none, per
+    plate) converted to Lab by the profile (absolute colorimetric, D50), then to XYZ as the built-in
+    primaries are (Bradford to D65)."""
+    Image, ImageCms = _cms()
+    prof = load_profile(profile)
+    combos = np.array([[255 * ((i >> 3) & 1), 255 * ((i >> 2) & 1), 255 * ((i >> 1) & 1), 255 * (i & 1)]
+                       for i in range(16)], np.uint8).reshape(1, 16, 4)
+    lab8 = _apply(combos, prof, ImageCms.createProfile("LAB", 5000), "CMYK", "LAB",
+                  ImageCms.Intent.ABSOLUTE_COLORIMETRIC).reshape(16, 3)
+    # Pillow's LAB bytes: L* scaled to 0..255, a* and b* as signed bytes
+    ab = lab8[:, 1:].view(np.int8).astype(np.float64)
+    lab = np.stack([lab8[:, 0] * (100.0 / 255.0), ab[:, 0], ab[:, 1]], axis=-1)
+    xyz = lab_d50_to_xyz_d65(lab)
+    return np.maximum(xyz, 1e-6)
+
+
+def soft_proof(cmyk, profile, *, intent: str = "absolute") -> np.ndarray:
+    """The profile's prediction of a separation's print as encoded sRGB float32 (H, W, 3):
+    CMYK -> sRGB by LittleCMS, ``absolute`` (paper as paper, like the preview) or ``relative``."""
+    Image, ImageCms = _cms()
+    prof = load_profile(profile)
+    c = np.asarray(cmyk, dtype=np.float32)
+    if c.ndim != 3 or c.shape[2] != 4:
+        raise ValueError(f"soft_proof: expected (H, W, 4) coverages, got shape {c.shape}")
+    c8 = np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
+    rgb8 = _apply(c8, prof, ImageCms.createProfile("sRGB"), "CMYK", "RGB", _intent(intent))
+    return rgb8.astype(np.float32) / np.float32(255.0)
