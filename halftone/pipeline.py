@@ -19,8 +19,8 @@ Notes
   (display white -> paper) or ``"absolute"``. ``method="naive"`` is colorproc's GCR model
   (:func:`colorproc.rgb_to_cmyk` on the encoded sRGB), which ignores the printer.
 - Tone linearisation (:func:`halftone.separation.tone_curves`): each plate's screen is measured on a
-  flat patch (its exact staircase response: every pixel's threshold, found by bisection on the screen
-  itself) and its monotone inverse is applied to the contone plate before screening, so a flat patch
+  flat patch (its exact staircase response: every pixel's threshold, the smallest float32 coverage
+  that inks it) and its monotone inverse is applied to the contone plate before screening, so a flat patch
   prints the printable level nearest the wanted coverage; every curve applied is in ``report.json``
   (sampled at 257 levels: requested, measured, correction).
 - :func:`screen` upsamples the contone to device resolution by nearest neighbour (each device pixel
@@ -43,7 +43,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
 
 import colorproc
 from colorproc.errors import ImageFileError, ImageValueError
@@ -51,7 +50,7 @@ from colorproc.io import read_image, write_image
 
 from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates, write_packed_plate
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
-from .separation import DEFAULT_GRID, INTENTS, linearize, media_relative_xyz, separate_model, tone_curves
+from .separation import DEFAULT_GRID, INTENTS, ink_totals, linearize, media_relative_xyz, separate_model, tone_curves
 from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print, xyz_d65_to_lab_d50
 from .tiffstrip import BilevelTiffWriter
 
@@ -284,38 +283,8 @@ def _ink_fraction(packed_plate, width: int) -> float:
 
 def _ink_stats(cmyk):
     """(mean coverage per plate, max and mean total C+M+Y+K) of a separation, in one parallel pass."""
-    flat = np.ascontiguousarray(cmyk).reshape(-1, 4)
-    if flat.shape[0] == 0:
-        return np.zeros(4), 0.0, 0.0
-    sums, tmax = _ink_kernel(flat)
-    n = float(flat.shape[0])
-    return sums[:4] / n, float(tmax), float(sums[4] / n)
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _ink_kernel(flat):  # pragma: no cover - compiled
-    chunks = 64
-    n = flat.shape[0]
-    part = np.zeros((chunks, 5))
-    pmax = np.zeros(chunks)
-    for ch in prange(chunks):
-        a = n * ch // chunks
-        b = n * (ch + 1) // chunks
-        s0 = s1 = s2 = s3 = st = 0.0
-        mx = 0.0
-        for i in range(a, b):
-            c0, c1, c2, c3 = np.float64(flat[i, 0]), np.float64(flat[i, 1]), np.float64(flat[i, 2]), np.float64(flat[i, 3])
-            t = c0 + c1 + c2 + c3
-            s0 += c0
-            s1 += c1
-            s2 += c2
-            s3 += c3
-            st += t
-            if t > mx:
-                mx = t
-        part[ch, 0], part[ch, 1], part[ch, 2], part[ch, 3], part[ch, 4] = s0, s1, s2, s3, st
-        pmax[ch] = mx
-    return part.sum(axis=0), pmax.max()
+    st = ink_totals(cmyk)
+    return st["mean"], st["max_total"], st["mean_total"]
 
 
 def _stats(de):
@@ -385,9 +354,14 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     camera's resolution), exposed and encoded to sRGB (:func:`halftone.scene_input.render_scene`;
     the report's ``render`` says how).
 
-    When ``dpi / ppi`` is a whole number the screens and the simulation run fused in one pass over
-    packed plates (:mod:`halftone.fused`: the same bits, an A4 page at 1200 dpi in a few hundred MB);
-    otherwise step by step (:func:`screen`, :func:`simulate`).
+    When ``dpi / ppi`` is a whole number the tone curves, screens and simulation run fused in one
+    pass, band by band (:func:`halftone.fused.screen_simulate_bands`: the same bits), and each band's
+    plate rows are compressed and written while the next is screened
+    (:class:`halftone.tiffstrip.BilevelTiffWriter`, deflate or none; Group 4 and PackBits go through
+    Pillow once a plate is done), so no plate is ever held whole: an A4 page at 1200 dpi runs in
+    under 1 GB. The preview, loupe and separation are encoded on a thread pool while the colour
+    error is measured. Otherwise (or for FM and named methods) step by step (:func:`screen`,
+    :func:`simulate`).
     """
     t_all = time.perf_counter()
     times = {}

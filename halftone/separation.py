@@ -759,13 +759,58 @@ def separate_model(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: f
     t = time.perf_counter()
     cmyk, oog = _interpolate(arr, lut)
     t_apply = time.perf_counter() - t
-    total = cmyk.sum(axis=-1, dtype=np.float64)
-    report = {"ink_limit": lut.ink_limit, "pixels": int(total.size),
-              "pixels_at_limit": int(np.count_nonzero(total >= lut.ink_limit - 1e-3)),
+    totals = ink_totals(cmyk, lut.ink_limit - 1e-3)
+    report = {"ink_limit": lut.ink_limit, "pixels": totals["pixels"],
+              "pixels_at_limit": totals["pixels_at_or_above"],
               "pixels_out_of_gamut": int(np.count_nonzero(oog)),
-              "max_total": float(total.max()) if total.size else 0.0,
+              "max_total": totals["max_total"],
               "interpolation_s": t_apply, **lut.describe()}
     return cmyk, report
+
+
+def ink_totals(cmyk, threshold: float = np.inf) -> dict:
+    """Ink statistics of a separation (..., 4) in one parallel pass: ``pixels``, ``mean`` coverage
+    per plate (4,), ``max_total`` and ``mean_total`` of C+M+Y+K, and ``pixels_at_or_above`` a total
+    of ``threshold`` (summed in float64)."""
+    flat = np.ascontiguousarray(cmyk).reshape(-1, 4)
+    n = flat.shape[0]
+    if n == 0:
+        return {"pixels": 0, "mean": np.zeros(4), "max_total": 0.0, "mean_total": 0.0, "pixels_at_or_above": 0}
+    sums, tmax, count = _totals_kernel(flat, float(threshold))
+    return {"pixels": int(n), "mean": sums[:4] / n, "max_total": float(tmax), "mean_total": float(sums[4] / n),
+            "pixels_at_or_above": int(count)}
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _totals_kernel(flat, threshold):  # pragma: no cover - compiled
+    chunks = 64
+    n = flat.shape[0]
+    part = np.zeros((chunks, 5))
+    pmax = np.zeros(chunks)
+    pcount = np.zeros(chunks, np.int64)
+    for ch in prange(chunks):
+        a = n * ch // chunks
+        b = n * (ch + 1) // chunks
+        s0 = s1 = s2 = s3 = st = 0.0
+        mx = 0.0
+        cnt = 0
+        for i in range(a, b):
+            c0 = np.float64(flat[i, 0])
+            c1 = np.float64(flat[i, 1])
+            c2 = np.float64(flat[i, 2])
+            c3 = np.float64(flat[i, 3])
+            t = c0 + c1 + c2 + c3
+            s0 += c0
+            s1 += c1
+            s2 += c2
+            s3 += c3
+            st += t
+            mx = max(mx, t)
+            cnt += t >= threshold
+        part[ch, 0], part[ch, 1], part[ch, 2], part[ch, 3], part[ch, 4] = s0, s1, s2, s3, st
+        pmax[ch] = mx
+        pcount[ch] = cnt
+    return part.sum(axis=0), pmax.max(), pcount.sum()
 
 
 # ---------------------------------------------------------------------------------------------------
