@@ -92,6 +92,7 @@ __all__ = [
     "DEFAULT_GRID",
     "SeparationLUT",
     "ToneCurve",
+    "ink_totals",
     "model_lab",
     "target_lab",
     "solve_separation",
