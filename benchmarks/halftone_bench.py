@@ -3,7 +3,8 @@
 Input: scikit-image's ``camera`` (512 x 512, 8-bit grey) upscaled bicubically to the run's size
 (2048 x 2048 with ``--size 2048``; 4096 x 4096 in a full run; 512 x 512 quick). Every contestant
 halftones the same pixels to one bit; the reference peer is Pillow's ``Image.convert("1")``
-(Floyd-Steinberg, integer error, raster order). Quality is the HVS-filtered PSNR of the halftone against
+(Floyd-Steinberg, integer error, raster order); ImageMagick's command line (Floyd-Steinberg and
+Bayer 8x8, when it is installed) is the second peer. Quality is the HVS-filtered PSNR of the halftone against
 the continuous-tone original (Gaussian eye model, sigma 1.5 px, 16 px border dropped;
 :func:`halftone.metrics.hvs_psnr`), higher is better; the row's accuracy also carries the low-pass SSIM.
 
@@ -12,6 +13,8 @@ Our contestants get the input as float32 in [0, 1] (what :func:`colorproc.read_i
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 
@@ -68,6 +71,69 @@ def _pil_to_array(im) -> np.ndarray:
     return np.asarray(im, dtype=np.float64)
 
 
+def _imagemagick() -> tuple[str | None, str]:
+    """The ImageMagick command (``magick``, or IM6's ``convert``) and its version, or (None, why)."""
+    import shutil
+    import subprocess
+
+    for name in ("magick", "convert-im6.q16", "convert"):
+        exe = shutil.which(name)
+        if exe is None:
+            continue
+        try:
+            out = subprocess.run([exe, "-version"], capture_output=True, text=True, timeout=20).stdout
+        except (OSError, subprocess.SubprocessError):
+            continue
+        first = out.splitlines()[0] if out else ""
+        if first.startswith("Version: ImageMagick"):
+            return exe, first.split()[2]
+    return None, "ImageMagick is not installed (Debian: apt-get install imagemagick)"
+
+
+def _imagemagick_contestants() -> list[Contestant]:
+    """ImageMagick through its command line: the PGM is written before the clock starts; the timed
+    call includes the process start and the PGM/PBM decoding and encoding, which the threshold row
+    measures alone (subtract it to compare the dithering itself)."""
+    import subprocess
+    import tempfile
+
+    exe, version = _imagemagick()
+    # -monochrome would requantise through its own colour reduction (15 dB here); remapping to the
+    # black-and-white palette of pattern:gray50 is ImageMagick's plain two-level Floyd-Steinberg
+    rows = [("ImageMagick -dither FloydSteinberg -remap", ["-dither", "FloydSteinberg", "-remap", "pattern:gray50"],
+             "Floyd-Steinberg to black and white"),
+            ("ImageMagick -ordered-dither o8x8", ["-ordered-dither", "o8x8"], "Bayer 8x8"),
+            ("ImageMagick -threshold 50% (start-up and I/O only)", ["-threshold", "50%"],
+             "no dithering: the command's fixed cost")]
+    if exe is None:
+        return [Contestant(name, "ImageMagick", None, unavailable=version) for name, _, _ in rows]
+    folder = Path(tempfile.mkdtemp(prefix="printkit-im-"))
+
+    def prepare(u8):
+        src = folder / "in.pgm"
+        h, w = u8.shape
+        src.write_bytes(b"P5 %d %d 255\n" % (w, h) + np.ascontiguousarray(u8).tobytes())
+        return (src,)
+
+    def run(args):
+        def fn(src):
+            dst = folder / "out.pbm"
+            subprocess.run([exe, str(src), *args, "-depth", "1", f"pbm:{dst}"], check=True,
+                           capture_output=True, timeout=600)
+            return dst
+        return fn
+
+    def post(dst):
+        from PIL import Image
+
+        with Image.open(dst) as im:
+            return np.asarray(im.convert("L"), dtype=np.float64) / 255.0
+
+    return [Contestant(name, "ImageMagick", run(args), prepare=prepare, post=post, version=version,
+                       note=f"{what}; command line: process start and PGM/PBM I/O included")
+            for name, args, what in rows]
+
+
 def case_halftone(config: Config) -> Case:
     import halftone
 
@@ -78,6 +144,8 @@ def case_halftone(config: Config) -> Case:
     for name, fn, prep, note in [
         ("floyd-steinberg", diffusion("floyd-steinberg"), _f32, "float32 input"),
         ("floyd-steinberg (uint8 in)", diffusion("floyd-steinberg"), None, "the uint8 array as input"),
+        ("floyd-steinberg threads", diffusion("floyd-steinberg", threads=0), _f32,
+         "raster order on all numba threads (wavefront of 4-row bands; the same bits as one thread)"),
         ("floyd-steinberg integer", diffusion("floyd-steinberg", integer=True), _f32,
          "Pillow's integer arithmetic: the same bits as Pillow"),
         ("floyd-steinberg serpentine", diffusion("floyd-steinberg", serpentine=True), _f32, ""),
@@ -116,7 +184,8 @@ def case_halftone(config: Config) -> Case:
         + [
             Contestant("Pillow convert('1')", "Pillow", _pil_fs, prepare=_pil_image, post=_pil_to_array,
                        note="Floyd-Steinberg, integer error, raster order; PIL image made untimed"),
-        ],
+        ]
+        + _imagemagick_contestants(),
     )
 
 

@@ -102,7 +102,7 @@ def dither(image, method: str = "floyd-steinberg", **options):
         ``"dbs"`` (direct binary search, grey only: :func:`~halftone.dbs.direct_binary_search`).
         See :data:`METHODS`.
     **options
-        Passed on: ``serpentine``, ``linear``, ``levels``, ``kernel``, ``integer`` for error diffusion;
+        Passed on: ``serpentine``, ``linear``, ``levels``, ``kernel``, ``integer``, ``threads`` for error diffusion;
         ``levels`` for ordered dithering; ``size`` (64), ``sigma`` (1.5), ``seed`` (0), ``levels`` for
         ``"blue-noise"``; ``seed``, ``amplitude`` for ``"random"``; ``sigma``, ``initial``,
         ``max_passes`` for ``"dbs"``.
@@ -155,7 +155,7 @@ def dither(image, method: str = "floyd-steinberg", **options):
     except ValueError:
         pass
     else:
-        _only(options, ("serpentine", "linear", "levels", "kernel", "integer"), method)
+        _only(options, ("serpentine", "linear", "levels", "kernel", "integer", "threads"), method)
         return error_diffusion(image, key, **options)
     try:
         threshold_map(key)

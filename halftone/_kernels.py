@@ -10,6 +10,8 @@ import numpy as np
 from numba import njit, types
 from numba.extending import overload
 
+from ._sync import STRIDE, _store_release, _wait
+
 __all__ = ["range_check", "ordered_bilevel", "ordered_multilevel", "diffuse_float", "diffuse_int8",
            "fs_diffuse"]
 
@@ -180,6 +182,10 @@ def diffuse_int8(img, out, dy, dx, wi, divisor, serpentine):
         buf[r, :] = 0
 
 
+#: Columns between two publications of a band's progress (threaded Floyd-Steinberg).
+CHUNK = 64
+
+
 # --- Floyd-Steinberg fast paths ------------------------------------------------------------------------
 #
 # The same arithmetic as :func:`diffuse_float` / :func:`diffuse_int8` with the FS kernel, in the same
@@ -250,49 +256,105 @@ def _fs_row(img, out, line, y, rev, mid, lo, hi):
     return flag
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _fs_guarded(img, out, line, y, s, st, mid, lo, hi):  # pragma: no cover - compiled
+    """Step ``s`` of a band of four rows (row ``j`` at column ``s - 2 j``), each row only where it is
+    inside the image; a row at its last column stores its carry. ``st``: the rows' 12 carried values."""
+    W = img.shape[1]
+    a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1 = st
+    flag = False
+    x = s
+    if 0 <= x < W:
+        a7, a0, a1, f = _fs_px(img, out, line, y, x, 1, a7, a0, a1, mid, lo, hi)
+        flag |= f
+        if x == W - 1:
+            line[W] = a0
+    x = s - 2
+    if 0 <= x < W:
+        b7, b0, b1, f = _fs_px(img, out, line, y + 1, x, 1, b7, b0, b1, mid, lo, hi)
+        flag |= f
+        if x == W - 1:
+            line[W] = b0
+    x = s - 4
+    if 0 <= x < W:
+        c7, c0, c1, f = _fs_px(img, out, line, y + 2, x, 1, c7, c0, c1, mid, lo, hi)
+        flag |= f
+        if x == W - 1:
+            line[W] = c0
+    x = s - 6
+    if 0 <= x < W:
+        d7, d0, d1, f = _fs_px(img, out, line, y + 3, x, 1, d7, d0, d1, mid, lo, hi)
+        flag |= f
+        if x == W - 1:
+            line[W] = d0
+    return (a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1), flag
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _fs_steady(img, out, line, y, t0, t1, st, mid, lo, hi):  # pragma: no cover - compiled
+    """Steps ``t0 .. t1 - 1`` with all four rows inside the image and none at its last column."""
+    a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1 = st
+    flag = False
+    for t in range(t0, t1):
+        a7, a0, a1, f0 = _fs_px(img, out, line, y, t, 1, a7, a0, a1, mid, lo, hi)
+        b7, b0, b1, f1 = _fs_px(img, out, line, y + 1, t - 2, 1, b7, b0, b1, mid, lo, hi)
+        c7, c0, c1, f2 = _fs_px(img, out, line, y + 2, t - 4, 1, c7, c0, c1, mid, lo, hi)
+        d7, d0, d1, f3 = _fs_px(img, out, line, y + 3, t - 6, 1, d7, d0, d1, mid, lo, hi)
+        flag |= f0 | f1 | f2 | f3
+    return (a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1), flag
+
+
 @njit(cache=True, nogil=True)
-def _fs_band4(img, out, line, y, mid, lo, hi):
-    """Rows ``y .. y + 3`` left to right, row ``j`` at column ``s - 2 j`` at step ``s``."""
+def _fs_band4(img, out, line, y, mid, lo, hi):  # pragma: no cover - compiled
+    """Rows ``y .. y + 3`` left to right, row ``j`` at column ``s - 2 j`` at step ``s``: guarded steps
+    where some row is outside the image or at its last column, the steady state in between."""
     W = img.shape[1]
     z = line[0] - line[0]
-    a7 = a0 = a1 = b7 = b0 = b1 = c7 = c0 = c1 = d7 = d0 = d1 = z
+    st = (z, z, z, z, z, z, z, z, z, z, z, z)
     flag = False
-    # steps where some row is outside [0, W - 1] or at its last column: guarded, one row at a time
-    for s in range(0, W + 6):
-        if 6 <= s < W - 1:
-            continue
-        x = s
-        if 0 <= x < W:
-            a7, a0, a1, f = _fs_px(img, out, line, y, x, 1, a7, a0, a1, mid, lo, hi)
+    steady = W - 1 > 6
+    for s in range(0, 6 if steady else W + 6):
+        st, f = _fs_guarded(img, out, line, y, s, st, mid, lo, hi)
+        flag |= f
+    if steady:
+        st, f = _fs_steady(img, out, line, y, 6, W - 1, st, mid, lo, hi)
+        flag |= f
+        for s in range(W - 1, W + 6):
+            st, f = _fs_guarded(img, out, line, y, s, st, mid, lo, hi)
             flag |= f
-            if x == W - 1:
-                line[W] = a0
-        x = s - 2
-        if 0 <= x < W:
-            b7, b0, b1, f = _fs_px(img, out, line, y + 1, x, 1, b7, b0, b1, mid, lo, hi)
+    return flag
+
+
+@njit(cache=True, nogil=True)
+def fs_band4_synced(img, out, line, y, mid, lo, hi, prog, band):  # pragma: no cover - compiled
+    """:func:`_fs_band4` as band ``band`` of the threaded wavefront (:mod:`halftone._wavefront`): before
+    each stretch of :data:`CHUNK` steps it waits until band ``band - 1`` has finished enough of its
+    last row (row ``y`` at column ``x`` needs the row above to have finished ``x + 2`` columns), and
+    after it publishes its own last row's progress in ``prog[band * STRIDE]``."""
+    W = img.shape[1]
+    z = line[0] - line[0]
+    st = (z, z, z, z, z, z, z, z, z, z, z, z)
+    flag = False
+    prev = band - 1
+    steady = W - 1 > 6
+    _wait(prog, prev, min(W, 7) if steady else W)  # the first steps reach column 5 of row y
+    for s in range(0, 6 if steady else W + 6):
+        st, f = _fs_guarded(img, out, line, y, s, st, mid, lo, hi)
+        flag |= f
+    if steady:
+        t = 6
+        while t < W - 1:
+            t_end = min(t + CHUNK, W - 1)
+            _wait(prog, prev, min(W, t_end + 1))  # row y reaches column t_end - 1
+            st, f = _fs_steady(img, out, line, y, t, t_end, st, mid, lo, hi)
             flag |= f
-            if x == W - 1:
-                line[W] = b0
-        x = s - 4
-        if 0 <= x < W:
-            c7, c0, c1, f = _fs_px(img, out, line, y + 2, x, 1, c7, c0, c1, mid, lo, hi)
+            _store_release(prog, band * STRIDE, t_end - 6)  # row y + 3 has done columns 0 .. t_end - 7
+            t = t_end
+        _wait(prog, prev, W)  # the last steps finish row y
+        for s in range(W - 1, W + 6):
+            st, f = _fs_guarded(img, out, line, y, s, st, mid, lo, hi)
             flag |= f
-            if x == W - 1:
-                line[W] = c0
-        x = s - 6
-        if 0 <= x < W:
-            d7, d0, d1, f = _fs_px(img, out, line, y + 3, x, 1, d7, d0, d1, mid, lo, hi)
-            flag |= f
-            if x == W - 1:
-                line[W] = d0
-        if s == 5 and W - 1 > 6:
-            # steady state: all four rows inside, none at its last column
-            for t in range(6, W - 1):
-                a7, a0, a1, f0 = _fs_px(img, out, line, y, t, 1, a7, a0, a1, mid, lo, hi)
-                b7, b0, b1, f1 = _fs_px(img, out, line, y + 1, t - 2, 1, b7, b0, b1, mid, lo, hi)
-                c7, c0, c1, f2 = _fs_px(img, out, line, y + 2, t - 4, 1, c7, c0, c1, mid, lo, hi)
-                d7, d0, d1, f3 = _fs_px(img, out, line, y + 3, t - 6, 1, d7, d0, d1, mid, lo, hi)
-                flag |= f0 | f1 | f2 | f3
+    _store_release(prog, band * STRIDE, W)
     return flag
 
 

@@ -197,6 +197,7 @@ def error_diffusion(
     *,
     integer: bool = False,
     seed: int = 0,
+    threads: int = 1,
 ) -> np.ndarray:
     """Halftone by error diffusion.
 
@@ -232,6 +233,13 @@ def error_diffusion(
     seed : int
         Seed of Zhou-Fang's threshold modulation (``numpy.random.default_rng(seed)``): the same seed
         gives the same halftone. Ignored by the other methods.
+    threads : int
+        Threads for bi-level Floyd-Steinberg in raster order (not serpentine): rows in bands of four
+        on a wavefront, each band a few pixels behind the one above (:mod:`halftone._wavefront`), the
+        same bits for any count. 1 (the default) runs on the calling thread; 0 means numba's thread
+        count. Worth it on idle cores and images of a megapixel or more (1.5x on two cores at 4096 x
+        4096); a core shared with other work makes the bands wait for each other. The other methods
+        run on one thread.
 
     Returns
     -------
@@ -250,6 +258,12 @@ def error_diffusion(
     """
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 2:
         raise ValueError(f"error_diffusion: levels must be an integer >= 2, got {levels!r}")
+    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
+        raise ValueError(f"error_diffusion: threads must be an integer >= 0, got {threads!r}")
+    if threads == 0:
+        import numba
+
+        threads = numba.get_num_threads()
     var = variable_method(method) if kernel is None else None
     if var is not None:
         if levels != 2 or integer:
@@ -284,7 +298,7 @@ def error_diffusion(
         for p, o in zip(planes, outs):
             u8 = np.rint(np.clip(p, 0, 1) * 255.0).astype(np.uint8)
             if fast:
-                K.fs_diffuse(u8, o, np.zeros(u8.shape[1] + 2, dtype=np.int64), serp, 0.5, 0.0, 1.0)
+                _fs(u8, o, np.zeros(u8.shape[1] + 2, dtype=np.int64), serp, 0.5, 0.0, 1.0, threads)
             else:
                 K.diffuse_int8(u8, o, dy, dx, wi, np.int64(kern.divisor), serp)
     else:
@@ -307,8 +321,7 @@ def error_diffusion(
                 work = np.ascontiguousarray(work)
             if fast:
                 line = np.zeros(work.shape[1] + 2)
-                flag |= K.fs_diffuse(work, o, line, serp, float(mids[0]), float(lv_work[0]),
-                                     float(lv_work[1]))
+                flag |= _fs(work, o, line, serp, float(mids[0]), float(lv_work[0]), float(lv_work[1]), threads)
             elif wfix is not None:
                 flag |= K.fixed_diffuse(work, o, wfix, serp, float(mids[0]), float(lv_work[0]),
                                         float(lv_work[1]))
@@ -320,6 +333,15 @@ def error_diffusion(
         for c, o in enumerate(outs):
             out[..., c] = o
     return out
+
+
+def _fs(img, out, line, serp, mid, lo, hi, threads: int) -> bool:
+    """Bi-level Floyd-Steinberg (:func:`_kernels.fs_diffuse`), on ``threads`` threads in raster order."""
+    if not serp and threads > 1 and img.shape[0] >= 8:
+        from ._wavefront import fs_diffuse_threads
+
+        return fs_diffuse_threads(img, out, line, mid, lo, hi, threads)
+    return bool(K.fs_diffuse(img, out, line, serp, mid, lo, hi))
 
 
 def _variable(image, method: str, serp: bool, linear: bool, seed) -> np.ndarray:

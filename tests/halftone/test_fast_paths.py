@@ -145,3 +145,38 @@ def test_varcoeff_fast_path_levels_clamp_and_check(method):
     img[4, 4] = np.nan
     with pytest.raises(ImageValueError, match="NaN"):
         error_diffusion(img, method)
+
+
+@pytest.mark.parametrize("threads", [2, 3, 5])
+@pytest.mark.parametrize("shape", [(8, 9), (23, 7), (41, 300), (130, 257)])
+def test_threaded_floyd_steinberg_gives_the_serial_bits(threads, shape):
+    # the wavefront (bands of four rows on several threads) reproduces the serial kernel exactly,
+    # in float and in Pillow's integer arithmetic, whatever the thread count and the band remainder
+    from PIL import Image
+
+    rng = np.random.default_rng(shape[0] * 1000 + shape[1])
+    img = rng.random(shape).astype(np.float32)
+    img[::5, ::3] = 0.5
+    serial = error_diffusion(img, "floyd-steinberg")
+    np.testing.assert_array_equal(error_diffusion(img, "floyd-steinberg", threads=threads), serial)
+    u8 = np.rint(img * 255).astype(np.uint8)
+    pil = np.asarray(Image.fromarray(u8, "L").convert("1"), dtype=np.float32)
+    np.testing.assert_array_equal(error_diffusion(img, "floyd-steinberg", integer=True, threads=threads), pil)
+    # serpentine stays serial: the same result with any thread count
+    np.testing.assert_array_equal(error_diffusion(img, "floyd-steinberg", serpentine=True, threads=threads),
+                                  error_diffusion(img, "floyd-steinberg", serpentine=True))
+
+
+def test_threads_option_is_checked():
+    img = np.full((16, 16), 0.5)
+    np.testing.assert_array_equal(error_diffusion(img, threads=0), error_diffusion(img))
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="threads"):
+            error_diffusion(img, threads=bad)
+
+
+def test_threaded_floyd_steinberg_flags_nan():
+    img = np.random.default_rng(0).random((64, 64))
+    img[40, 7] = np.nan
+    with pytest.raises(ImageValueError):
+        error_diffusion(img, "floyd-steinberg", threads=2)

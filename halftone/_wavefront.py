@@ -1,0 +1,70 @@
+"""Raster error diffusion on several threads at once: a wavefront over bands of rows.
+
+A raster-order error diffusion is a chain, but not a single one: a pixel needs the row above only
+up to the column ahead of it (Floyd-Steinberg: the row above must be two pixels further on), so row
+``y + 1`` can run while row ``y`` is still going, a few pixels behind it. The single-thread kernel of
+:mod:`halftone._kernels` already keeps four rows in flight this way (:func:`_kernels._fs_band4`); here
+bands of four rows go to different threads (band ``b`` to thread ``b mod T``), each band's first row
+trailing the previous band's last row by at least two pixels. Each band publishes how far its last row
+has got (an atomic store with release order, every :data:`halftone._kernels.CHUNK` columns) and the next band waits
+for it (atomic loads with acquire order, yielding the processor while it waits), so every pixel is
+computed from exactly the values the serial kernel gives it, in the same arithmetic: the bits are the
+serial kernel's (tested), for any number of threads, and waiting can never deadlock (the threads are
+the operating system's, each band depending only on bands before it).
+
+Serpentine rows depend on the whole row above and stay serial.
+"""
+
+from __future__ import annotations
+
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+from numba import njit
+
+from ._kernels import _fs_row, fs_band4_synced
+from ._sync import STRIDE
+
+
+@njit(cache=True, nogil=True)
+def _fs_worker(img, out, line, mid, lo, hi, prog, first, step, nbands):  # pragma: no cover - compiled
+    flag = False
+    b = first
+    while b < nbands:
+        flag |= fs_band4_synced(img, out, line, 4 * b, mid, lo, hi, prog, b)
+        b += step
+    return flag
+
+
+_POOL: dict = {}
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """One lasting pool per thread count: a thread's first call into compiled code costs far more
+    than the diffusion of a large image, so the threads are made once and kept."""
+    pool = _POOL.get(threads)
+    if pool is None:
+        pool = _POOL[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="halftone-wavefront")
+    return pool
+
+
+def fs_diffuse_threads(img, out, line, mid, lo, hi, threads: int) -> bool:
+    """:func:`halftone._kernels.fs_diffuse` in raster order (not serpentine) on ``threads`` threads:
+    the same bits. Returns the NaN/range flag as the serial kernel does."""
+    H = img.shape[0]
+    nbands = H // 4
+    threads = max(1, min(int(threads), nbands))
+    prog = np.zeros(max(1, nbands) * STRIDE, dtype=np.int64)
+    flag = False
+    if nbands:
+        if threads == 1:
+            flag |= _fs_worker(img, out, line, mid, lo, hi, prog, 0, 1, nbands)
+        else:
+            pool = _pool(threads)
+            jobs = [pool.submit(_fs_worker, img, out, line, mid, lo, hi, prog, t, threads, nbands)
+                    for t in range(threads)]
+            for job in jobs:
+                flag |= bool(job.result())
+    for y in range(4 * nbands, H):
+        flag |= _fs_row(img, out, line, y, False, mid, lo, hi)
+    return bool(flag)
