@@ -569,34 +569,84 @@ def _g_row(img, out, R, Q, y, d, w, mid, lo, hi):
     return flag
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi):  # pragma: no cover - compiled
+    """Step ``s`` of a band of four rows (row ``j`` at column ``s - 4 j``), real or virtual per row."""
+    L = _GLAG
+    sa, f0 = _g_any(img, out, R, Q, y, s, 1, sa, w, mid, lo, hi)
+    sb, f1 = _g_any(img, out, R, Q, y + 1, s - L, 1, sb, w, mid, lo, hi)
+    sc, f2 = _g_any(img, out, R, Q, y + 2, s - 2 * L, 1, sc, w, mid, lo, hi)
+    sd, f3 = _g_any(img, out, R, Q, y + 3, s - 3 * L, 1, sd, w, mid, lo, hi)
+    return sa, sb, sc, sd, f0 | f1 | f2 | f3
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _g_steady(img, out, R, Q, y, t0, t1, sa, sb, sc, sd, w, mid, lo, hi):  # pragma: no cover - compiled
+    """Steps ``t0 .. t1 - 1`` with all four rows inside the image."""
+    L = _GLAG
+    flag = False
+    for t in range(t0, t1):
+        sa, f0 = _g_step(img, out, R, Q, y, t, 1, sa, w, mid, lo, hi, True)
+        sb, f1 = _g_step(img, out, R, Q, y + 1, t - L, 1, sb, w, mid, lo, hi, True)
+        sc, f2 = _g_step(img, out, R, Q, y + 2, t - 2 * L, 1, sc, w, mid, lo, hi, True)
+        sd, f3 = _g_step(img, out, R, Q, y + 3, t - 3 * L, 1, sd, w, mid, lo, hi, True)
+        flag |= f0 | f1 | f2 | f3
+    return sa, sb, sc, sd, flag
+
+
 @njit(cache=True, nogil=True)
-def _g_band4(img, out, R, Q, y, w, mid, lo, hi):
+def _g_band4(img, out, R, Q, y, w, mid, lo, hi):  # pragma: no cover - compiled
     """Rows ``y .. y + 3`` left to right, row ``j`` at column ``s - 4 j`` at step ``s``."""
     W = img.shape[1]
     L = _GLAG
-    sa = _g_zero(w)
-    sb = _g_zero(w)
-    sc = _g_zero(w)
-    sd = _g_zero(w)
+    sa = sb = sc = sd = _g_zero(w)
     flag = False
-    s = -2
-    while s < W + 2 + 3 * L:
-        if 3 * L <= s < W:
-            # steady state: all four rows inside the image
-            for t in range(s, W):
-                sa, f0 = _g_step(img, out, R, Q, y, t, 1, sa, w, mid, lo, hi, True)
-                sb, f1 = _g_step(img, out, R, Q, y + 1, t - L, 1, sb, w, mid, lo, hi, True)
-                sc, f2 = _g_step(img, out, R, Q, y + 2, t - 2 * L, 1, sc, w, mid, lo, hi, True)
-                sd, f3 = _g_step(img, out, R, Q, y + 3, t - 3 * L, 1, sd, w, mid, lo, hi, True)
-                flag |= f0 | f1 | f2 | f3
-            s = W
-            continue
-        sa, f0 = _g_any(img, out, R, Q, y, s, 1, sa, w, mid, lo, hi)
-        sb, f1 = _g_any(img, out, R, Q, y + 1, s - L, 1, sb, w, mid, lo, hi)
-        sc, f2 = _g_any(img, out, R, Q, y + 2, s - 2 * L, 1, sc, w, mid, lo, hi)
-        sd, f3 = _g_any(img, out, R, Q, y + 3, s - 3 * L, 1, sd, w, mid, lo, hi)
-        flag |= f0 | f1 | f2 | f3
-        s += 1
+    steady = 3 * L < W
+    for s in range(-2, 3 * L if steady else W + 2 + 3 * L):
+        sa, sb, sc, sd, f = _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi)
+        flag |= f
+    if steady:
+        sa, sb, sc, sd, f = _g_steady(img, out, R, Q, y, 3 * L, W, sa, sb, sc, sd, w, mid, lo, hi)
+        flag |= f
+        for s in range(W, W + 2 + 3 * L):
+            sa, sb, sc, sd, f = _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi)
+            flag |= f
+    return flag
+
+
+@njit(cache=True, nogil=True)
+def g_band4_synced(img, out, R, Q, y, w, mid, lo, hi, prog, band):  # pragma: no cover - compiled
+    """:func:`_g_band4` as band ``band`` of the threaded wavefront (:mod:`halftone._wavefront`).
+
+    A row at column ``x`` reads the lines two columns ahead, which the row above writes when it is at
+    ``x + 4`` (and the row two above at ``x + 4`` of its own): so band ``band`` waits until band
+    ``band - 1``'s last row has done ``x + 5`` columns, counting its two virtual steps after the last
+    column (``W + 2`` in all), and publishes its own last row's count in ``prog[band * STRIDE]``."""
+    W = img.shape[1]
+    L = _GLAG
+    sa = sb = sc = sd = _g_zero(w)
+    flag = False
+    prev = band - 1
+    steady = 3 * L < W
+    full = W + 2
+    _wait(prog, prev, min(full, 4 * L) if steady else full)  # the first steps reach column 3L - 1 of row y
+    for s in range(-2, 3 * L if steady else W + 2 + 3 * L):
+        sa, sb, sc, sd, f = _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi)
+        flag |= f
+    if steady:
+        t = 3 * L
+        while t < W:
+            t_end = min(t + CHUNK, W)
+            _wait(prog, prev, min(full, t_end + 4))  # row y reaches column t_end - 1
+            sa, sb, sc, sd, f = _g_steady(img, out, R, Q, y, t, t_end, sa, sb, sc, sd, w, mid, lo, hi)
+            flag |= f
+            _store_release(prog, band * STRIDE, t_end - 3 * L)  # row y + 3 has done columns .. t_end - 3L - 1
+            t = t_end
+        _wait(prog, prev, full)
+        for s in range(W, W + 2 + 3 * L):
+            sa, sb, sc, sd, f = _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi)
+            flag |= f
+    _store_release(prog, band * STRIDE, full)
     return flag
 
 

@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 import numpy as np
 from numba import njit
 
-from ._kernels import _fs_row, fs_band4_synced
+from ._kernels import _GPAD, _fs_row, _g_row, fs_band4_synced, g_band4_synced
 from ._sync import STRIDE
 
 
@@ -32,6 +32,16 @@ def _fs_worker(img, out, line, mid, lo, hi, prog, first, step, nbands):  # pragm
     b = first
     while b < nbands:
         flag |= fs_band4_synced(img, out, line, 4 * b, mid, lo, hi, prog, b)
+        b += step
+    return flag
+
+
+@njit(cache=True, nogil=True)
+def _g_worker(img, out, R, Q, w, mid, lo, hi, prog, first, step, nbands):  # pragma: no cover - compiled
+    flag = False
+    b = first
+    while b < nbands:
+        flag |= g_band4_synced(img, out, R, Q, 4 * b, w, mid, lo, hi, prog, b)
         b += step
     return flag
 
@@ -67,4 +77,27 @@ def fs_diffuse_threads(img, out, line, mid, lo, hi, threads: int) -> bool:
                 flag |= bool(job.result())
     for y in range(4 * nbands, H):
         flag |= _fs_row(img, out, line, y, False, mid, lo, hi)
+    return bool(flag)
+
+
+def fixed_diffuse_threads(img, out, w, mid, lo, hi, threads: int) -> bool:
+    """:func:`halftone._kernels.fixed_diffuse` in raster order on ``threads`` threads: the same bits."""
+    H, W = img.shape
+    nbands = H // 4
+    threads = max(1, min(int(threads), nbands))
+    R = np.zeros(W + 2 * _GPAD)
+    Q = np.zeros(W + 2 * _GPAD)
+    prog = np.zeros(max(1, nbands) * STRIDE, dtype=np.int64)
+    flag = False
+    if nbands:
+        if threads == 1:
+            flag |= _g_worker(img, out, R, Q, w, mid, lo, hi, prog, 0, 1, nbands)
+        else:
+            pool = _pool(threads)
+            jobs = [pool.submit(_g_worker, img, out, R, Q, w, mid, lo, hi, prog, t, threads, nbands)
+                    for t in range(threads)]
+            for job in jobs:
+                flag |= bool(job.result())
+    for y in range(4 * nbands, H):
+        flag |= _g_row(img, out, R, Q, y, 1, w, mid, lo, hi)
     return bool(flag)

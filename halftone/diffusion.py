@@ -234,12 +234,14 @@ def error_diffusion(
         Seed of Zhou-Fang's threshold modulation (``numpy.random.default_rng(seed)``): the same seed
         gives the same halftone. Ignored by the other methods.
     threads : int
-        Threads for bi-level Floyd-Steinberg in raster order (not serpentine): rows in bands of four
+        Threads for bi-level fixed kernels in raster order (not serpentine; Floyd-Steinberg and every
+        named kernel, the float arithmetic and Floyd-Steinberg's integer one): rows in bands of four
         on a wavefront, each band a few pixels behind the one above (:mod:`halftone._wavefront`), the
         same bits for any count. 1 (the default) runs on the calling thread; 0 means numba's thread
         count. Worth it on idle cores and images of a megapixel or more (1.5x on two cores at 4096 x
-        4096); a core shared with other work makes the bands wait for each other. The other methods
-        run on one thread.
+        4096); a core shared with other work makes the bands wait for each other. Multi-level,
+        serpentine, user kernels outside the fast layouts and the variable-coefficient methods run on
+        one thread.
 
     Returns
     -------
@@ -323,8 +325,14 @@ def error_diffusion(
                 line = np.zeros(work.shape[1] + 2)
                 flag |= _fs(work, o, line, serp, float(mids[0]), float(lv_work[0]), float(lv_work[1]), threads)
             elif wfix is not None:
-                flag |= K.fixed_diffuse(work, o, wfix, serp, float(mids[0]), float(lv_work[0]),
-                                        float(lv_work[1]))
+                if not serp and threads > 1 and work.shape[0] >= 8:
+                    from ._wavefront import fixed_diffuse_threads
+
+                    flag |= fixed_diffuse_threads(work, o, wfix, float(mids[0]), float(lv_work[0]),
+                                                  float(lv_work[1]), threads)
+                else:
+                    flag |= K.fixed_diffuse(work, o, wfix, serp, float(mids[0]), float(lv_work[0]),
+                                            float(lv_work[1]))
             else:
                 K.diffuse_float(work, o, dy, dx, fr, mids, lv_work, lv_out, serp)
         if flag:

@@ -180,3 +180,15 @@ def test_threaded_floyd_steinberg_flags_nan():
     img[40, 7] = np.nan
     with pytest.raises(ImageValueError):
         error_diffusion(img, "floyd-steinberg", threads=2)
+
+
+@pytest.mark.parametrize("method", ["jarvis-judice-ninke", "stucki", "burkes", "sierra", "sierra-2", "sierra-lite",
+                                    "atkinson"])
+@pytest.mark.parametrize("shape", [(8, 5), (23, 13), (41, 300)])
+def test_threaded_fixed_kernels_give_the_serial_bits(method, shape):
+    rng = np.random.default_rng(shape[1])
+    img = rng.random(shape)
+    img[::3, ::7] = 0.5
+    serial = error_diffusion(img, method)
+    for threads in (2, 3):
+        np.testing.assert_array_equal(error_diffusion(img, method, threads=threads), serial)
