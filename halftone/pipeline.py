@@ -57,9 +57,12 @@ from .tiffstrip import BilevelTiffWriter
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "load", "separate", "screen", "screen_plates",
            "screening_method", "simulate", "print_preview", "screening_info"]
 
-#: The colour-error statistics of the report are taken over a regular subsample of at most this
-#: many pixels (every k-th row and column), which leaves their mean and 95th percentile to about 0.01.
-COMPARE_PIXELS = 1 << 20
+#: The colour-error statistics of the report are taken over a jittered subsample of about this many
+#: pixels: one pixel at a seeded random place in each ``k x k`` block (:func:`_subsample`). A regular
+#: grid (every k-th row and column) aliases with the halftone texture the preview shows: on an A4 photo
+#: at 300 ppi every 3rd pixel moved the mean CIEDE2000 by -0.15 and the 95th percentile by -0.66; the
+#: jittered 262,144 pixels came within 0.004 and 0.009 of the full image's.
+COMPARE_PIXELS = 1 << 18
 
 #: Plate compressions written strip by strip while the page is screened (the others are written by
 #: Pillow from the whole packed plate once it is screened).
@@ -285,6 +288,20 @@ def _ink_stats(cmyk):
     """(mean coverage per plate, max and mean total C+M+Y+K) of a separation, in one parallel pass."""
     st = ink_totals(cmyk)
     return st["mean"], st["max_total"], st["mean_total"]
+
+
+def _subsample(shape, limit: int = COMPARE_PIXELS, seed: int = 0):
+    """``(index, k)``: a fancy index picking one seeded random pixel in each ``k x k`` block of an
+    image of ``shape`` (H, W), ``k`` the smallest block giving at most about ``limit`` pixels."""
+    H, W = int(shape[0]), int(shape[1])
+    k = max(1, int(np.ceil(np.sqrt(H * W / float(limit)))))
+    if k == 1:
+        return (slice(None), slice(None)), 1
+    nby, nbx = max(1, H // k), max(1, W // k)
+    rng = np.random.default_rng(seed)
+    ys = np.minimum((np.arange(nby) * k)[:, None] + rng.integers(0, k, (nby, nbx)), H - 1)
+    xs = np.minimum((np.arange(nbx) * k)[None, :] + rng.integers(0, k, (nby, nbx)), W - 1)
+    return (ys, xs), k
 
 
 def _stats(de):
@@ -521,9 +538,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                     compression=plate_compression if plate_compression != "packbits" else "none"))
         say("compare")
         t = time.perf_counter()
-        # colour errors on a regular subsample of at most COMPARE_PIXELS pixels (every k-th row and column)
-        k = max(1, int(np.ceil(np.sqrt(preview_cmp.shape[0] * preview_cmp.shape[1] / COMPARE_PIXELS))))
-        sub = (slice(None, None, k), slice(None, None, k))
+        # colour errors on a jittered subsample of about COMPARE_PIXELS pixels (one per k x k block)
+        sub, k = _subsample(preview_cmp.shape[:2])
         # CIEDE2000 (halftone.fused.delta_e_2000) in sRGB's Lab (D65); each image's Lab made once
         lab_original = _lab(rgb=original_cmp[sub])
         de = delta_e_2000(lab_original, _lab(rgb=preview_cmp[sub]))
@@ -582,7 +598,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                                                            "max_total_after") if key in ink},
             },
             "color_error": {"metric": "CIEDE2000, original vs preview, at preview resolution (sRGB, D65)",
-                            "subsample": f"every {k}th row and column" if k > 1 else "every pixel",
+                            "subsample": (f"one pixel at a seeded random place in each {k} x {k} block"
+                                          if k > 1 else "every pixel"),
                             **_stats(de)},
             "color_error_media_relative": {
                 "metric": "CIEDE2000, original vs preview with the paper mapped back to display white "

@@ -505,3 +505,19 @@ def test_ink_statistics_equal_numpy():
     np.testing.assert_allclose(means, cmyk.astype(np.float64).mean(axis=(0, 1)), rtol=1e-12)
     assert tmax == total.max() and tmean == pytest.approx(total.mean(), rel=1e-12)
     assert _ink_stats(np.zeros((0, 5, 4), np.float32))[1:] == (0.0, 0.0)
+
+
+def test_colour_error_subsample_is_jittered_not_aliased():
+    # a texture of period 3 (as a halftone preview has): every 3rd pixel would see one phase only
+    from halftone.pipeline import _subsample
+
+    H, W = 600, 900
+    tex = np.tile(np.array([0.0, 0.0, 3.0]), (H, W // 3))
+    (ys, xs), k = _subsample((H, W), limit=H * W // 9)
+    assert k == 3 and ys.shape == (H // 3, W // 3)
+    assert np.all(ys // 3 == np.arange(H // 3)[:, None]) and np.all(xs // 3 == np.arange(W // 3)[None, :])
+    assert tex[::3, ::3].mean() == 0.0  # the regular grid misses the texture entirely
+    assert tex[ys, xs].mean() == pytest.approx(tex.mean(), abs=0.05)
+    again, _ = _subsample((H, W), limit=H * W // 9)
+    np.testing.assert_array_equal(again[0], ys)  # seeded: the same pixels every run
+    assert _subsample((10, 10), limit=1000)[1] == 1
