@@ -10,6 +10,12 @@ memory traffic. Every approximation is bounded and tested against the float64 ke
   ``x = m 2^e``: a degree-9 polynomial for ``m^p`` on [1, 2) and ``2^(p e)`` from four selected
   powers over sixteen octaves, evaluated in float64 (relative error below 2e-9, so the float32 result is correctly rounded
   or one ulp off); the exact formula outside those octaves;
+- the fused sRGB -> XYZ and XYZ -> sRGB kernels (:func:`srgb_to_xyz`, :func:`xyz_to_srgb`) take shorter
+  versions (:func:`build_short_power_poly`, :data:`POW_DECODE_XYZ`, :data:`POW_ENCODE_XYZ`): degree 7
+  for ``u^2.4`` (relative error 2.4e-9) with its five octave factors picked by selects (u in
+  [2^-4, 2), that is v < 2; larger values take the exact formula), degree 8 for ``L^(1/2.4)`` (3.8e-9),
+  both near-minimax (least squares on Chebyshev nodes) and evaluated in float64: the decoded or encoded
+  value is still correctly rounded or one float32 ulp off;
 - ``atan`` by a least-squares polynomial of degree 8 in ``a^2`` on [0, 1] (error 1.2e-8 rad);
 - ``sin``/``cos`` on [-pi/3, pi/3] by polynomials of degree 7 in ``v^2`` (error < 1e-12).
 
@@ -17,7 +23,9 @@ Layout: the pixels are cut into chunks of :data:`CHUNK` run in parallel; each ch
 three planar buffers (structure of arrays), transformed there by a branch-free loop that the compiler
 vectorises (selects instead of branches, no table reads), and copied back interleaved. Values
 outside a table's range (and NaN) are flagged by the vector loop and redone by the exact formula in a
-scalar pass over that chunk only.
+scalar pass over that chunk only. The sRGB <-> XYZ and HSI -> RGB kernels let the compiler fuse
+``a * b + c`` into one FMA (``fastmath={"contract"}``, one rounding instead of two, nothing else
+relaxed), which halves their polynomial work.
 """
 
 from __future__ import annotations
@@ -31,15 +39,17 @@ from . import _kernels as K
 
 _OPTS = dict(cache=True, nogil=True)
 _POPTS = dict(cache=True, nogil=True, parallel=True)
+# a * b + c fused into one FMA (one rounding instead of two: never less accurate); nothing else relaxed
+_POPTS_FMA = dict(_POPTS, fastmath={"contract"})
 CHUNK = 1024
 
 def _fit_even(func, lo, hi, deg):
-    v = (np.arange(40000) + 0.5) / 40000 * (hi - lo) + lo
+    v = (np.arange(8000) + 0.5) / 8000 * (hi - lo) + lo
     return np.polynomial.polynomial.polyfit(v * v, func(v), deg).astype(np.float32)
 
 
 def _atan_coeffs():
-    a = (np.arange(40000) + 0.5) / 40000
+    a = (np.arange(8000) + 0.5) / 8000
     c = np.polynomial.polynomial.polyfit(a * a, np.arctan(a) / a, 8)
     return c.astype(np.float32)
 
@@ -55,10 +65,28 @@ def build_power_poly(p: float, emin: int):
     below float32's 6e-8) and ``2 ** (p e)`` as ``2 ** (p emin)`` times the powers ``2 ** (p 2**b)``
     selected by the bits ``b`` of ``e - emin``. Returns the 10 coefficients, the 5 factors (float64
     tuples) and ``(emin, upper bound)``."""
-    m = 1.0 + (np.arange(100_000) + 0.5) / 100_000
+    m = 1.0 + (np.arange(8000) + 0.5) / 8000
     coef = np.polynomial.polynomial.polyfit(m - 1.5, m**p, 9)
     factors = (2.0 ** (p * emin), 2.0**p, 2.0 ** (2 * p), 2.0 ** (4 * p), 2.0 ** (8 * p))
     return tuple(float(c) for c in coef), tuple(float(f) for f in factors), (emin, 2.0 ** (emin + 16))
+
+
+def build_short_power_poly(p: float, emin: int, octaves: int, deg: int):
+    """``x ** p`` for ``x`` in [2**emin, 2**(emin + octaves)) as ``m ** p * 2 ** (p e)`` (``x = m 2**e``,
+    ``m`` in [1, 2)): a degree-``deg`` polynomial in ``m - 1.5``, least squares in relative error on
+    Chebyshev nodes (near-minimax), and the ``octaves`` factors ``2 ** (p e)`` themselves (picked by a
+    chain of selects). Returns the coefficients, the factors (float64 tuples) and ``(emin, upper bound)``;
+    :func:`poly_rel_error` gives the polynomial's relative error."""
+    t = 0.5 * np.cos(np.pi * (np.arange(4000) + 0.5) / 4000)
+    coef = np.polynomial.polynomial.polyfit(t, (1.5 + t) ** p, deg, w=(1.5 + t) ** -p)
+    factors = tuple(float(2.0 ** (p * e)) for e in range(emin, emin + octaves))
+    return tuple(float(c) for c in coef), factors, (emin, 2.0 ** (emin + octaves))
+
+
+def poly_rel_error(p: float, coef) -> float:
+    """Largest relative error of ``polyval(m - 1.5, coef)`` against ``m ** p`` on [1, 2] (dense grid)."""
+    m = np.linspace(1.0, 2.0, 400_001)
+    return float(np.abs(np.polynomial.polynomial.polyval(m - 1.5, coef) / m**p - 1.0).max())
 
 
 # polynomial powers (see build_power_poly): decoding u**2.4 with u = (v + 0.055) / 1.055 >= 0.0905 > 2**-4;
@@ -66,6 +94,14 @@ def build_power_poly(p: float, emin: int):
 POW_DECODE = build_power_poly(2.4, -4)
 POW_ENCODE = build_power_poly(1.0 / 2.4, -9)
 POW_CBRT = build_power_poly(1.0 / 3.0, -7)
+# the fused sRGB -> XYZ and XYZ -> sRGB kernels: degree 7 for u**2.4 (relative error 2.4e-9) over the
+# five octaves u in [2**-4, 2) (v < 2.055: every in-gamut value and some headroom); degree 8 for
+# L**(1/2.4) (3.8e-9) over L in [2**-9, 2**7)
+POW_DECODE_XYZ = build_short_power_poly(2.4, -4, 5, 7)
+POW_ENCODE_XYZ = (build_short_power_poly(1.0 / 2.4, -9, 16, 8)[0],) + POW_ENCODE[1:]
+_DX_C, _DX_F = POW_DECODE_XYZ[0], POW_DECODE_XYZ[1]
+_EX_C, _EX_F, _EX_R = POW_ENCODE_XYZ
+_EX_EMIN = _EX_R[0]
 ATAN_C = _atan_coeffs()
 SIN_C = _fit_even(lambda v: np.sin(v) / v, -math.pi / 3, math.pi / 3, 7)
 COS_C = _fit_even(np.cos, -math.pi / 3, math.pi / 3, 7)
@@ -94,6 +130,52 @@ def _powm(x, c, tab, emin):
     f = tab[0] * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
     f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
     return p * f
+
+
+@njit(inline="always", **_OPTS)
+def _mant(x):
+    """``x`` float64 > 0 as (biased exponent, ``m - 1.5``) with ``x = m 2**e``, ``m`` in [1, 2)."""
+    bits = np.float64(x).view(np.int64)
+    t = np.int64((bits & np.int64(0xFFFFFFFFFFFFF)) | np.int64(0x3FF0000000000000)).view(np.float64) - 1.5
+    return bits >> np.int64(52), t
+
+
+@njit(inline="always", **_OPTS)
+def _decode5(v, c, f):
+    """sRGB decoding of float32 ``v`` by POW_DECODE_XYZ (7 coefficients + 1, 5 octave factors); right
+    for ``v < 2`` (see :func:`_decode5_ok`), finite or NaN otherwise."""
+    u = np.float64(v) * (1.0 / 1.055) + (0.055 / 1.055)  # one FMA
+    eb, t = _mant(u)
+    p = ((((((c[7] * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
+    k = eb - np.int64(1023 - 4)
+    fk = f[0]
+    fk = f[1] if k >= 1 else fk
+    fk = f[2] if k >= 2 else fk
+    fk = f[3] if k >= 3 else fk
+    fk = f[4] if k >= 4 else fk
+    pw = np.float32(p * fk)
+    return v * np.float32(1.0 / 12.92) if v <= F_DECODE_T else pw
+
+
+@njit(inline="always", **_OPTS)
+def _decode5_ok(v):
+    return v < np.float32(2.0)  # False for NaN; u < 1.948 stays in the five octaves
+
+
+@njit(inline="always", **_OPTS)
+def _encode16(v, c, tab, emin):
+    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ (degree 8, 16 octaves chosen by the bits of
+    the exponent); right where :func:`_encode_ok` holds."""
+    eb, t = _mant(np.float64(v))
+    p = (((((((c[8] * t + c[7]) * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t
+         + c[1]) * t + c[0]
+    k = eb - np.int64(1023) - emin
+    one = 1.0
+    # 2 ** (p e) from four selected exact powers, as in _powm
+    f = (1.055 * tab[0]) * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
+    f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
+    pw = np.float32(p * f - 0.055)  # one FMA
+    return v * np.float32(12.92) if v <= F_ENCODE_T else pw
 
 
 @njit(inline="always", **_OPTS)
@@ -267,8 +349,9 @@ def srgb_encode(src, dst, ec, et, er):
                     dst[i] = _encode_exact(src[i])
 
 
-@njit(**_POPTS)
-def srgb_to_xyz(src, dst, m, dc, dt, dr):
+@njit(**_POPTS_FMA)
+def srgb_to_xyz(src, dst, m):
+    # the shorter POW_DECODE_XYZ, as module constants (numba folds them into the code)
     ones = np.ones(3)
     mm = _m3(m, ones, ones)
     n = src.shape[0]
@@ -277,22 +360,23 @@ def srgb_to_xyz(src, dst, m, dc, dt, dr):
         ok = True
         for j in range(cnt):
             r0, g0, b0 = X[j], Y[j], Z[j]
-            ok &= _decode_ok(r0) & _decode_ok(g0) & _decode_ok(b0)
-            r = _decode_v(r0, dc, dt, dr)
-            g = _decode_v(g0, dc, dt, dr)
-            b = _decode_v(b0, dc, dt, dr)
+            ok &= _decode5_ok(r0) & _decode5_ok(g0) & _decode5_ok(b0)
+            r = _decode5(r0, _DX_C, _DX_F)
+            g = _decode5(g0, _DX_C, _DX_F)
+            b = _decode5(b0, _DX_C, _DX_F)
             X[j], Y[j], Z[j] = _mul3(mm, r, g, b)
         if not ok:
             for j in range(cnt):
                 r0, g0, b0 = src[a + j, 0], src[a + j, 1], src[a + j, 2]
-                if not (_decode_ok(r0) & _decode_ok(g0) & _decode_ok(b0)):
+                if not (_decode5_ok(r0) & _decode5_ok(g0) & _decode5_ok(b0)):
                     r, g, b = _decode_exact(r0), _decode_exact(g0), _decode_exact(b0)
                     X[j], Y[j], Z[j] = _mul3(mm, r, g, b)
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
-def xyz_to_srgb(src, dst, m, ec, et, er):
+@njit(**_POPTS_FMA)
+def xyz_to_srgb(src, dst, m):
+    # POW_ENCODE_XYZ, as module constants (numba folds them into the code)
     ones = np.ones(3)
     mm = _m3(m, ones, ones)
     n = src.shape[0]
@@ -302,15 +386,15 @@ def xyz_to_srgb(src, dst, m, ec, et, er):
         for j in range(cnt):
             x, y, z = X[j], Y[j], Z[j]
             r, g, b = _mul3(mm, x, y, z)
-            ok &= _encode_ok(r, er) & _encode_ok(g, er) & _encode_ok(b, er)
-            X[j] = _encode_v(r, ec, et, er)
-            Y[j] = _encode_v(g, ec, et, er)
-            Z[j] = _encode_v(b, ec, et, er)
+            ok &= _encode_ok(r, _EX_R) & _encode_ok(g, _EX_R) & _encode_ok(b, _EX_R)
+            X[j] = _encode16(r, _EX_C, _EX_F, _EX_EMIN)
+            Y[j] = _encode16(g, _EX_C, _EX_F, _EX_EMIN)
+            Z[j] = _encode16(b, _EX_C, _EX_F, _EX_EMIN)
         if not ok:
             for j in range(cnt):
                 x, y, z = src[a + j, 0], src[a + j, 1], src[a + j, 2]
                 r, g, b = _mul3(mm, x, y, z)
-                if not (_encode_ok(r, er) & _encode_ok(g, er) & _encode_ok(b, er)):
+                if not (_encode_ok(r, _EX_R) & _encode_ok(g, _EX_R) & _encode_ok(b, _EX_R)):
                     X[j], Y[j], Z[j] = _encode_exact(r), _encode_exact(g), _encode_exact(b)
         _store3(dst, a, cnt, X, Y, Z)
 
@@ -451,7 +535,7 @@ def rgb_to_hsi(src, dst, coef):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
+@njit(**_POPTS_FMA)
 def hsi_to_rgb(src, dst, c_sin, c_cos):
     s0, s1, s2, s3, s4, s5, s6, s7 = c_sin[0], c_sin[1], c_sin[2], c_sin[3], c_sin[4], c_sin[5], c_sin[6], c_sin[7]
     k0, k1, k2, k3, k4, k5, k6, k7 = c_cos[0], c_cos[1], c_cos[2], c_cos[3], c_cos[4], c_cos[5], c_cos[6], c_cos[7]

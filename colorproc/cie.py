@@ -95,7 +95,7 @@ def rgb_to_xyz(image) -> np.ndarray:
     """
     arr = as_float_image(image, "image", channels=3)
     if arr.dtype == np.float32:
-        return apply_pixelwise(F.srgb_to_xyz, arr, 3, XYZ_FROM_LINEAR_RGB, *F.POW_DECODE)
+        return apply_pixelwise(F.srgb_to_xyz, arr, 3, XYZ_FROM_LINEAR_RGB)
     return apply_pixelwise(K.srgb_to_xyz, arr, 3, XYZ_FROM_LINEAR_RGB)
 
 
@@ -115,7 +115,7 @@ def xyz_to_rgb(image) -> np.ndarray:
     """
     arr = as_float_image(image, "image", channels=3)
     if arr.dtype == np.float32:
-        return apply_pixelwise(F.xyz_to_srgb, arr, 3, LINEAR_RGB_FROM_XYZ, *F.POW_ENCODE)
+        return apply_pixelwise(F.xyz_to_srgb, arr, 3, LINEAR_RGB_FROM_XYZ)
     return apply_pixelwise(K.xyz_to_srgb, arr, 3, LINEAR_RGB_FROM_XYZ)
 
 

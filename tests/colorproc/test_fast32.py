@@ -65,3 +65,62 @@ def test_nan_in_float32_kernels():
     for f in (cp.rgb_to_hsi, cp.hsi_to_rgb, cp.rgb_to_xyz, cp.xyz_to_rgb, cp.rgb_to_lab, cp.lab_to_rgb,
               cp.linear_to_srgb, cp.srgb_to_linear, cp.rgb_to_yiq):
         assert np.isnan(f(x)).any(), f.__name__
+
+
+# the fused sRGB <-> XYZ kernels (POW_DECODE_XYZ, POW_ENCODE_XYZ): with the identity matrix they return
+# the decoded / encoded values themselves
+
+
+def _ulps(ours, exact):
+    exact32 = exact.astype(np.float32)
+    return np.abs(ours.astype(np.float64) - exact) / np.spacing(np.abs(exact32)).astype(np.float64)
+
+
+def _fused(kernel, v):
+    x = np.ascontiguousarray(np.repeat(v.astype(np.float32)[:, None], 3, axis=1))
+    out = np.empty_like(x)
+    kernel(x, out, np.eye(3))
+    assert out.dtype == np.float32
+    return out
+
+
+def test_short_polynomials_relative_error():
+    assert F.poly_rel_error(2.4, F.POW_DECODE_XYZ[0]) < 3e-9
+    assert F.poly_rel_error(1 / 2.4, F.POW_ENCODE_XYZ[0]) < 5e-9
+
+
+def test_fused_decode_within_one_ulp():
+    v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), [0.04045, 1.0, 1.9999999, 2.0, 7.0, 5000.0]])
+    out = _fused(F.srgb_to_xyz, v)
+    exact = cp.srgb_to_linear(v.astype(np.float32).astype(np.float64))
+    for k in range(3):
+        assert _ulps(out[:, k], exact).max() <= 1.0  # polynomial 2.4e-9: correctly rounded or 1 ulp off
+    big = v > 2.0  # beyond the five octaves: the exact formula, out-of-gamut passed through
+    assert np.abs(out[big, 0] - exact[big]).max() <= np.spacing(np.float32(exact[big].max()))
+
+
+def test_fused_encode_within_one_ulp():
+    v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), np.geomspace(0.0031309, 1.0, 300_001), [200.0]])
+    out = _fused(F.xyz_to_srgb, v)
+    exact = cp.linear_to_srgb(v.astype(np.float32).astype(np.float64))
+    for k in range(3):
+        assert _ulps(out[:, k], exact).max() <= 1.0
+
+
+def test_fused_kernels_nan_and_gamut():
+    x = np.array([[np.nan, 0.5, 0.5], [0.5, np.inf, 0.2], [2.5, -0.2, 1.0]], np.float32)
+    for f in (cp.rgb_to_xyz, cp.xyz_to_rgb, cp.hsi_to_rgb):
+        r32, r64 = f(x), f(x.astype(np.float64))
+        assert r32.dtype == np.float32
+        assert np.isnan(r32[0]).any(), f.__name__
+        assert np.allclose(r32[2], r64[2], rtol=1e-6, atol=1e-6), f.__name__
+
+
+def test_fused_xyz_agrees_with_float64_beyond_the_cube():
+    rng = np.random.default_rng(5)
+    rgb = rng.uniform(-0.2, 2.2, (200_000, 3)).astype(np.float32)
+    r64 = cp.rgb_to_xyz(rgb.astype(np.float64))
+    assert np.abs(cp.rgb_to_xyz(rgb) - r64).max() < 3e-7 * np.abs(r64).max()
+    xyz = r64.astype(np.float32)
+    s64 = cp.xyz_to_rgb(xyz.astype(np.float64))
+    assert np.abs(cp.xyz_to_rgb(xyz) - s64).max() < 1e-5 * max(1.0, np.abs(s64).max())
