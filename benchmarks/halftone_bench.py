@@ -8,7 +8,9 @@ Bayer 8x8, when it is installed) is the second peer. Quality is the HVS-filtered
 the continuous-tone original (Gaussian eye model, sigma 1.5 px, 16 px border dropped;
 :func:`halftone.metrics.hvs_psnr`), higher is better; the row's accuracy also carries the low-pass SSIM.
 
-Our contestants get the input as float32 in [0, 1] (what :func:`colorproc.read_image` returns for an
+The fixed error-diffusion kernels run on numba's threads from a megapixel on (a wavefront of 4-row
+bands, the same bits as one thread: :mod:`halftone._wavefront`); the "one thread" row shows Floyd-
+Steinberg without it. Our contestants get the input as float32 in [0, 1] (what :func:`colorproc.read_image` returns for an
 8-bit file; the conversion is not timed) and, for Floyd-Steinberg, also as the uint8 array itself.
 """
 
@@ -144,8 +146,8 @@ def case_halftone(config: Config) -> Case:
     for name, fn, prep, note in [
         ("floyd-steinberg", diffusion("floyd-steinberg"), _f32, "float32 input"),
         ("floyd-steinberg (uint8 in)", diffusion("floyd-steinberg"), None, "the uint8 array as input"),
-        ("floyd-steinberg threads", diffusion("floyd-steinberg", threads=0), _f32,
-         "raster order on all numba threads (wavefront of 4-row bands; the same bits as one thread)"),
+        ("floyd-steinberg one thread", diffusion("floyd-steinberg", threads=1), _f32,
+         "threads=1: the calling thread alone (the rows above use numba's threads from 1 Mpx on)"),
         ("floyd-steinberg integer", diffusion("floyd-steinberg", integer=True), _f32,
          "Pillow's integer arithmetic: the same bits as Pillow"),
         ("floyd-steinberg serpentine", diffusion("floyd-steinberg", serpentine=True), _f32, ""),

@@ -197,7 +197,7 @@ def error_diffusion(
     *,
     integer: bool = False,
     seed: int = 0,
-    threads: int = 1,
+    threads: int | None = None,
 ) -> np.ndarray:
     """Halftone by error diffusion.
 
@@ -233,13 +233,14 @@ def error_diffusion(
     seed : int
         Seed of Zhou-Fang's threshold modulation (``numpy.random.default_rng(seed)``): the same seed
         gives the same halftone. Ignored by the other methods.
-    threads : int
+    threads : int, optional
         Threads for bi-level fixed kernels in raster order (not serpentine; Floyd-Steinberg and every
         named kernel, the float arithmetic and Floyd-Steinberg's integer one): rows in bands of four
         on a wavefront, each band a few pixels behind the one above (:mod:`halftone._wavefront`), the
-        same bits for any count. 1 (the default) runs on the calling thread; 0 means numba's thread
-        count. Worth it on idle cores and images of a megapixel or more (1.5x on two cores at 4096 x
-        4096); a core shared with other work makes the bands wait for each other. Multi-level,
+        same bits for any count. Default (None): numba's thread count for images of
+        :data:`THREADED_PIXELS` or more, else 1; 0 means numba's thread count, 1 the calling thread
+        alone. On two idle cores at 2048 x 2048: Floyd-Steinberg 1.5x, Jarvis-Judice-Ninke 1.9x; a
+        core busy with other work makes the bands wait for each other (then pass 1). Multi-level,
         serpentine, user kernels outside the fast layouts and the variable-coefficient methods run on
         one thread.
 
@@ -260,12 +261,14 @@ def error_diffusion(
     """
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 2:
         raise ValueError(f"error_diffusion: levels must be an integer >= 2, got {levels!r}")
-    if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 0:
-        raise ValueError(f"error_diffusion: threads must be an integer >= 0, got {threads!r}")
-    if threads == 0:
+    if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
+                                or threads < 0):
+        raise ValueError(f"error_diffusion: threads must be None or an integer >= 0, got {threads!r}")
+    if threads is None or threads == 0:
         import numba
 
-        threads = numba.get_num_threads()
+        size = int(np.prod(np.shape(image)[:2])) if np.ndim(image) >= 2 else 0
+        threads = numba.get_num_threads() if threads == 0 or size >= THREADED_PIXELS else 1
     var = variable_method(method) if kernel is None else None
     if var is not None:
         if levels != 2 or integer:
@@ -341,6 +344,10 @@ def error_diffusion(
         for c, o in enumerate(outs):
             out[..., c] = o
     return out
+
+
+#: From this many pixels on, error diffusion runs on all of numba's threads by default.
+THREADED_PIXELS = 1 << 20
 
 
 def _fs(img, out, line, serp, mid, lo, hi, threads: int) -> bool:
