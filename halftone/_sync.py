@@ -51,6 +51,23 @@ def _store_release(typingctx, arr, idx, value):
 
 
 @intrinsic
+def _fetch_add(typingctx, arr, idx, value):
+    """``old = arr[idx]; arr[idx] += value; return old`` (int64 array) as one atomic operation."""
+    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and isinstance(idx, types.Integer)
+            and isinstance(value, types.Integer)):
+        return None
+
+    def codegen(context, builder, sig, args):
+        aryty = sig.args[0]
+        ary = context.make_array(aryty)(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]], wraparound=False)
+        val = context.cast(builder, args[2], sig.args[2], types.int64)
+        return builder.atomic_rmw("add", ptr, val, "acq_rel")
+
+    return types.int64(arr, idx, value), codegen
+
+
+@intrinsic
 def _yield(typingctx):
     """Give up the processor (POSIX ``sched_yield``): a waiting thread lets the one it waits for run."""
 

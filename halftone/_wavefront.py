@@ -4,10 +4,13 @@ A raster-order error diffusion is a chain, but not a single one: a pixel needs t
 up to the column ahead of it (Floyd-Steinberg: the row above must be two pixels further on), so row
 ``y + 1`` can run while row ``y`` is still going, a few pixels behind it. The single-thread kernel of
 :mod:`halftone._kernels` already keeps four rows in flight this way (:func:`_kernels._fs_band4`); here
-bands of four rows go to different threads (band ``b`` to thread ``b mod T``), each band's first row
-trailing the previous band's last row by at least two pixels. Each band publishes how far its last row
-has got (an atomic store with release order, every :data:`halftone._kernels.CHUNK` columns) and the next band waits
-for it (atomic loads with acquire order, yielding the processor while it waits), so every pixel is
+bands of four rows go to different threads, each band's first row trailing the previous band's last
+row by at least two pixels. A thread takes the next band from an atomic counter whenever it is free
+(the calling thread is one of them), so a thread that starts late (a sleeping core takes milliseconds
+to wake) takes fewer bands instead of holding the others up. Each band publishes how far its last row
+has got (an atomic store with release order, every :data:`halftone._kernels.CHUNK` columns) and the
+next band waits for it (atomic loads with acquire order, yielding the processor while it waits), so
+every pixel is
 computed from exactly the values the serial kernel gives it, in the same arithmetic: the bits are the
 serial kernel's (tested), for any number of threads, and waiting can never deadlock (the threads are
 the operating system's, each band depending only on bands before it).
@@ -23,26 +26,41 @@ import numpy as np
 from numba import njit
 
 from ._kernels import _GPAD, _fs_row, _g_row, fs_band4_synced, g_band4_synced
-from ._sync import STRIDE
+from ._sync import STRIDE, _fetch_add
 
 
 @njit(cache=True, nogil=True)
-def _fs_worker(img, out, line, mid, lo, hi, prog, first, step, nbands):  # pragma: no cover - compiled
+def _fs_worker(img, out, line, mid, lo, hi, prog, nbands):  # pragma: no cover - compiled
+    """Claim the next band (an atomic counter after the progress slots) until none is left."""
     flag = False
-    b = first
-    while b < nbands:
+    while True:
+        b = _fetch_add(prog, nbands * STRIDE, 1)
+        if b >= nbands:
+            return flag
         flag |= fs_band4_synced(img, out, line, 4 * b, mid, lo, hi, prog, b)
-        b += step
-    return flag
 
 
 @njit(cache=True, nogil=True)
-def _g_worker(img, out, R, Q, w, mid, lo, hi, prog, first, step, nbands):  # pragma: no cover - compiled
+def _g_worker(img, out, R, Q, w, mid, lo, hi, prog, nbands):  # pragma: no cover - compiled
     flag = False
-    b = first
-    while b < nbands:
+    while True:
+        b = _fetch_add(prog, nbands * STRIDE, 1)
+        if b >= nbands:
+            return flag
         flag |= g_band4_synced(img, out, R, Q, 4 * b, w, mid, lo, hi, prog, b)
-        b += step
+
+
+def _run(worker, args, nbands: int, threads: int) -> bool:
+    """``worker(*args, prog, nbands)`` on the calling thread and ``threads - 1`` pool threads; a thread
+    that starts late (a sleeping core takes milliseconds to wake) just finds fewer bands left."""
+    prog = np.zeros((nbands + 1) * STRIDE, dtype=np.int64)
+    if threads <= 1:
+        return bool(worker(*args, prog, nbands))
+    pool = _pool(threads - 1)
+    jobs = [pool.submit(worker, *args, prog, nbands) for _ in range(threads - 1)]
+    flag = bool(worker(*args, prog, nbands))
+    for job in jobs:
+        flag |= bool(job.result())
     return flag
 
 
@@ -63,18 +81,8 @@ def fs_diffuse_threads(img, out, line, mid, lo, hi, threads: int) -> bool:
     the same bits. Returns the NaN/range flag as the serial kernel does."""
     H = img.shape[0]
     nbands = H // 4
-    threads = max(1, min(int(threads), nbands))
-    prog = np.zeros(max(1, nbands) * STRIDE, dtype=np.int64)
-    flag = False
-    if nbands:
-        if threads == 1:
-            flag |= _fs_worker(img, out, line, mid, lo, hi, prog, 0, 1, nbands)
-        else:
-            pool = _pool(threads)
-            jobs = [pool.submit(_fs_worker, img, out, line, mid, lo, hi, prog, t, threads, nbands)
-                    for t in range(threads)]
-            for job in jobs:
-                flag |= bool(job.result())
+    flag = _run(_fs_worker, (img, out, line, mid, lo, hi), nbands, max(1, min(int(threads), nbands))) \
+        if nbands else False
     for y in range(4 * nbands, H):
         flag |= _fs_row(img, out, line, y, False, mid, lo, hi)
     return bool(flag)
@@ -84,20 +92,10 @@ def fixed_diffuse_threads(img, out, w, mid, lo, hi, threads: int) -> bool:
     """:func:`halftone._kernels.fixed_diffuse` in raster order on ``threads`` threads: the same bits."""
     H, W = img.shape
     nbands = H // 4
-    threads = max(1, min(int(threads), nbands))
     R = np.zeros(W + 2 * _GPAD)
     Q = np.zeros(W + 2 * _GPAD)
-    prog = np.zeros(max(1, nbands) * STRIDE, dtype=np.int64)
-    flag = False
-    if nbands:
-        if threads == 1:
-            flag |= _g_worker(img, out, R, Q, w, mid, lo, hi, prog, 0, 1, nbands)
-        else:
-            pool = _pool(threads)
-            jobs = [pool.submit(_g_worker, img, out, R, Q, w, mid, lo, hi, prog, t, threads, nbands)
-                    for t in range(threads)]
-            for job in jobs:
-                flag |= bool(job.result())
+    flag = _run(_g_worker, (img, out, R, Q, w, mid, lo, hi), nbands, max(1, min(int(threads), nbands))) \
+        if nbands else False
     for y in range(4 * nbands, H):
         flag |= _g_row(img, out, R, Q, y, 1, w, mid, lo, hi)
     return bool(flag)
