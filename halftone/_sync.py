@@ -17,16 +17,29 @@ from numba.extending import intrinsic
 STRIDE = 8
 
 
+def _counter_types(arr, idx, value=None) -> bool:
+    """An int64 array, an integer index (and an integer value): the counters' signature."""
+    return (isinstance(arr, types.Array) and arr.dtype == types.int64 and isinstance(idx, types.Integer)
+            and (value is None or isinstance(value, types.Integer)))
+
+
+def _slot(context, builder, sig, args):
+    """The pointer to ``arr[idx]`` (no wraparound) and, for three arguments, the value as int64."""
+    aryty = sig.args[0]
+    ary = context.make_array(aryty)(context, builder, args[0])
+    ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]], wraparound=False)
+    val = context.cast(builder, args[2], sig.args[2], types.int64) if len(args) > 2 else None
+    return ptr, val
+
+
 @intrinsic
 def _load_acquire(typingctx, arr, idx):
     """``arr[idx]`` (int64 array) as an atomic load with acquire ordering."""
-    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and isinstance(idx, types.Integer)):
+    if not _counter_types(arr, idx):
         return None
 
     def codegen(context, builder, sig, args):
-        aryty = sig.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]], wraparound=False)
+        ptr, _ = _slot(context, builder, sig, args)
         return builder.load_atomic(ptr, "acquire", 8)
 
     return types.int64(arr, idx), codegen
@@ -35,15 +48,11 @@ def _load_acquire(typingctx, arr, idx):
 @intrinsic
 def _store_release(typingctx, arr, idx, value):
     """``arr[idx] = value`` (int64 array) as an atomic store with release ordering."""
-    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and isinstance(idx, types.Integer)
-            and isinstance(value, types.Integer)):
+    if not _counter_types(arr, idx, value):
         return None
 
     def codegen(context, builder, sig, args):
-        aryty = sig.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]], wraparound=False)
-        val = context.cast(builder, args[2], sig.args[2], types.int64)
+        ptr, val = _slot(context, builder, sig, args)
         builder.store_atomic(val, ptr, "release", 8)
         return context.get_dummy_value()
 
@@ -53,15 +62,11 @@ def _store_release(typingctx, arr, idx, value):
 @intrinsic
 def _fetch_add(typingctx, arr, idx, value):
     """``old = arr[idx]; arr[idx] += value; return old`` (int64 array) as one atomic operation."""
-    if not (isinstance(arr, types.Array) and arr.dtype == types.int64 and isinstance(idx, types.Integer)
-            and isinstance(value, types.Integer)):
+    if not _counter_types(arr, idx, value):
         return None
 
     def codegen(context, builder, sig, args):
-        aryty = sig.args[0]
-        ary = context.make_array(aryty)(context, builder, args[0])
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [args[1]], wraparound=False)
-        val = context.cast(builder, args[2], sig.args[2], types.int64)
+        ptr, val = _slot(context, builder, sig, args)
         return builder.atomic_rmw("add", ptr, val, "acq_rel")
 
     return types.int64(arr, idx, value), codegen
