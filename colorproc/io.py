@@ -1052,28 +1052,35 @@ def _png_chunk(ctype: bytes, data: bytes) -> bytes:
 
 
 def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
-    """8- or 16-bit grey, RGB or RGBA PNG through OpenCV's libpng (about 2x Pillow's speed at the
-    same level); level 1 uses zlib's run-length strategy, the fastest (2x level 1's default)."""
-    cv2 = _cv2()
-    if mode == "rgb":
-        data = data[..., ::-1]
-    elif mode == "rgba":
-        data = data[..., [2, 1, 0, 3]]
-    params = [cv2.IMWRITE_PNG_COMPRESSION, int(level)]
-    if level == 1:
-        params += [cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_RLE]
-    ok, buf = cv2.imencode(".png", np.ascontiguousarray(data), params)
-    if not ok:
-        raise RuntimeError("OpenCV could not encode the PNG")
-    png = buf.tobytes()
-    extra = b""
-    if icc is not None:
-        extra += _png_chunk(b"iCCP", b"ICC profile\x00\x00" + zlib.compress(icc))
+    """An 8- or 16-bit grey, RGB or RGBA PNG: rows with filter type 0 (none; on photographs and
+    previews with halftone texture it compresses as well as adaptive filtering here, at no cost) in
+    one zlib stream (:func:`colorproc._deflate.compress`: ISA-L when installed), then ``pHYs`` and
+    ``iCCP`` chunks after ``IHDR``."""
+    from ._deflate import compress
+
+    chunk = _png_chunk
+
+    arr = np.ascontiguousarray(data)
+    h, w = arr.shape[:2]
+    channels = 1 if arr.ndim == 2 else arr.shape[2]
+    bits = 16 if arr.dtype == np.uint16 else 8
+    color_type = {1: 0, 3: 2, 4: 6}[channels]
+    rows = np.empty((h, 1 + w * channels * (bits // 8)), dtype=np.uint8)
+    rows[:, 0] = 0
+    payload = arr.astype(">u2", copy=False) if bits == 16 else arr
+    rows[:, 1:] = payload.reshape(h, -1).view(np.uint8)
+
+    out = [_PNG_SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, color_type, 0, 0, 0))]
     if dpi is not None:
         ppm = [int(round(v / 0.0254)) for v in dpi]
-        extra += _png_chunk(b"pHYs", struct.pack(">IIB", ppm[0], ppm[1], 1))
-    # the IHDR chunk is first and 25 bytes long: metadata chunks go right after it
-    return png[:33] + extra + png[33:]
+        out.append(chunk(b"pHYs", struct.pack(">IIB", ppm[0], ppm[1], 1)))
+    if icc is not None:
+        out.append(chunk(b"iCCP", b"ICC profile\x00\x00" + zlib.compress(icc)))
+    stream = compress(rows.data, level)
+    step = 1 << 30  # IDAT chunks under PNG's 2**31 - 1 limit
+    out.extend(chunk(b"IDAT", stream[i:i + step]) for i in range(0, max(1, len(stream)), step))
+    out.append(chunk(b"IEND", b""))
+    return b"".join(out)
 
 
 def _pil_image(data: np.ndarray, mode: str):

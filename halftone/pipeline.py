@@ -52,7 +52,7 @@ from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpa
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, linearize, media_relative_xyz, separate_model, tone_curves
 from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print, xyz_d65_to_lab_d50
-from .tiffstrip import BilevelTiffWriter
+from .tiffstrip import BilevelTiffWriter, StripTiffWriter
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "load", "separate", "screen", "screen_plates",
            "screening_method", "simulate", "print_preview", "screening_info"]
@@ -68,11 +68,10 @@ COMPARE_PIXELS = 1 << 18
 #: Pillow from the whole packed plate once it is screened).
 STREAMED_COMPRESSIONS = ("deflate", "none")
 
-#: zlib levels of the preview PNG and the 16-bit separation TIFF (the plates':
-#: :data:`halftone.tiffstrip.DEFLATE_LEVEL`). On an A4 page at 300 ppi level 1 writes the PNG 2x
-#: and the TIFF 1.5x faster than zlib's default 6, for the same PNG size and 6 % more TIFF bytes.
+#: zlib-style level of the preview PNG (:func:`colorproc._deflate.compress`; the plates' and the
+#: separation's: :data:`halftone.tiffstrip.DEFLATE_LEVEL`). With ISA-L the A4 preview at 300 ppi
+#: (26 MB of RGB) compresses in about 0.1 s to 15 MB.
 PNG_LEVEL = 1
-SEPARATION_LEVEL = 1
 
 #: Separation methods of :func:`separate`.
 SEPARATIONS = ("model", "naive")
@@ -282,6 +281,22 @@ def _ink_fraction(packed_plate, width: int) -> float:
     rows = packed_plate.shape[0]
     white = int(_POPCOUNT[packed_plate].sum(dtype=np.int64))
     return 1.0 - white / float(rows * width)
+
+
+def write_separation(path, cmyk, ppi: float, rows: int = 64) -> str:
+    """Write a CMYK separation (H, W, 4) coverages in [0, 1] as a 16-bit CMYK TIFF (Separated, InkSet
+    CMYK, deflate) at ``ppi``: quantised and compressed in bands of ``rows`` rows
+    (:class:`halftone.tiffstrip.StripTiffWriter`), so no 16-bit copy of the page is made."""
+    arr = np.asarray(cmyk)
+    if arr.ndim != 3 or arr.shape[2] != 4 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise ValueError(f"write_separation: expected (H, W, 4) coverages, got shape {arr.shape}")
+    H, W = arr.shape[:2]
+    with StripTiffWriter(path, W, H, ppi, samples=4, bits=16, photometric=5, rows_per_strip=rows) as w:
+        for a in range(0, H, rows):
+            q = np.clip(arr[a:a + rows], 0.0, 1.0) * np.float32(65535.0)
+            np.rint(q, out=q)
+            w.write_rows(q.astype(np.uint16))
+    return str(path)
 
 
 def _ink_stats(cmyk):
@@ -525,8 +540,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         writes = [pool.submit(write_image, stage / "preview.png", preview, bit_depth=8, dpi=float(ppi),
                               compress_level=PNG_LEVEL),
                   pool.submit(write_image, stage / "loupe.png", loupe, bit_depth=8),
-                  pool.submit(write_image, stage / "separation.tif", cmyk, mode="cmyk", bit_depth=16,
-                              dpi=float(ppi), compress_level=SEPARATION_LEVEL)]
+                  pool.submit(write_separation, stage / "separation.tif", cmyk, float(ppi))]
         if profile is not None:
             proof = icc.soft_proof(cmyk, icc_profile, intent="absolute")
             writes.append(pool.submit(write_image, stage / "soft-proof.png", proof, bit_depth=8, dpi=float(ppi),

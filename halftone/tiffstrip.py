@@ -1,4 +1,4 @@
-"""A streaming writer of 1-bit plate TIFFs: packed rows in, compressed strips out as they come.
+"""Streaming TIFF writers: rows in, compressed strips out as they come (1-bit plates, CMYK contone).
 
 Pillow and tifffile both want a whole plate in memory before they write it, and tifffile wants it
 unpacked (one byte per pixel: 139 MB for one plate of an A4 page at 1200 dpi). A screened plate is
@@ -7,9 +7,12 @@ made band by band, already packed 8 pixels to a byte in the layout of a 1-bit TI
 TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (zlib releases
 the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
 at the end, PhotometricInterpretation BlackIsZero with bit 1 = white paper and 0 = ink (the bits of
-:func:`halftone.fused.screen_and_simulate`), resolution in dots per inch. It is written to a
-temporary name beside ``path`` and renamed into place by :meth:`BilevelTiffWriter.close`; an error
-(or leaving the ``with`` block by an exception) removes it.
+:func:`halftone.fused.screen_and_simulate`), resolution in dots per inch. :class:`StripTiffWriter`
+is the general writer (also 8/16-bit CMYK separations, PhotometricInterpretation Separated with
+InkSet CMYK), used for the pipeline's ``separation.tif``. Deflate is ISA-L's when installed
+(:mod:`colorproc._deflate`: 5-6x zlib's speed at zlib -6's size). A file is written to a temporary
+name beside ``path`` and renamed into place by :meth:`StripTiffWriter.close`; an error (or leaving
+the ``with`` block by an exception) removes it.
 """
 
 from __future__ import annotations
@@ -17,19 +20,20 @@ from __future__ import annotations
 import os
 import secrets
 import struct
-import zlib
 from collections import deque
 from fractions import Fraction
 
 import numpy as np
 
-__all__ = ["BilevelTiffWriter", "DEFLATE_LEVEL"]
+from colorproc._deflate import compress as _deflate
 
-#: zlib level of the plates: on rotated AM screens level 2 is 4.4x faster than zlib's default 6
-#: for 25 % more bytes (the cyan plate of an A4 photo page at 1200 dpi, 16.6 MB packed: 0.23 s and
-#: 5.4 MB against 1.02 s and 4.3 MB; Group 4 makes 3.5 MB in 14 s through libtiff). The four
-#: plates stay smaller than Ghostscript's Group 4 plates of the same page.
-DEFLATE_LEVEL = 2
+__all__ = ["BilevelTiffWriter", "StripTiffWriter", "DEFLATE_LEVEL"]
+
+#: zlib-style level of the strips (:func:`colorproc._deflate.compress`): with ISA-L the cyan plate of
+#: an A4 photo page at 1200 dpi (16.6 MB packed) takes 0.04 s to 5.3 MB (zlib level 2: 0.24 s, 5.4 MB;
+#: zlib's default 6: 1.02 s, 4.3 MB; Group 4 through libtiff: 14 s, 3.5 MB). The four plates stay
+#: smaller than Ghostscript's Group 4 plates of the same page.
+DEFLATE_LEVEL = 1
 
 _SHORT, _LONG, _RATIONAL, _ASCII = 3, 4, 5, 2
 _SOFTWARE = b"printkit halftone\x00"
@@ -42,26 +46,33 @@ def _rational(v: float) -> tuple[int, int]:
     return f.numerator, f.denominator
 
 
-class BilevelTiffWriter:
-    """Write a ``width x height`` 1-bit TIFF from packed rows (``(rows, ceil(width / 8))`` uint8,
-    most significant bit first, bit 1 = paper), band by band, top to bottom.
+class StripTiffWriter:
+    """Write a ``width x height`` TIFF from rows, band by band, top to bottom.
 
-    ``compression``: ``"deflate"`` (level ``level``) or ``"none"``; ``rows_per_strip``: rows per
-    TIFF strip (bands need not align with strips); ``pool``: an executor to compress strips on
-    (default: compress in the calling thread). Use as a context manager or call :meth:`close`."""
+    ``samples`` per pixel of ``bits`` each (1 for bilevel, 8 or 16), ``photometric`` (1 BlackIsZero,
+    5 Separated: CMYK with InkSet 1), ``compression`` ``"deflate"`` (level ``level``) or ``"none"``,
+    ``rows_per_strip`` rows per strip (bands need not align with strips), ``pool``: an executor to
+    compress strips on (default: the calling thread). Rows: ``(r, row_bytes)`` uint8 (packed, as
+    stored) or, for 8/16 bits, ``(r, width, samples)`` of uint8/uint16. Use as a context manager or
+    call :meth:`close`."""
 
-    def __init__(self, path, width: int, height: int, dpi: float, *, compression: str = "deflate",
-                 level: int = DEFLATE_LEVEL, rows_per_strip: int = 256, pool=None):
+    def __init__(self, path, width: int, height: int, dpi: float, *, samples: int = 1, bits: int = 1,
+                 photometric: int = 1, compression: str = "deflate", level: int = DEFLATE_LEVEL,
+                 rows_per_strip: int = 256, pool=None):
         if compression not in ("deflate", "none"):
-            raise ValueError(f"BilevelTiffWriter: compression must be 'deflate' or 'none', got {compression!r}")
+            raise ValueError(f"TIFF writer: compression must be 'deflate' or 'none', got {compression!r}")
         width, height, rows_per_strip = int(width), int(height), int(rows_per_strip)
         if not (0 < width < 1 << 32 and 0 < height < 1 << 32 and rows_per_strip > 0):
-            raise ValueError(f"BilevelTiffWriter: bad size {width} x {height} (rows per strip {rows_per_strip})")
+            raise ValueError(f"TIFF writer: bad size {width} x {height} (rows per strip {rows_per_strip})")
         if not 1 <= int(level) <= 9:
-            raise ValueError(f"BilevelTiffWriter: level must be 1 to 9, got {level!r}")
+            raise ValueError(f"TIFF writer: level must be 1 to 9, got {level!r}")
+        if (bits, samples, photometric) not in ((1, 1, 1), (8, 1, 1), (16, 1, 1), (8, 4, 5), (16, 4, 5)):
+            raise ValueError(f"TIFF writer: {samples} samples of {bits} bits with photometric {photometric} "
+                             "is not a layout it writes")
         self.path = os.fspath(path)
         self.width, self.height, self.rows_per_strip = width, height, min(rows_per_strip, height)
-        self.row_bytes = (width + 7) // 8
+        self.samples, self.bits, self.photometric = int(samples), int(bits), int(photometric)
+        self.row_bytes = (width * self.samples * self.bits + 7) // 8
         self.compression, self.level, self.pool = compression, int(level), pool
         self._res = _rational(dpi)
         self._rows = 0
@@ -76,16 +87,27 @@ class BilevelTiffWriter:
         self._fh.write(b"II*\x00\x00\x00\x00\x00")  # the IFD offset is patched in by close()
         self._end = 8  # bytes written so far (tell() on a buffered file costs a system call)
 
+    def _as_bytes_rows(self, rows) -> np.ndarray:
+        rows = np.asarray(rows)
+        if rows.ndim == 3 and self.bits in (8, 16):
+            want = np.uint8 if self.bits == 8 else np.uint16
+            if rows.shape[1:] != (self.width, self.samples) or rows.dtype != want:
+                raise ValueError(f"TIFF writer: expected (r, {self.width}, {self.samples}) {np.dtype(want)} rows, "
+                                 f"got {rows.shape} {rows.dtype}")
+            rows = np.ascontiguousarray(rows.astype("<u2", copy=False) if self.bits == 16 else rows)
+            return rows.reshape(rows.shape[0], -1).view(np.uint8)
+        if rows.ndim != 2 or rows.shape[1] != self.row_bytes or rows.dtype != np.uint8:
+            raise ValueError(f"TIFF writer: expected (r, {self.row_bytes}) uint8 packed rows, "
+                             f"got {rows.shape} {rows.dtype}")
+        return rows
+
     # -- rows in -------------------------------------------------------------------------------
     def write_rows(self, rows) -> None:
-        """Append packed rows (``(r, ceil(width / 8))`` uint8). The caller may reuse ``rows`` once
-        this returns (rows of an unfinished strip are copied)."""
-        rows = np.asarray(rows)
-        if rows.ndim != 2 or rows.shape[1] != self.row_bytes or rows.dtype != np.uint8:
-            raise ValueError(f"BilevelTiffWriter: expected ({'r'}, {self.row_bytes}) uint8 packed rows, "
-                             f"got {rows.shape} {rows.dtype}")
+        """Append rows (see the class). The caller may reuse ``rows`` once this returns (rows of an
+        unfinished strip are copied)."""
+        rows = self._as_bytes_rows(rows)
         if self._rows + rows.shape[0] > self.height:
-            raise ValueError(f"BilevelTiffWriter: {self._rows + rows.shape[0]} rows for an image of {self.height}")
+            raise ValueError(f"TIFF writer: {self._rows + rows.shape[0]} rows for an image of {self.height}")
         self._rows += rows.shape[0]
         a = 0
         while a < rows.shape[0]:
@@ -103,8 +125,8 @@ class BilevelTiffWriter:
         parts, self._buffer, self._buffered = self._buffer, [], 0
         data = parts[0].tobytes() if len(parts) == 1 else b"".join(p.tobytes() for p in parts)
         if self.compression == "deflate":
-            job = (self.pool.submit(zlib.compress, data, self.level) if self.pool is not None
-                   else _Done(zlib.compress(data, self.level)))
+            job = (self.pool.submit(_deflate, data, self.level) if self.pool is not None
+                   else _Done(_deflate(data, self.level)))
         else:
             job = _Done(data)
         self._pending.append(job)
@@ -124,7 +146,7 @@ class BilevelTiffWriter:
             return self.path
         try:
             if self._rows != self.height:
-                raise ValueError(f"BilevelTiffWriter: {self._rows} of {self.height} rows were written")
+                raise ValueError(f"TIFF writer: {self._rows} of {self.height} rows were written")
             while self._pending:
                 self._write(self._pending.popleft().result())
             self._finish()
@@ -155,7 +177,7 @@ class BilevelTiffWriter:
         fh = self._fh
         end = self._end
         if end + 64 + 8 * len(self._offsets) >= 1 << 32:
-            raise ValueError("BilevelTiffWriter: the plate exceeds the 4 GiB of a classic TIFF; "
+            raise ValueError("TIFF writer: the image exceeds the 4 GiB of a classic TIFF; "
                              "use compression='deflate'")
         if end & 1:
             fh.write(b"\x00")
@@ -171,6 +193,7 @@ class BilevelTiffWriter:
             return off
 
         res_off = place(struct.pack("<II", *self._res))
+        bps = place(struct.pack(f"<{self.samples}H", *([self.bits] * self.samples))) if self.samples > 1 else self.bits
         soft_off = place(_SOFTWARE)
         offs = place(struct.pack(f"<{n}I", *self._offsets)) if n > 1 else self._offsets[0]
         cnts = place(struct.pack(f"<{n}I", *self._counts)) if n > 1 else self._counts[0]
@@ -178,11 +201,11 @@ class BilevelTiffWriter:
             (254, _LONG, 1, 0),
             (256, _LONG, 1, self.width),
             (257, _LONG, 1, self.height),
-            (258, _SHORT, 1, 1),
+            (258, _SHORT, self.samples, bps),
             (259, _SHORT, 1, 8 if self.compression == "deflate" else 1),
-            (262, _SHORT, 1, 1),  # BlackIsZero: bit 1 = white paper
+            (262, _SHORT, 1, self.photometric),  # 1 BlackIsZero (plates: bit 1 = white paper), 5 Separated
             (273, _LONG, n, offs),
-            (277, _SHORT, 1, 1),
+            (277, _SHORT, 1, self.samples),
             (278, _LONG, 1, self.rows_per_strip),
             (279, _LONG, n, cnts),
             (282, _RATIONAL, 1, res_off),
@@ -191,6 +214,8 @@ class BilevelTiffWriter:
             (296, _SHORT, 1, 2),  # inches
             (305, _ASCII, len(_SOFTWARE), soft_off),
         ]
+        if self.photometric == 5:
+            entries.append((332, _SHORT, 1, 1))  # InkSet: CMYK
         fh.write(bytes(extra))
         ifd = fh.tell()
         out = bytearray(struct.pack("<H", len(entries)))
@@ -213,6 +238,16 @@ class BilevelTiffWriter:
         else:
             self.abort()
         return False
+
+
+class BilevelTiffWriter(StripTiffWriter):
+    """A 1-bit plate (:class:`StripTiffWriter` with one 1-bit sample, BlackIsZero: bit 1 = paper):
+    rows are packed ``(r, ceil(width / 8))`` uint8, most significant bit first."""
+
+    def __init__(self, path, width: int, height: int, dpi: float, *, compression: str = "deflate",
+                 level: int = DEFLATE_LEVEL, rows_per_strip: int = 256, pool=None):
+        super().__init__(path, width, height, dpi, samples=1, bits=1, photometric=1, compression=compression,
+                         level=level, rows_per_strip=rows_per_strip, pool=pool)
 
 
 class _Done:

@@ -159,3 +159,29 @@ def test_streamed_plate_tiff_errors_leave_nothing(tmp_path):
     with pytest.raises(ValueError, match="compression"):
         BilevelTiffWriter(tmp_path / "d.tif", 16, 8, 600, compression="group4")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_separation_tiff_reads_back(tmp_path):
+    # the 16-bit CMYK separation written in bands: tifffile and colorproc read the same values back,
+    # as a separated (InkSet CMYK) TIFF at its resolution
+    import tifffile
+
+    from colorproc import read_image
+    from halftone.pipeline import write_separation
+
+    rng = np.random.default_rng(9)
+    cmyk = rng.random((101, 67, 4)).astype(np.float32)
+    cmyk[0, 0] = [0, 0, 0, 0]
+    cmyk[1, 1] = [1, 1, 1, 1]
+    path = write_separation(tmp_path / "sep.tif", cmyk, 150.0, rows=16)
+    want = np.rint(cmyk * np.float32(65535)).astype(np.uint16)
+    with tifffile.TiffFile(path) as tf:
+        page = tf.pages[0]
+        assert page.photometric == 5 and page.bitspersample == 16 and page.samplesperpixel == 4
+        assert page.tags["InkSet"].value == 1 and page.compression == 8
+        assert len(page.dataoffsets) == -(-101 // 16)
+        np.testing.assert_array_equal(page.asarray(), want)
+    img = read_image(path)
+    assert img.dpi == pytest.approx((150.0, 150.0))
+    with pytest.raises(ValueError, match="coverages"):
+        write_separation(tmp_path / "bad.tif", cmyk[..., :3], 150.0)

@@ -362,13 +362,22 @@ def test_cli_failure_midway_leaves_nothing(tmp_path, capsys, monkeypatch):
 
     def failing(path, *a, **k):
         calls.append(path)
-        if len(calls) == 3:
+        if len(calls) == 2:
             raise OSError("disk full (simulated)")
         return real(path, *a, **k)
 
     monkeypatch.setattr(pl, "write_image", failing)
     rc, err = _run([str(good), "-o", str(tmp_path / "out"), "--quiet"], capsys)
     assert rc == 2 and "disk full" in err
+    assert sorted(os.listdir(tmp_path)) == ["in.png"]
+    monkeypatch.undo()
+
+    def separation_fails(*a, **k):
+        raise OSError("no space for the separation (simulated)")
+
+    monkeypatch.setattr(pl, "write_separation", separation_fails)
+    rc, err = _run([str(good), "-o", str(tmp_path / "out"), "--quiet"], capsys)
+    assert rc == 2 and "no space for the separation" in err
     assert sorted(os.listdir(tmp_path)) == ["in.png"]
 
 
