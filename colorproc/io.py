@@ -1253,8 +1253,9 @@ def write_image(
     compression : {"deflate", "none", "group4"}, optional
         TIFF only. Default ``"deflate"`` for contone and ``"group4"`` for 1-bit images.
     compress_level : int, optional
-        zlib level (1 fastest .. 9 smallest) for PNG and deflate TIFF; default 6. A deflate TIFF is
-        written in strips of about 256 KiB compressed side by side on all cores (any level).
+        zlib-style level (1 fastest .. 9 smallest) for PNG and deflate TIFF; default 6. PNG deflate is
+        ISA-L's when installed (:mod:`colorproc._deflate`, levels mapped onto its 1-3). A deflate TIFF
+        is written in strips of about 256 KiB compressed side by side on all cores (any level).
     protect : path or iterable of paths
         Files that must not be overwritten (pass the input file): an output resolving to one of them
         (same real path, or the same file through a hard link) raises :class:`ImageFileError`.
