@@ -48,11 +48,14 @@ def test_expand_and_names(tmp_path):
 def test_batch_equals_one_by_one_and_skips_finished(tmp_path):
     imgs = _images(tmp_path / "in", 3)
     out = tmp_path / "out"
+    # one by one first: this process compiles (or loads) the kernels and leaves numba's cache on disk,
+    # so the two worker processes load it instead of both compiling it again
+    for p in imgs:
+        print_preview(str(p), tmp_path / f"single-{p.stem}", **OPTS)
     res = run_batch([tmp_path / "in"], out, jobs=2, **OPTS)
     assert sorted(res["done"]) == sorted(map(str, imgs)) and not res["failed"], res["failed"]
     for p in imgs:
         single = tmp_path / f"single-{p.stem}"
-        print_preview(str(p), single, **OPTS)
         got, ref = _plates(out / f"{p.stem}-preview"), _plates(single)
         for n in "CMYK":
             np.testing.assert_array_equal(got[n], ref[n])
