@@ -3,9 +3,9 @@
 Pillow and tifffile both want a whole plate in memory before they write it, and tifffile wants it
 unpacked (one byte per pixel: 139 MB for one plate of an A4 page at 1200 dpi). A screened plate is
 made band by band, already packed 8 pixels to a byte in the layout of a 1-bit TIFF row, so
-:class:`BilevelTiffWriter` takes those bands as they are made: each full strip is compressed (zlib,
-TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (zlib releases
-the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
+:class:`BilevelTiffWriter` takes those bands as they are made: each full strip is compressed (a zlib
+stream, TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (the
+compressor releases the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
 at the end, PhotometricInterpretation BlackIsZero with bit 1 = white paper and 0 = ink (the bits of
 :func:`halftone.fused.screen_and_simulate`), resolution in dots per inch. :class:`StripTiffWriter`
 is the general writer (also 8/16-bit CMYK separations, PhotometricInterpretation Separated with
@@ -42,7 +42,7 @@ _SOFTWARE = b"printkit halftone\x00"
 def _rational(v: float) -> tuple[int, int]:
     f = Fraction(float(v)).limit_denominator(1 << 16)
     if f.numerator >= 1 << 32 or f.numerator <= 0:
-        raise ValueError(f"BilevelTiffWriter: resolution {v!r} cannot be stored")
+        raise ValueError(f"TIFF writer: resolution {v!r} cannot be stored")
     return f.numerator, f.denominator
 
 
