@@ -381,6 +381,21 @@ def _table(result) -> str:
     return "\n".join(lines) + "\n"
 
 
+
+def _sweep_panels(axes, rows, value, marker, ylabel) -> None:
+    """One log-log panel per sweep (triangles, image side): ``value(row)`` per method against x."""
+    for ax, sweep, xlabel in ((axes[0], "surfaces", "triangles n (256 x 256)"),
+                              (axes[1], "image_side", "image side in pixels (cornell-box)")):
+        sel = [r for r in rows if r["sweep"] == sweep]
+        for m in dict.fromkeys(r["method"] for r in sel):
+            ax.plot(*zip(*[(r["x"], value(r)) for r in sel if r["method"] == m]), marker=marker, label=m)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(ylabel)
+        ax.grid(True, which="both", alpha=0.3)
+
+
 def _chart(result, path: Path) -> None:
     import matplotlib
 
@@ -390,30 +405,12 @@ def _chart(result, path: Path) -> None:
     fig, grid = plt.subplots(2, 3, figsize=(15, 8.5))
     axes = grid[0]
     mem = result.get("memory") or []
-    for ax, sweep, xlabel in ((grid[1][0], "surfaces", "triangles n (256 x 256)"),
-                              (grid[1][1], "image_side", "image side in pixels (cornell-box)")):
-        rows = [r for r in mem if r["sweep"] == sweep and r["peak_mib_added"] is not None]
-        for m in dict.fromkeys(r["method"] for r in rows):
-            pts = [(r["x"], max(r["peak_mib_added"], 0.05)) for r in rows if r["method"] == m]
-            ax.plot(*zip(*pts), marker="s", label=m)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("peak memory added, MiB")
-        ax.grid(True, which="both", alpha=0.3)
+    _sweep_panels((grid[1][0], grid[1][1]), [r for r in mem if r["peak_mib_added"] is not None],
+                  lambda r: max(r["peak_mib_added"], 0.05), "s", "peak memory added, MiB")
     grid[1][0].legend(fontsize=8)
     grid[1][2].axis("off")
-    for ax, sweep, xlabel in ((axes[0], "surfaces", "triangles n (256 x 256)"),
-                              (axes[1], "image_side", "image side in pixels (cornell-box)")):
-        rows = [r for r in result["rows"] if r["sweep"] == sweep and "seconds" in r]
-        for m in dict.fromkeys(r["method"] for r in rows):
-            pts = [(r["x"], r["seconds"] * 1e3) for r in rows if r["method"] == m]
-            ax.plot(*zip(*pts), marker="o", label=m)
-        ax.set_xscale("log")
-        ax.set_yscale("log")
-        ax.set_xlabel(xlabel)
-        ax.set_ylabel("ms per render (visibility)")
-        ax.grid(True, which="both", alpha=0.3)
+    _sweep_panels(axes[:2], [r for r in result["rows"] if "seconds" in r], lambda r: r["seconds"] * 1e3, "o",
+                  "ms per render (visibility)")
     axes[0].legend(fontsize=8)
     rows = [r for r in result["rows"] if r["sweep"] == "depth_spread" and "seconds" in r]
     methods = list(dict.fromkeys(r["method"] for r in rows))

@@ -328,7 +328,7 @@ def error_diffusion(
                 line = np.zeros(work.shape[1] + 2)
                 flag |= _fs(work, o, line, serp, float(mids[0]), float(lv_work[0]), float(lv_work[1]), threads)
             elif wfix is not None:
-                if not serp and threads > 1 and work.shape[0] >= 8:
+                if _wavefront_threads(serp, threads, work) > 1:
                     from ._wavefront import fixed_diffuse_threads
 
                     flag |= fixed_diffuse_threads(work, o, wfix, float(mids[0]), float(lv_work[0]),
@@ -350,9 +350,15 @@ def error_diffusion(
 THREADED_PIXELS = 1 << 20
 
 
+def _wavefront_threads(serp, threads: int, img) -> int:
+    """Threads for the raster wavefront (:mod:`halftone._wavefront`): 1 for serpentine rows or an
+    image of fewer than two bands of four rows."""
+    return 1 if serp or img.shape[0] < 8 else int(threads)
+
+
 def _fs(img, out, line, serp, mid, lo, hi, threads: int) -> bool:
     """Bi-level Floyd-Steinberg (:func:`_kernels.fs_diffuse`), on ``threads`` threads in raster order."""
-    if not serp and threads > 1 and img.shape[0] >= 8:
+    if _wavefront_threads(serp, threads, img) > 1:
         from ._wavefront import fs_diffuse_threads
 
         return fs_diffuse_threads(img, out, line, mid, lo, hi, threads)

@@ -568,8 +568,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                                                       else xyz_contone))
         de_proof = None
         if profile is not None:  # LittleCMS's own prediction of the separation (absolute, as the preview)
-            de_proof = delta_e_2000(_lab(rgb=original_cmp[sub]), _lab(rgb=proof[:preview_cmp.shape[0],
-                                                                                 :preview_cmp.shape[1]][sub]))
+            de_proof = delta_e_2000(lab_original, _lab(rgb=proof[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]))
         times["compare"] = time.perf_counter() - t
 
         mean_ink, max_total, mean_total = _ink_stats(cmyk)

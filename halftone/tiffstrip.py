@@ -21,6 +21,7 @@ import os
 import secrets
 import struct
 from collections import deque
+from concurrent.futures import Future
 from fractions import Fraction
 
 import numpy as np
@@ -126,9 +127,9 @@ class StripTiffWriter:
         data = parts[0].tobytes() if len(parts) == 1 else b"".join(p.tobytes() for p in parts)
         if self.compression == "deflate":
             job = (self.pool.submit(_deflate, data, self.level) if self.pool is not None
-                   else _Done(_deflate(data, self.level)))
+                   else _done(_deflate(data, self.level)))
         else:
-            job = _Done(data)
+            job = _done(data)
         self._pending.append(job)
         while self._pending and (self._pending[0].done() or len(self._pending) > 8):
             self._write(self._pending.popleft().result())
@@ -250,17 +251,8 @@ class BilevelTiffWriter(StripTiffWriter):
                          level=level, rows_per_strip=rows_per_strip, pool=pool)
 
 
-class _Done:
-    """A finished job with the executor future's interface."""
-
-    def __init__(self, value):
-        self._value = value
-
-    def done(self):
-        return True
-
-    def result(self):
-        return self._value
-
-    def cancel(self):
-        return False
+def _done(value) -> Future:
+    """A finished future holding ``value`` (a strip compressed, or stored, in the calling thread)."""
+    f = Future()
+    f.set_result(value)
+    return f
