@@ -167,6 +167,7 @@ from .flatten import FlatScene, flatten
 from .offset import offset_point
 from .raster import RasterBuffers
 from .scene import Camera, Scene
+from .texture import _bilinear_cell, _bilinear_channel
 
 __all__ = ["raytrace", "RaytraceResult", "fresnel_dielectric", "refract_direction", "POINT_FALLOFFS",
            "OFFSETS", "TEXTURE_MODES", "TILE", "STATS"]
@@ -473,12 +474,6 @@ def _occluded(geo, ox, oy, oz, tx, ty, tz, far, ign_lo, ign_hi, stack, st):
 # --------------------------------------------------------------------------- textures
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _texel(data, off, h, w, C, i, j, c):
-    """Texel (row i, column j) channel c of the image at ``off``, indices wrapped (repeat)."""
-    return float(data[off + ((i % h) * w + (j % w)) * C + c])
-
-
 @njit(cache=True, nogil=True)
 def _tex_value(data, off, h, w, C, u, v, c, nearest):
     """Channel c of the image at ``off`` (h x w texels, C channels) at (u, v), wrapped (repeat):
@@ -490,17 +485,8 @@ def _tex_value(data, off, h, w, C, u, v, c, nearest):
         j = min(int(u * w), w - 1)
         i = min(int((1.0 - v) * h), h - 1)
         return float(data[off + (i * w + j) * C + c])
-    x = u * w - 0.5
-    y = (1.0 - v) * h - 0.5
-    j0 = int(math.floor(x))
-    i0 = int(math.floor(y))
-    fx = x - j0
-    fy = y - i0
-    a = _texel(data, off, h, w, C, i0, j0, c)
-    b = _texel(data, off, h, w, C, i0, j0 + 1, c)
-    d = _texel(data, off, h, w, C, i0 + 1, j0, c)
-    e = _texel(data, off, h, w, C, i0 + 1, j0 + 1, c)
-    return (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (d * (1.0 - fx) + e * fx) * fy
+    i0, j0, fx, fy = _bilinear_cell(h, w, u, v)
+    return float(_bilinear_channel(data, off, h, w, C, i0, j0, fx, fy, c))
 
 
 @njit(cache=True, nogil=True)

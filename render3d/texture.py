@@ -154,21 +154,33 @@ def _texel(data, off, h, w, C, i, j, c):
     return data[off + (i * w + j) * C + c]
 
 
-@njit(cache=True, nogil=True)
-def _bilinear(data, off, h, w, C, u, v, out, weight):
-    """Add ``weight`` x the bilinear sample at (u, v) of one level to ``out[:C]`` (repeat wrap)."""
+@njit(cache=True, nogil=True, inline="always")
+def _bilinear_cell(h, w, u, v):
+    """The texel ``(i0, j0)`` at the top left of the four centres around (u, v) and the weights
+    ``(fx, fy)`` towards the next column and row."""
     x = u * w - 0.5
     y = (1.0 - v) * h - 0.5
     j0 = int(math.floor(x))
     i0 = int(math.floor(y))
-    fx = x - j0
-    fy = y - i0
+    return i0, j0, x - j0, y - i0
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _bilinear_channel(data, off, h, w, C, i0, j0, fx, fy, c):
+    """Channel c blended between the four texels from ``(i0, j0)`` (float64 arithmetic)."""
+    a = _texel(data, off, h, w, C, i0, j0, c)
+    b = _texel(data, off, h, w, C, i0, j0 + 1, c)
+    d = _texel(data, off, h, w, C, i0 + 1, j0, c)
+    e = _texel(data, off, h, w, C, i0 + 1, j0 + 1, c)
+    return (a * (1.0 - fx) + b * fx) * (1.0 - fy) + (d * (1.0 - fx) + e * fx) * fy
+
+
+@njit(cache=True, nogil=True)
+def _bilinear(data, off, h, w, C, u, v, out, weight):
+    """Add ``weight`` x the bilinear sample at (u, v) of one level to ``out[:C]`` (repeat wrap)."""
+    i0, j0, fx, fy = _bilinear_cell(h, w, u, v)
     for c in range(C):
-        a = _texel(data, off, h, w, C, i0, j0, c)
-        b = _texel(data, off, h, w, C, i0, j0 + 1, c)
-        d = _texel(data, off, h, w, C, i0 + 1, j0, c)
-        e = _texel(data, off, h, w, C, i0 + 1, j0 + 1, c)
-        out[c] += weight * ((a * (1.0 - fx) + b * fx) * (1.0 - fy) + (d * (1.0 - fx) + e * fx) * fy)
+        out[c] += weight * _bilinear_channel(data, off, h, w, C, i0, j0, fx, fy, c)
 
 
 @njit(cache=True, nogil=True)
