@@ -16,7 +16,10 @@ Notes
   (:mod:`halftone.separation`: Levenberg-Marquardt on CIELAB at the nodes of a 17^3 table over sRGB,
   tetrahedral interpolation, black generation ``K = gcr * K_max``, the ink limit on every pixel,
   minimum-Delta E clipping of unprintable colours), with the rendering intent ``"relative"``
-  (display white -> paper) or ``"absolute"``. ``method="naive"`` is colorproc's GCR model
+  (display white -> paper) or ``"absolute"``. :func:`print_preview` gives the model the overlap of
+  the plates' dots measured on the screens it prints with (:func:`halftone.overlap.overlap_model`),
+  so that four-ink colours come out as separated (a flat in-gamut colour through the whole pipeline:
+  within 0.3 CIEDE2000 of the original, against up to 1.5 with Demichel's random overlap). ``method="naive"`` is colorproc's GCR model
   (:func:`colorproc.rgb_to_cmyk` on the encoded sRGB), which ignores the printer.
 - Tone linearisation (:func:`halftone.separation.tone_curves`): each plate's screen is measured on a
   flat patch (its exact staircase response: every pixel's threshold, the smallest float32 coverage
@@ -49,6 +52,7 @@ from colorproc.errors import ImageFileError, ImageValueError
 from colorproc.io import read_image, write_image
 
 from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates, write_packed_plate
+from .overlap import check_overlap_name, overlap_model
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, linearize, media_relative_xyz, separate_model, tone_curves
 from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print, xyz_d65_to_lab_d50
@@ -122,12 +126,13 @@ def _check_choice(name, value, choices):
 
 
 def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: str = "model",
-             intent: str = "relative", yn_n: float = 1.7, grid: int = DEFAULT_GRID):
+             intent: str = "relative", yn_n: float = 1.7, grid: int = DEFAULT_GRID, overlap=None):
     """CMYK separation of encoded sRGB ``rgb`` (H, W, 3).
 
     ``method="model"``: through the printer model (:func:`halftone.separation.separate_model`, with
-    ``intent``, ``yn_n`` and a ``grid``^3 table); ``method="naive"``: colorproc's GCR model
-    (:func:`colorproc.rgb_to_cmyk`; ``intent``, ``yn_n`` and ``grid`` unused).
+    ``intent``, ``yn_n``, a ``grid``^3 table and the screens' ``overlap``,
+    :func:`halftone.overlap.overlap_model`; None: Demichel); ``method="naive"``: colorproc's GCR
+    model (:func:`colorproc.rgb_to_cmyk`; ``intent``, ``yn_n``, ``grid`` and ``overlap`` unused).
 
     Returns ``(cmyk, report)``: float32 ``(H, W, 4)`` coverages in [0, 1] and a dict with at least
     ``method``, ``ink_limit``, ``pixels``, ``pixels_over_limit`` (naive: pixels whose separation
@@ -136,7 +141,7 @@ def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: st
     """
     method = _check_choice("separation", method, SEPARATIONS)
     if method == "model":
-        cmyk, rep = separate_model(rgb, gcr, ink_limit, yn_n, intent, grid)
+        cmyk, rep = separate_model(rgb, gcr, ink_limit, yn_n, intent, grid, overlap)
         return cmyk, {**rep, "method": "model", "pixels_over_limit": rep["pixels_at_limit"],
                       "max_total_after": rep["max_total"]}
     _check_choice("intent", intent, INTENTS)
@@ -350,7 +355,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                   angles=DEFAULT_ANGLES, spot="round", yn_n=1.7, equalize=None, loupe_size=128,
                   loupe_zoom=4, progress=None, separation="model", intent="relative",
                   linearize_tone=True, plate_compression="deflate", render_method="auto",
-                  print_width_mm=None, screening="am", profile=None, black_point_compensation=False) -> dict:
+                  print_width_mm=None, screening="am", profile=None, black_point_compensation=False,
+                  overlap="screen") -> dict:
     """Run the whole pipeline on ``image`` (path or array) and write its outputs into ``outdir``.
 
     The image is taken to be at ``ppi``: the preview has its size, the plates are ``dpi / ppi`` times
@@ -379,6 +385,12 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     (the profile's own prediction of the separation, absolute colorimetric) is written too, with its
     colour error in the report. ``gcr`` is then the profile's (unused); ``ink_limit`` is enforced.
 
+    ``overlap``: how the printer model weights the ink combinations: ``"screen"`` (the default) by
+    the overlap of the plates' dots measured on the screens used (:func:`halftone.overlap.overlap_model`:
+    AM and blue-noise FM; Demichel for screenings without thresholds), ``"demichel"`` by Demichel's
+    random-overlap products. The separation inverts that model and the report's contone colour
+    error uses it.
+
     ``image`` may also be a scene (:func:`halftone.scene_input.is_scene_input`: ``"demo"`` = the
     bundled ``still-life``, a bundled scene name, a JSON or OBJ scene file, a
     :class:`render3d.Scene`): it is rendered with ``render_method`` (``"auto"``: the cheapest method
@@ -406,6 +418,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     if equalize is not None and equalize not in ("yiq", "hsi", "lab"):
         raise ValueError(f"equalize: expected yiq, hsi or lab, got {equalize!r}")
     separation = _check_choice("separation", separation, SEPARATIONS)
+    overlap = check_overlap_name(overlap)
+    screening = screening_method(screening)
     primaries = None
     if profile is None and black_point_compensation:
         raise ValueError("black-point compensation applies to an ICC separation: give a profile")
@@ -453,14 +467,15 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
 
     say("separate")
     t = time.perf_counter()
+    ink_overlap = overlap_model(overlap, screening, float(dpi), lpi, angles, spot)
     if profile is not None:
         cmyk, ink = icc.separate_icc(rgb, icc_profile, intent=intent, ink_limit=ink_limit,
                                      black_point_compensation=black_point_compensation)
     else:
-        cmyk, ink = separate(rgb, gcr=gcr, ink_limit=ink_limit, method=separation, intent=intent, yn_n=yn_n)
+        cmyk, ink = separate(rgb, gcr=gcr, ink_limit=ink_limit, method=separation, intent=intent, yn_n=yn_n,
+                             overlap=ink_overlap)
     times["separate"] = time.perf_counter() - t
 
-    screening = screening_method(screening)
     curves = None
     if linearize_tone and screening == "am":
         say("tone curves")
@@ -561,7 +576,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         paper = None if primaries is None else primaries[0]
         de_rel = delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp, paper)))
         # the separation alone (the model's contone colour, no screening): separation + gamut error
-        xyz_contone = contone_xyz(cmyk[sub], yn_n, primaries)
+        xyz_contone = contone_xyz(cmyk[sub], yn_n, primaries, overlap=ink_overlap)
         rel = separation in ("model", "icc") and intent == "relative"
         lab_separated = lab_original if rgb is original and original_cmp is original else _lab(rgb=rgb[sub])
         de_contone = delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper) if rel
@@ -589,7 +604,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                            "printer_model": "Neugebauer + Yule-Nielsen, " + (
                                PRIMARY_SOURCE if profile is None else
                                "primaries from the ICC profile (absolute colorimetric, 8-bit Lab through "
-                               "LittleCMS)")},
+                               "LittleCMS)"),
+                           "ink_overlap": ink_overlap.describe()},
             "profile": None if profile is None else {
                 **icc.profile_info(icc_profile), "black_point_compensation": bool(black_point_compensation),
                 "primaries_lab_d50": {n: [round(float(v), 2) for v in lab] for n, lab in zip(

@@ -31,8 +31,10 @@ examples:
 Separation (default --separation model) inverts the printer model (ISO 12647-2 coated stock,
 Yule-Nielsen --yn-n) with --gcr black generation and the --ink-limit on every pixel; --intent
 relative (default) maps the display white to the paper. Each plate's screen is measured and
-tone-linearised before screening (--no-linearize to skip); report.json shows every tone curve, the
-ruling, angles and tone levels used, and the colour error between original and preview.
+tone-linearised before screening (--no-linearize to skip), and the model weights the ink overprints
+by how the screens' dots really overlap (--overlap demichel: by Demichel's random-overlap products);
+report.json shows every tone curve, the ruling, angles and tone levels used, and the colour error
+between original and preview.
 
 INPUT is an image (PNG, JPEG, TIFF, BMP, WebP), a camera RAW file, a scene (a JSON or OBJ file, a
 bundled scene name) or 'demo'. An image is taken to be at --ppi: the preview has its size, the
@@ -82,6 +84,8 @@ def _parser():
                    "(LittleCMS) instead of the printer model, and soft-proof with it")
     p.add_argument("--bpc", action="store_true", help="with --profile: black-point compensation")
     p.add_argument("--no-linearize", action="store_true", help="do not tone-linearise the screens")
+    p.add_argument("--overlap", choices=("screen", "demichel"), default="screen",
+                   help="ink-overlap model: measured on the screens (default) or Demichel's random overlap")
     p.add_argument("--screening", default="am", help="am (default), fm (blue noise), fm-ed (error diffusion) "
                                                       "or any halftone method (python -m halftone --list)")
     p.add_argument("--plate-compression", choices=("deflate", "group4", "packbits", "none"), default="deflate",
@@ -108,7 +112,7 @@ def _options(args, angles) -> dict:
                 separation=args.separation, intent=args.intent, linearize_tone=not args.no_linearize,
                 plate_compression=args.plate_compression, render_method=args.render_method,
                 print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
-                black_point_compensation=args.bpc)
+                black_point_compensation=args.bpc, overlap=args.overlap)
 
 
 def _step_bar(quiet: bool):

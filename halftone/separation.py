@@ -1,7 +1,8 @@
 """Separation through the printer model, and tone linearisation of the AM screens.
 
-The printer model is :mod:`halftone.simulate`'s: Demichel-weighted Neugebauer primaries (ISO 12647-2
-coated stock) with Yule-Nielsen exponent ``n`` (:func:`halftone.simulate.contone_prediction`).
+The printer model is :mod:`halftone.simulate`'s: Neugebauer primaries (ISO 12647-2 coated stock)
+weighted by Demichel's equations or by the screens' measured overlap (below), with Yule-Nielsen
+exponent ``n`` (:func:`halftone.simulate.contone_prediction`).
 :func:`separate_model` inverts it: for every sRGB pixel it finds the C, M, Y, K coverages whose
 predicted print has the pixel's colour, with black generation and a total ink limit.
 
@@ -62,10 +63,18 @@ threshold is found by bisection on the screen itself (:func:`pixel_thresholds`),
 any level is the fraction of thresholds below it (:func:`tone_response` screens each level and is the
 direct check). The correction curve (:class:`ToneCurve`) is the monotone inverse through the
 plateau centres, applied to the contone plates before screening, so that the printed coverage is the
-printable level nearest the requested one. The Demichel model assumes the inks' dots overlap at random; the rotated rosette
-(C 15, M 75, K 45 degrees) correlates the THREE-way overlap of C, M and K (pairwise overlaps match
-the products to 6e-4, but the C+M+K term is off by about 0.018 of the area for a 50/40/30/30 patch),
-which linearisation cannot fix (see the tests for the measured errors).
+printable level nearest the requested one.
+
+Ink overlap
+-----------
+Demichel's weights assume the inks' dots overlap at random; the rotated rosette (C 15, M 75,
+K 45 degrees) correlates the THREE-way overlap of C, M and K (pairwise overlaps match the products
+to 6e-4, but the C+M+K term is off by about 0.018 of the area for a 50/40/30/30 patch), which
+linearisation cannot fix: up to 1.6 CIEDE2000 on four-ink patches. Every model function here takes
+``overlap`` (:class:`halftone.overlap.InkOverlap`, e.g. :func:`halftone.overlap.screen_overlap` of
+the screens that will print): the combination areas are then the ones the screens really give
+(measured on them), the solver inverts that model (its Jacobian includes the overlap term) and the
+lookup table is cached per overlap table. ``None`` is Demichel.
 """
 
 from __future__ import annotations
@@ -84,6 +93,7 @@ from numba import njit, prange
 from colorproc.cie import XYZ_FROM_LINEAR_RGB
 from colorproc.transfer import srgb_to_linear
 
+from .overlap import DEMICHEL, InkOverlap, add_departure, overlap_args
 from .simulate import PRIMARIES_XYZ, _D50_WHITE, _D65_TO_D50, _check_n, xyz_d65_to_lab_d50
 
 __all__ = [
@@ -150,8 +160,9 @@ def _check_limit(ink_limit) -> float:
 # ---------------------------------------------------------------------------------------------------
 
 @njit(cache=True, nogil=True)
-def _model_point(x, root, n, m50, white, jac, lab, J):  # pragma: no cover - compiled
-    """Lab of coverages x (4,) into lab (3,), and d Lab / d x into J (3, 4) when ``jac``."""
+def _model_point(x, root, table, r, n, m50, white, jac, lab, J):  # pragma: no cover - compiled
+    """Lab of coverages x (4,) into lab (3,), and d Lab / d x into J (3, 4) when ``jac``; ``table``,
+    ``r``: the overlap departure (:func:`halftone.overlap.add_departure`; a 1-node table: Demichel)."""
     S = np.zeros(3)
     dS = np.zeros((3, 4))
     fac = np.empty(4)
@@ -175,6 +186,7 @@ def _model_point(x, root, n, m50, white, jac, lab, J):  # pragma: no cover - com
                     o = -o
                 for e in range(3):
                     dS[e, j] += o * root[i, e]
+    add_departure(x, table, r, S, dS, jac)
     for e in range(3):
         s = max(S[e], 1e-300)
         xyz[e] = s ** n
@@ -204,9 +216,9 @@ def _model_point(x, root, n, m50, white, jac, lab, J):  # pragma: no cover - com
 
 
 @njit(cache=True, nogil=True)
-def _model_kernel(x, root, n, m50, white, jac, lab, J):  # pragma: no cover - compiled
+def _model_kernel(x, root, table, r, n, m50, white, jac, lab, J):  # pragma: no cover - compiled
     for p in range(x.shape[0]):
-        _model_point(x[p], root, n, m50, white, jac, lab[p], J[p if jac else 0])
+        _model_point(x[p], root, table, r, n, m50, white, jac, lab[p], J[p if jac else 0])
 
 
 @njit(cache=True, nogil=True)
@@ -239,7 +251,7 @@ def _project_point(x, cap):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _solve_kernel(target, k, cap, x0, root, n, m50, white, iters, x_out, res_out):  # pragma: no cover
+def _solve_kernel(target, k, cap, x0, root, table, rt, n, m50, white, iters, x_out, res_out):  # pragma: no cover
     N = target.shape[0]
     for p in prange(N):
         x = np.empty(4)
@@ -256,7 +268,7 @@ def _solve_kernel(target, k, cap, x0, root, n, m50, white, iters, x_out, res_out
             x[e] = x0[p, e]
         x[3] = k[p]
         _project_point(x[:3], cap[p])
-        _model_point(x, root, n, m50, white, True, lab, J)
+        _model_point(x, root, table, rt, n, m50, white, True, lab, J)
         cost = 0.0
         for e in range(3):
             cost += (lab[e] - target[p, e]) ** 2
@@ -304,7 +316,7 @@ def _solve_kernel(target, k, cap, x0, root, n, m50, white, iters, x_out, res_out
                 xn[e] = x[e] + st[e]
             xn[3] = x[3]
             _project_point(xn[:3], cap[p])
-            _model_point(xn, root, n, m50, white, True, labn, Jn)
+            _model_point(xn, root, table, rt, n, m50, white, True, labn, Jn)
             cn = 0.0
             for e in range(3):
                 cn += (labn[e] - target[p, e]) ** 2
@@ -334,27 +346,34 @@ def _root(n):
     return np.ascontiguousarray(PRIMARIES_XYZ ** (1.0 / n))
 
 
-def _model(x, n, jac=True):
+@functools.lru_cache(maxsize=32)
+def _overlap_args(n, overlap):
+    return overlap_args(overlap, _root(n))
+
+
+def _model(x, n, jac=True, overlap=None):
     """Lab (D50) of the model at coverages ``x`` (N, 4) and d Lab / d x (N, 3, 4) (or None)."""
     x = np.ascontiguousarray(x, dtype=np.float64)
     N = x.shape[0]
     lab = np.empty((N, 3))
     J = np.empty((N, 3, 4) if jac else (1, 3, 4))
-    _model_kernel(x, _root(n), float(n), _M50, _W50, jac, lab, J)
+    _model_kernel(x, _root(n), *_overlap_args(n, overlap), float(n), _M50, _W50, jac, lab, J)
     return lab, (J if jac else None)
 
 
-def model_lab(cmyk, yn_n: float = 1.7) -> np.ndarray:
-    """CIELAB (D50) of the printer model for contone coverages ``cmyk`` (..., 4) in [0, 1].
+def model_lab(cmyk, yn_n: float = 1.7, overlap=None) -> np.ndarray:
+    """CIELAB (D50) of the printer model for contone coverages ``cmyk`` (..., 4) in [0, 1]
+    (``overlap``: the screens' :class:`halftone.overlap.InkOverlap`; None: Demichel).
 
-    The same colour as ``xyz_d65_to_lab_d50(contone_prediction(cmyk, yn_n).xyz)``, in float64.
+    The same colour as ``xyz_d65_to_lab_d50(contone_prediction(cmyk, yn_n, overlap=overlap).xyz)``,
+    in float64.
     """
     c = np.asarray(cmyk, dtype=np.float64)
     if c.shape[-1:] != (4,):
         raise ValueError(f"model_lab: cmyk must have 4 channels last, got shape {c.shape}")
     if not np.all(np.isfinite(c)) or c.min(initial=0) < 0 or c.max(initial=0) > 1:
         raise ValueError("model_lab: coverages must be finite and in [0, 1]")
-    lab, _ = _model(c.reshape(-1, 4), _check_n(yn_n), jac=False)
+    lab, _ = _model(c.reshape(-1, 4), _check_n(yn_n), jac=False, overlap=overlap)
     return lab.reshape(c.shape[:-1] + (3,))
 
 
@@ -386,7 +405,7 @@ def media_relative_xyz(xyz_print, paper=None) -> np.ndarray:
 # The solver
 # ---------------------------------------------------------------------------------------------------
 
-def _solve_cmy(target, k, cap, x0, n, iters=100):
+def _solve_cmy(target, k, cap, x0, n, overlap=None, iters=100):
     """Bounded, ink-limited least squares of Lab(c, m, y, k) - target over (c, m, y), per point.
 
     Returns ``(cmy (N, 3), residual (N,) Delta E*ab)``.
@@ -397,7 +416,7 @@ def _solve_cmy(target, k, cap, x0, n, iters=100):
     if N:
         _solve_kernel(np.ascontiguousarray(target, dtype=np.float64), np.ascontiguousarray(k, dtype=np.float64),
                       np.ascontiguousarray(cap, dtype=np.float64), np.ascontiguousarray(x0, dtype=np.float64),
-                      _root(n), float(n), _M50, _W50, int(iters), x, res)
+                      _root(n), *_overlap_args(n, overlap), float(n), _M50, _W50, int(iters), x, res)
     return x, res
 
 
@@ -407,14 +426,14 @@ def _initial_cmy(rgb, k):
 
 
 def solve_separation(srgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float = 1.7,
-                     intent: str = "relative"):
+                     intent: str = "relative", overlap=None):
     """Dense separation: solve the model for every pixel (no lookup table; the reference for it).
 
     Parameters
     ----------
     srgb : array_like, shape (..., 3)
         Encoded sRGB in [0, 1].
-    gcr, ink_limit, yn_n, intent
+    gcr, ink_limit, yn_n, intent, overlap
         As :func:`separate_model`.
 
     Returns
@@ -441,7 +460,7 @@ def solve_separation(srgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n
 
     def at(T_, kv, x0):
         kv = np.minimum(kv, limit)
-        return _solve_cmy(T_, kv, limit - kv, x0, n)
+        return _solve_cmy(T_, kv, limit - kv, x0, n, overlap)
 
     if gcr == 0.0 or N == 0:
         k = np.zeros(N)
@@ -551,7 +570,7 @@ class SeparationLUT:
     """A solved separation table over encoded sRGB: ``table[r, g, b]`` = C, M, Y, K at the node
     ``(r, g, b) / (grid - 1)``; ``residual`` the model's Delta E*ab there (gamut-clipped nodes above
     :data:`GAMUT_TOLERANCE`); ``build_s`` the seconds the solve (or the disk read) took; ``source``
-    ``"solved"`` or ``"disk cache"``."""
+    ``"solved"`` or ``"disk cache"``; ``overlap`` the model's :class:`halftone.overlap.InkOverlap`."""
 
     gcr: float
     ink_limit: float
@@ -562,6 +581,7 @@ class SeparationLUT:
     residual: np.ndarray = field(repr=False)
     build_s: float
     source: str = "solved"
+    overlap: InkOverlap = DEMICHEL
 
     @property
     def out_of_gamut(self) -> np.ndarray:
@@ -572,22 +592,25 @@ class SeparationLUT:
         return {"algorithm": "printer-model inverse (Levenberg-Marquardt on CIELAB), tetrahedral LUT",
                 "intent": self.intent, "gcr": self.gcr, "ink_limit": self.ink_limit, "yn_n": self.yn_n,
                 "grid": self.grid, "lut_build_s": self.build_s, "lut_source": self.source,
-                "nodes_out_of_gamut": int(np.count_nonzero(self.residual >= GAMUT_TOLERANCE))}
+                "nodes_out_of_gamut": int(np.count_nonzero(self.residual >= GAMUT_TOLERANCE)),
+                "ink_overlap": self.overlap.describe()}
 
 
 #: Version of the separation solver; part of the disk-cache key (bump when results change).
 ALGORITHM_VERSION = 1
 
 
-def lut_cache_path(gcr, ink_limit, yn_n, intent, grid, cache_dir=None) -> Path:
+def lut_cache_path(gcr, ink_limit, yn_n, intent, grid, cache_dir=None, overlap=None) -> Path:
     """Where :func:`separation_lut` stores the table for these (validated) parameters: under
     ``cache_dir`` (default :func:`halftone.bluenoise.default_cache_dir`), named by the intent, the
-    grid and a hash of the parameters, :data:`ALGORITHM_VERSION`, :data:`GAMUT_TOLERANCE` and the
-    printer model's primaries (so a change of any of them solves afresh)."""
+    grid and a hash of the parameters, :data:`ALGORITHM_VERSION`, :data:`GAMUT_TOLERANCE`, the
+    printer model's primaries and the overlap table (so a change of any of them solves afresh)."""
     from .bluenoise import default_cache_dir
 
     key = repr((float(gcr), float(ink_limit), float(yn_n), str(intent), int(grid), ALGORITHM_VERSION,
                 GAMUT_TOLERANCE)).encode() + PRIMARIES_XYZ.tobytes()
+    if overlap is not None and not overlap.is_demichel:
+        key += overlap.table.tobytes()
     digest = hashlib.sha256(key).hexdigest()[:20]
     base = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     return base / f"separation-lut-{intent}-{int(grid)}-{digest}.npz"
@@ -611,11 +634,11 @@ def _store_lut(path: Path, table, res) -> None:
     store_cache_file(path, lambda f: np.savez(f, table=table, residual=res), "separation_lut", stacklevel=4)
 
 
-def _solve_lut(gcr, limit, n, intent, grid):
+def _solve_lut(gcr, limit, n, intent, grid, overlap=None):
     ax = np.linspace(0.0, 1.0, grid)
     r, g, b = np.meshgrid(ax, ax, ax, indexing="ij")
     nodes = np.stack([r, g, b], -1).reshape(-1, 3)
-    cmyk, res = solve_separation(nodes, gcr, limit, n, intent)
+    cmyk, res = solve_separation(nodes, gcr, limit, n, intent, overlap)
     table = np.ascontiguousarray(cmyk.reshape(grid, grid, grid, 4).astype(np.float32))
     # float32 rounding must not lift a node over the limit
     tot = table.astype(np.float64).sum(-1)
@@ -627,24 +650,33 @@ def _solve_lut(gcr, limit, n, intent, grid):
 
 
 @functools.lru_cache(maxsize=16)
-def _cached_lut(gcr, limit, n, intent, grid, disk):
+def _cached_lut(gcr, limit, n, intent, grid, disk, overlap):
     t = time.perf_counter()
-    path = lut_cache_path(gcr, limit, n, intent, grid) if disk else None
+    path = lut_cache_path(gcr, limit, n, intent, grid, overlap=overlap) if disk else None
     got = _load_lut(path, grid, limit) if disk and path.is_file() else None
     source = "disk cache"
     if got is None:
-        got = _solve_lut(gcr, limit, n, intent, grid)
+        got = _solve_lut(gcr, limit, n, intent, grid, overlap)
         source = "solved"
         if disk:
             _store_lut(path, *got)
     table, res = got
     table.setflags(write=False)
     res.setflags(write=False)
-    return SeparationLUT(gcr, limit, n, intent, grid, table, res, time.perf_counter() - t, source)
+    return SeparationLUT(gcr, limit, n, intent, grid, table, res, time.perf_counter() - t, source, overlap)
+
+
+def _check_overlap(overlap) -> InkOverlap:
+    if overlap is None:
+        return DEMICHEL
+    if not isinstance(overlap, InkOverlap):
+        raise TypeError(f"overlap: expected a halftone.overlap.InkOverlap or None, got {type(overlap).__name__}")
+    return overlap
 
 
 def separation_lut(gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float = 1.7,
-                   intent: str = "relative", grid: int = DEFAULT_GRID, *, cache: bool = True) -> SeparationLUT:
+                   intent: str = "relative", grid: int = DEFAULT_GRID, *, cache: bool = True,
+                   overlap=None) -> SeparationLUT:
     """The :class:`SeparationLUT` for these parameters (see the module notes), memoised in the
     process and, with ``cache``, stored on disk (:func:`lut_cache_path`; written atomically, checked
     when read back, solved again when bad; a failed write warns with
@@ -652,7 +684,7 @@ def separation_lut(gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float 
     if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or not 2 <= grid <= 129:
         raise ValueError(f"grid: expected an integer number of nodes per axis in [2, 129], got {grid!r}")
     return _cached_lut(_check_gcr(gcr), _check_limit(ink_limit), _check_n(yn_n), _check_intent(intent),
-                       int(grid), bool(cache))
+                       int(grid), bool(cache), _check_overlap(overlap))
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -723,7 +755,7 @@ def apply_lut(srgb, lut: SeparationLUT) -> np.ndarray:
 
 
 def separate_model(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float = 1.7,
-                   intent: str = "relative", grid: int = DEFAULT_GRID):
+                   intent: str = "relative", grid: int = DEFAULT_GRID, overlap=None):
     """CMYK separation of encoded sRGB through the printer model (see the module notes).
 
     Parameters
@@ -740,6 +772,9 @@ def separate_model(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: f
         Rendering intent (media-relative colorimetric by default).
     grid : int
         Lookup-table nodes per axis.
+    overlap : halftone.overlap.InkOverlap, optional
+        The screens' measured dot overlap (:func:`halftone.overlap.screen_overlap`), so that the
+        separation inverts the model the print follows; None: Demichel's random overlap.
 
     Returns
     -------
@@ -756,7 +791,7 @@ def separate_model(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: f
     lo, hi = (float(arr.min()), float(arr.max())) if arr.size else (0.0, 1.0)
     if not (lo >= 0.0 and hi <= 1.0):
         raise ValueError("separate_model: rgb must be finite and in [0, 1]")
-    lut = separation_lut(gcr, ink_limit, yn_n, intent, grid)
+    lut = separation_lut(gcr, ink_limit, yn_n, intent, grid, overlap=overlap)
     t = time.perf_counter()
     cmyk, oog = _interpolate(arr, lut)
     t_apply = time.perf_counter() - t

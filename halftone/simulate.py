@@ -37,7 +37,10 @@ the Yule-Nielsen model over the area each output pixel covers (a box filter from
 ``view_ppi``): ``XYZ = mean(XYZ_primary ** (1 / n)) ** n`` per XYZ component (always positive; the
 linear RGB is taken afterwards). :func:`contone_prediction` is the model's expectation for a flat
 patch of contone coverages: the Demichel-weighted Neugebauer model with the same exponent,
-``XYZ = (sum_i w_i XYZ_i ** (1 / n)) ** n`` with ``w_i`` the products of ``c`` or ``1 - c`` per ink.
+``XYZ = (sum_i w_i XYZ_i ** (1 / n)) ** n`` with ``w_i`` the products of ``c`` or ``1 - c`` per ink;
+given the screens' measured overlap (``overlap=``, :mod:`halftone.overlap`), ``w_i`` are the areas the
+screens really give each combination (rotated AM rosettes depart from Demichel's products by up to
+1.6 CIEDE2000 on four-ink patches at 600 dpi).
 """
 
 from __future__ import annotations
@@ -49,6 +52,8 @@ from numba import njit, prange
 
 from colorproc.cie import D65_WHITE, LINEAR_RGB_FROM_XYZ, XYZ_FROM_LINEAR_RGB
 from colorproc.transfer import linear_to_srgb
+
+from .overlap import add_departure, overlap_args
 
 __all__ = [
     "D50_XY",
@@ -276,9 +281,10 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=N
     return _finish(np.maximum(avg, 0.0) ** n)
 
 
-def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None) -> Simulation:
+def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None, overlap=None) -> Simulation:
     """The printer model's colour for flat patches of contone coverage (Demichel-weighted
-    Yule-Nielsen-modified Neugebauer).
+    Yule-Nielsen-modified Neugebauer; with ``overlap``, the combination areas corrected by the
+    screens' measured overlap, :mod:`halftone.overlap`).
 
     Parameters
     ----------
@@ -286,6 +292,10 @@ def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None) -> Simulation:
         Ink coverages in [0, 1].
     yn_n : float
         Yule-Nielsen exponent.
+    primaries : array_like, optional
+        The 16 primaries' XYZ (default :data:`PRIMARIES_XYZ`).
+    overlap : halftone.overlap.InkOverlap, optional
+        How the screens' dots overlap (:func:`halftone.overlap.screen_overlap`); None: Demichel.
 
     Returns
     -------
@@ -298,10 +308,10 @@ def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None) -> Simulation:
     >>> [round(v, 2) + 0.0 for v in xyz_d65_to_lab_d50(sim.xyz.astype(float)).tolist()]
     [95.0, 0.0, -2.0]
     """
-    return _finish(contone_xyz(cmyk, yn_n, primaries, "contone_prediction"))
+    return _finish(contone_xyz(cmyk, yn_n, primaries, "contone_prediction", overlap))
 
 
-def contone_xyz(cmyk, yn_n: float = 1.7, primaries=None, who: str = "contone_xyz") -> np.ndarray:
+def contone_xyz(cmyk, yn_n: float = 1.7, primaries=None, who: str = "contone_xyz", overlap=None) -> np.ndarray:
     """The XYZ (D65, float64, shape ``(..., 3)``) of :func:`contone_prediction` alone."""
     c = np.asarray(cmyk, dtype=np.float64)
     if c.shape[-1:] != (4,):
@@ -312,13 +322,16 @@ def contone_xyz(cmyk, yn_n: float = 1.7, primaries=None, who: str = "contone_xyz
     root = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / n))
     flat = np.ascontiguousarray(c.reshape(-1, 4))
     acc = np.empty((flat.shape[0], 3))
-    _demichel(flat, root, acc)
+    table, r = overlap_args(overlap, root)
+    _demichel(flat, root, table, r, acc)
     return acc.reshape(c.shape[:-1] + (3,)) ** n
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _demichel(c, root, acc):  # pragma: no cover - compiled
-    """Sum over the 16 ink combinations of their Demichel weight times the primary's XYZ^(1/n)."""
+def _demichel(c, root, table, r, acc):  # pragma: no cover - compiled
+    """Sum over the 16 ink combinations of their Demichel weight times the primary's XYZ^(1/n), plus
+    the overlap table's departure (:func:`halftone.overlap.add_departure`; none for a 1-node table)."""
+    measured = table.shape[0] >= 2
     for p in prange(c.shape[0]):
         c0, c1, c2, c3 = c[p, 0], c[p, 1], c[p, 2], c[p, 3]
         x = y = z = 0.0
@@ -334,3 +347,5 @@ def _demichel(c, root, acc):  # pragma: no cover - compiled
         acc[p, 0] = x
         acc[p, 1] = y
         acc[p, 2] = z
+        if measured:
+            add_departure(c[p], table, r, acc[p], acc[p, :, None], False)

@@ -49,35 +49,34 @@ def test_flat_solids_come_out_as_the_standard(inks):
 
 @pytest.mark.parametrize("cmyk", [(0.2, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0), (0.0, 0.0, 0.7, 0.0),
                                   (0.0, 0.0, 0.0, 0.4), (0.3, 0.5, 0.2, 0.0), (0.6, 0.1, 0.4, 0.2),
-                                  pytest.param((0.5, 0.4, 0.3, 0.3), marks=pytest.mark.xfail(
-                                      strict=True, reason="four-ink patch: 1.23 dE2000 from the Demichel "
-                                      "prediction even at the screened plates' own mean coverages, so "
-                                      "tone linearisation cannot fix it (measured 1.14 after it here, "
-                                      "1.44 at 600 dpi): the C 15 / M 75 / K 45 rosette correlates the three-way "
-                                      "C+M+K overlap (pairwise overlaps match the products to 6e-4, the "
-                                      "ink-free area is 0.018 larger than Demichel's); needs a fitted "
-                                      "overlap model"))])
+                                  (0.5, 0.4, 0.3, 0.3)])
 def test_screened_patch_averages_to_contone_prediction(cmyk):
-    # 1200 dpi, 150 lpi: 8-pixel cells; a 512-pixel patch is 64 cells across
-    patch = np.broadcast_to(np.array(cmyk, np.float32), (512, 512, 4))
-    plates = screen_cmyk(patch, 1200, 150)
+    # 1200 dpi, 150 lpi: 8-pixel cells; a 512-pixel patch is 64 cells across, screened far from the
+    # patch the overlap is measured on. The four-ink patch is 1.23 dE2000 from Demichel's prediction
+    # even at the plates' own coverages (the rosette's C+M+K overlap); the measured overlap fixes it
+    from halftone.overlap import screen_overlap
+    from halftone.separation import linearize, tone_curves
+
+    patch = np.full((512, 512, 4), cmyk, np.float32)
+    lin = linearize(patch, tone_curves(1200, 150)).astype(np.float32)
+    plates = screen_cmyk(lin, 1200, 150, origin=(7001, 3003))
     sim = simulate_print(plates, 1200, view_ppi=1200 / 512)  # one output pixel: the whole patch
     assert sim.xyz.shape == (1, 1, 3)
-    pred = contone_prediction(np.array(cmyk))
+    pred = contone_prediction(np.array(cmyk), overlap=screen_overlap(1200, 150))
     de = colour.delta_E(xyz_d65_to_lab_d50(sim.xyz[0, 0].astype(float)),
                         xyz_d65_to_lab_d50(pred.xyz.astype(float)), method="CIE 2000")
     assert de < 1.0
 
 
-def _patch_de(cmyk, curves, dpi=600, lpi=100, size=384):
+def _patch_de(cmyk, curves, dpi=600, lpi=100, size=384, overlap=None):
     """dE2000 between a screened + simulated flat patch (pipeline.screen, optionally linearised) and
-    the model's contone prediction; and the plates' mean coverages."""
+    the model's contone prediction (``overlap``: None = Demichel); and the plates' mean coverages."""
     from halftone.pipeline import screen
 
     patch = np.broadcast_to(np.array(cmyk, np.float32), (size, size, 4))
     plates = screen(patch, dpi, lpi, curves=curves)
     sim = simulate_print(plates, dpi, view_ppi=dpi / size)
-    pred = contone_prediction(np.array(cmyk, np.float64))
+    pred = contone_prediction(np.array(cmyk, np.float64), overlap=overlap)
     de = colour.delta_E(xyz_d65_to_lab_d50(sim.xyz[0, 0].astype(float)),
                         xyz_d65_to_lab_d50(pred.xyz.astype(float)), method="CIE 2000")
     return float(de), plates.reshape(-1, 4).mean(axis=0)
@@ -127,16 +126,20 @@ def test_linearised_cmy_overprints_match_the_prediction():
     assert max(errs) < 1.0
 
 
-@pytest.mark.xfail(strict=True, reason="four-ink overprints: measured over 30 random CMYK patches after "
-                   "linearisation mean 0.63, max 1.49 dE2000, 20 % above 1: the rosette's three-way C+M+K "
-                   "overlap departs from Demichel's random-overlap assumption (see the 1200 dpi xfail)")
 def test_linearised_four_ink_overprints_match_the_prediction():
+    # the pipeline's screens and model (pipeline.screen, overlap measured on the same screens):
+    # Demichel's products are up to 1.5 dE2000 off the rosette's four-ink patches (measured over 30
+    # random patches: mean 0.63, max 1.49, 20 % above 1); out-of-sample patches: tests/halftone/test_overlap.py
+    from halftone.overlap import screen_overlap
     from halftone.separation import tone_curves
 
     curves = tone_curves(600, 100)
+    ov = screen_overlap(600, 100)
     rng = np.random.default_rng(4)
-    errs = [_patch_de(rng.random(4), curves)[0] for _ in range(12)]
-    assert max(errs) < 1.0
+    cmyk = [rng.random(4) for _ in range(12)]
+    errs = [_patch_de(v, curves, overlap=ov)[0] for v in cmyk]
+    demichel = [_patch_de(v, curves)[0] for v in cmyk]
+    assert max(errs) < 1.0 and max(demichel) > 1.0
 
 
 def test_tone_curves_invert_the_measured_response():
@@ -388,13 +391,14 @@ def test_cli_failure_midway_leaves_nothing(tmp_path, capsys, monkeypatch):
 def test_fused_plates_equal_the_step_by_step_functions(tmp_path):
     from PIL import Image
 
+    from halftone.overlap import screen_overlap
     from halftone.pipeline import load, screen, separate
     from halftone.separation import tone_curves
 
     img = _image()
     rep = print_preview(img, tmp_path / "o", dpi=300, lpi=60, ppi=75)
     assert rep["parameters"]["screening_pass"].startswith("fused")
-    cmyk, _ = separate(load(img))
+    cmyk, _ = separate(load(img), overlap=screen_overlap(300, 60))
     ref = screen(cmyk, 300, 60, ppi=75, curves=tone_curves(300, 60))
     for i, n in enumerate("CMYK"):
         with Image.open(tmp_path / "o" / f"plate-{n}.tif") as im:
@@ -479,12 +483,16 @@ def test_cli_batch(tmp_path, capsys):
 def test_fm_and_named_screenings(tmp_path, screening, capsys):
     from colorproc import write_image
     from halftone.fm import screen_cmyk_fm
+    from halftone.overlap import DEMICHEL, fm_overlap
     from halftone.pipeline import load, screen_plates, separate, upsample
 
     img = _image()
     rep = print_preview(img, tmp_path / "o", dpi=300, ppi=75, screening=screening)
     assert rep["tone_curves"] is None and rep["screening"] == {"method": screening}
-    cmyk, _ = separate(load(img))
+    # blue-noise FM has thresholds to measure the overlap on; the others are modelled by Demichel
+    ov = fm_overlap() if screening == "fm" else DEMICHEL
+    assert rep["parameters"]["ink_overlap"] == ov.describe()
+    cmyk, _ = separate(load(img), overlap=ov)
     plates = screen_plates(upsample(cmyk, 300, 75), screening)
     if screening == "fm":
         np.testing.assert_array_equal(plates, screen_cmyk_fm(upsample(cmyk, 300, 75)))
@@ -530,3 +538,32 @@ def test_colour_error_subsample_is_jittered_not_aliased():
     again, _ = _subsample((H, W), limit=H * W // 9)
     np.testing.assert_array_equal(again[0], ys)  # seeded: the same pixels every run
     assert _subsample((10, 10), limit=1000)[1] == 1
+
+
+def test_preview_of_flat_colours_keeps_the_colour_with_the_measured_overlap(tmp_path):
+    # the whole pipeline on flat in-gamut four-ink colours (600 dpi, 100 lpi, relative intent): the
+    # preview, Yule-Nielsen-averaged over the page and mapped back to display white, against the
+    # original. Measured with the screens' overlap 0.30, 0.19, 0.22 dE2000; with Demichel's products
+    # (whose separation the rosette then prints wrong) 1.53, 0.39, 0.96
+    from colorproc.cie import XYZ_FROM_LINEAR_RGB
+    from colorproc.io import read_image
+    from colorproc.transfer import srgb_to_linear
+
+    from halftone.separation import media_relative_xyz
+
+    def lab_of_srgb(rgb):
+        return xyz_d65_to_lab_d50(np.asarray(srgb_to_linear(np.asarray(rgb, np.float64))) @ XYZ_FROM_LINEAR_RGB.T)
+
+    got = {"screen": [], "demichel": []}
+    for col in [(0.45, 0.35, 0.4), (0.25, 0.2, 0.3), (0.5, 0.45, 0.3)]:
+        for ov in got:
+            out = tmp_path / f"{ov}-{col[0]}"
+            rep = print_preview(np.full((96, 96, 3), col, np.float32), out, overlap=ov)
+            assert rep["parameters"]["ink_overlap"]["model"].startswith("measured" if ov == "screen" else "Demichel")
+            lin = np.asarray(srgb_to_linear(read_image(out / "preview.png").pixels.astype(np.float64)))
+            xyz = np.maximum(lin @ XYZ_FROM_LINEAR_RGB.T, 0.0).reshape(-1, 3)
+            page = np.mean(xyz ** (1 / 1.7), axis=0) ** 1.7  # each preview pixel is a YN average of 4 x 4
+            got[ov].append(float(colour.delta_E(xyz_d65_to_lab_d50(media_relative_xyz(page)), lab_of_srgb(col),
+                                                method="CIE 2000")))
+    assert max(got["screen"]) < 0.5
+    assert max(got["demichel"]) > 0.9 and np.mean(got["screen"]) < 0.5 * np.mean(got["demichel"])
