@@ -48,6 +48,7 @@ from pathlib import Path
 import numpy as np
 
 import colorproc
+from colorproc._memory import with_small_pages
 from colorproc.errors import ImageFileError, ImageValueError
 from colorproc.io import read_image, write_image
 
@@ -351,6 +352,7 @@ def _protected(paths, protect):
                 pass
 
 
+@with_small_pages
 def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limit=3.0,
                   angles=DEFAULT_ANGLES, spot="round", yn_n=1.7, equalize=None, loupe_size=128,
                   loupe_zoom=4, progress=None, separation="model", intent="relative",
@@ -405,7 +407,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     Pillow once a plate is done), so no plate is ever held whole: an A4 page at 1200 dpi runs in
     under 1 GB. The preview, loupe and separation are encoded on a thread pool while the colour
     error is measured. Otherwise (or for FM and named methods) step by step (:func:`screen`,
-    :func:`simulate`).
+    :func:`simulate`). NumPy's huge-page advice is off while it runs
+    (:func:`colorproc._memory.small_pages`: on the development VM it halved the A4 page's time).
     """
     t_all = time.perf_counter()
     times = {}
