@@ -12,10 +12,12 @@ memory traffic. Every approximation is bounded and tested against the float64 ke
   or one ulp off); the exact formula outside those octaves;
 - the fused sRGB -> XYZ and XYZ -> sRGB kernels (:func:`srgb_to_xyz`, :func:`xyz_to_srgb`) take shorter
   versions (:func:`build_short_power_poly`, :data:`POW_DECODE_XYZ`, :data:`POW_ENCODE_XYZ`): degree 7
-  for ``u^2.4`` (relative error 2.4e-9) with its five octave factors picked by selects (u in
-  [2^-4, 2), that is v < 2; larger values take the exact formula), degree 8 for ``L^(1/2.4)`` (3.8e-9),
-  both near-minimax (least squares on Chebyshev nodes) and evaluated in float64: the decoded or encoded
-  value is still correctly rounded or one float32 ulp off;
+  for ``u^2.4`` (relative error 2.4e-9) with its five octave factors picked by selects (of
+  ``u' = v + 0.055`` in [2^-4, 2), that is v < 1.9; larger values take the exact formula), degree 8
+  for ``L^(1/2.4)`` (3.8e-9), both near-minimax (least squares on Chebyshev nodes) and evaluated in
+  FLOAT32 (coefficients rounded to float32; twice the SIMD lanes of float64, which made these kernels
+  1.5x faster): measured over 2e7 random float32, decoding is within 4.4 ulps of the exact value
+  (mean 0.28 ulp), encoding within 3.3 (mean 0.29), that is below 3e-7 relative;
 - ``atan`` by a least-squares polynomial of degree 8 in ``a^2`` on [0, 1] (error 1.2e-8 rad);
 - ``sin``/``cos`` on [-pi/3, pi/3] by polynomials of degree 7 in ``v^2`` (error < 1e-12).
 
@@ -99,9 +101,15 @@ POW_CBRT = build_power_poly(1.0 / 3.0, -7)
 # L**(1/2.4) (3.8e-9) over L in [2**-9, 2**7)
 POW_DECODE_XYZ = build_short_power_poly(2.4, -4, 5, 7)
 POW_ENCODE_XYZ = (build_short_power_poly(1.0 / 2.4, -9, 16, 8)[0],) + POW_ENCODE[1:]
-_DX_C, _DX_F = POW_DECODE_XYZ[0], POW_DECODE_XYZ[1]
-_EX_C, _EX_F, _EX_R = POW_ENCODE_XYZ
-_EX_EMIN = _EX_R[0]
+_EX_R = POW_ENCODE_XYZ[2]
+_EX_EMIN = np.int32(_EX_R[0])
+# ... evaluated in float32 (twice the SIMD lanes of float64): the coefficients rounded to float32;
+# decoding takes the mantissa of u' = v + 0.055 (one rounding) and folds 1.055 ** -2.4 into the
+# octave factors; encoding folds the 1.055 into its first factor
+_DX_C = tuple(np.float32(c) for c in POW_DECODE_XYZ[0])
+_DX_F = tuple(np.float32(f / 1.055**2.4) for f in POW_DECODE_XYZ[1])
+_EX_C = tuple(np.float32(c) for c in POW_ENCODE_XYZ[0])
+_EX_F = (np.float32(1.055 * POW_ENCODE_XYZ[1][0]),) + tuple(np.float32(f) for f in POW_ENCODE_XYZ[1][1:])
 ATAN_C = _atan_coeffs()
 SIN_C = _fit_even(lambda v: np.sin(v) / v, -math.pi / 3, math.pi / 3, 7)
 COS_C = _fit_even(np.cos, -math.pi / 3, math.pi / 3, 7)
@@ -141,40 +149,48 @@ def _mant(x):
 
 
 @njit(inline="always", **_OPTS)
+def _mant32(x):
+    """``x`` float32 > 0 as (biased exponent, ``m - 1.5``) with ``x = m 2**e``, ``m`` in [1, 2)."""
+    bits = np.float32(x).view(np.int32)
+    t = np.int32((bits & np.int32(0x7FFFFF)) | np.int32(0x3F800000)).view(np.float32) - np.float32(1.5)
+    return bits >> np.int32(23), t
+
+
+@njit(inline="always", **_OPTS)
 def _decode5(v, c, f):
-    """sRGB decoding of float32 ``v`` by POW_DECODE_XYZ (7 coefficients + 1, 5 octave factors); right
-    for ``v < 2`` (see :func:`_decode5_ok`), finite or NaN otherwise."""
-    u = np.float64(v) * (1.0 / 1.055) + (0.055 / 1.055)  # one FMA
-    eb, t = _mant(u)
+    """sRGB decoding of float32 ``v`` by POW_DECODE_XYZ in float32 (8 coefficients, 5 octave factors
+    with 1.055 ** -2.4 folded in, of ``u' = v + 0.055``); right for ``v < 1.9`` (see
+    :func:`_decode5_ok`), finite or NaN otherwise."""
+    eb, t = _mant32(v + np.float32(0.055))
     p = ((((((c[7] * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
-    k = eb - np.int64(1023 - 4)
+    k = eb - np.int32(127 - 4)
     fk = f[0]
     fk = f[1] if k >= 1 else fk
     fk = f[2] if k >= 2 else fk
     fk = f[3] if k >= 3 else fk
     fk = f[4] if k >= 4 else fk
-    pw = np.float32(p * fk)
+    pw = p * fk
     return v * np.float32(1.0 / 12.92) if v <= F_DECODE_T else pw
 
 
 @njit(inline="always", **_OPTS)
 def _decode5_ok(v):
-    return v < np.float32(2.0)  # False for NaN; u < 1.948 stays in the five octaves
+    return v < np.float32(1.9)  # False for NaN; u' = v + 0.055 < 2 stays in the five octaves
 
 
 @njit(inline="always", **_OPTS)
 def _encode16(v, c, tab, emin):
-    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ (degree 8, 16 octaves chosen by the bits of
-    the exponent); right where :func:`_encode_ok` holds."""
-    eb, t = _mant(np.float64(v))
+    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ in float32 (degree 8, 16 octaves chosen by the
+    bits of the exponent, 1.055 folded into the first factor); right where :func:`_encode_ok` holds."""
+    eb, t = _mant32(v)
     p = (((((((c[8] * t + c[7]) * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t
          + c[1]) * t + c[0]
-    k = eb - np.int64(1023) - emin
-    one = 1.0
-    # 2 ** (p e) from four selected exact powers, as in _powm
-    f = (1.055 * tab[0]) * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
+    k = eb - np.int32(127) - emin
+    one = np.float32(1.0)
+    # 2 ** (p e) from four selected powers, as in _powm
+    f = tab[0] * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
     f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
-    pw = np.float32(p * f - 0.055)  # one FMA
+    pw = p * f - np.float32(0.055)  # one FMA
     return v * np.float32(12.92) if v <= F_ENCODE_T else pw
 
 

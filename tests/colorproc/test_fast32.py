@@ -89,22 +89,35 @@ def test_short_polynomials_relative_error():
     assert F.poly_rel_error(1 / 2.4, F.POW_ENCODE_XYZ[0]) < 5e-9
 
 
-def test_fused_decode_within_one_ulp():
-    v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), [0.04045, 1.0, 1.9999999, 2.0, 7.0, 5000.0]])
+def _random_floats(hi, n=2_000_000, seed=0):
+    """Random float32 bit patterns in [0, hi): every binade equally likely (small values included)."""
+    top = np.float32(hi).view(np.int32)
+    return np.random.default_rng(seed).integers(0, top, n, dtype=np.int32).view(np.float32)
+
+
+def test_fused_decode_within_five_ulps():
+    # float32 evaluation (twice the SIMD lanes of float64): measured over 2e7 random float32 in
+    # [0, 1.9): max 4.44 ulps, mean 0.28, 1.6 % above one ulp (float64 evaluation was <= 1 ulp)
+    v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), _random_floats(1.9),
+                        [0.04045, 1.0, 1.8999999, 1.9, 1.9999999, 2.0, 7.0, 5000.0]])
     out = _fused(F.srgb_to_xyz, v)
     exact = cp.srgb_to_linear(v.astype(np.float32).astype(np.float64))
     for k in range(3):
-        assert _ulps(out[:, k], exact).max() <= 1.0  # polynomial 2.4e-9: correctly rounded or 1 ulp off
+        u = _ulps(out[:, k], exact)
+        assert u.max() <= 5.0 and u.mean() < 0.5  # this mix: max 4.38, mean 0.42
     big = v > 2.0  # beyond the five octaves: the exact formula, out-of-gamut passed through
     assert np.abs(out[big, 0] - exact[big]).max() <= np.spacing(np.float32(exact[big].max()))
 
 
-def test_fused_encode_within_one_ulp():
-    v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), np.geomspace(0.0031309, 1.0, 300_001), [200.0]])
+def test_fused_encode_within_four_ulps():
+    # float32 evaluation: measured over 2e7 random float32 in [0, 127): max 3.25 ulps, mean 0.29
+    v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), np.geomspace(0.0031309, 1.0, 300_001),
+                        _random_floats(127.0), [200.0]])
     out = _fused(F.xyz_to_srgb, v)
     exact = cp.linear_to_srgb(v.astype(np.float32).astype(np.float64))
     for k in range(3):
-        assert _ulps(out[:, k], exact).max() <= 1.0
+        u = _ulps(out[:, k], exact)
+        assert u.max() <= 4.0 and u.mean() < 0.5
 
 
 def test_fused_kernels_nan_and_gamut():
