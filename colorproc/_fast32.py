@@ -13,13 +13,14 @@ memory traffic. Every approximation is bounded and tested against the float64 ke
 - the fused sRGB -> XYZ and XYZ -> sRGB kernels (:func:`srgb_to_xyz`, :func:`xyz_to_srgb`) take shorter
   versions (:func:`build_short_power_poly`, :data:`POW_DECODE_XYZ`, :data:`POW_ENCODE_XYZ`): degree 7
   for ``u^2.4`` (relative error 2.4e-9) with its five octave factors picked by selects (of
-  ``u' = v + 0.055`` in [2^-4, 2), that is v < 1.9; larger values take the exact formula), degree 8
-  for ``L^(1/2.4)`` (3.8e-9), both near-minimax (least squares on Chebyshev nodes) and evaluated in
+  ``u' = v + 0.055`` in [2^-4, 2), that is v < 1.9; larger values take the exact formula), degree 7
+  for ``L^(1/2.4)`` (2.6e-8), both near-minimax (least squares on Chebyshev nodes) and evaluated in
   FLOAT32 (coefficients rounded to float32; twice the SIMD lanes of float64, which made these kernels
-  1.5x faster): measured over 2e7 random float32, decoding is within 4.4 ulps of the exact value
-  (mean 0.28 ulp), encoding within 3.3 (mean 0.29), that is below 3e-7 relative;
+  1.3-1.5x faster): measured over 2e7 random float32, decoding is within 4.4 ulps of the exact value
+  (mean 0.28 ulp), encoding within 4.8 (mean 0.34), that is below 3.5e-7 relative;
 - ``atan`` by a least-squares polynomial of degree 8 in ``a^2`` on [0, 1] (error 1.2e-8 rad);
-- ``sin``/``cos`` on [-pi/3, pi/3] by polynomials of degree 7 in ``v^2`` (error < 1e-12).
+- ``sin``/``cos`` on [-pi/3, pi/3] by polynomials of degree 4 in ``v^2`` with float32 coefficients
+  (error below 9e-9 and 1.5e-9, as low as degree 7 gets once its coefficients are float32).
 
 Layout: the pixels are cut into chunks of :data:`CHUNK` run in parallel; each chunk is copied into
 three planar buffers (structure of arrays), transformed there by a branch-free loop that the compiler
@@ -97,10 +98,10 @@ POW_DECODE = build_power_poly(2.4, -4)
 POW_ENCODE = build_power_poly(1.0 / 2.4, -9)
 POW_CBRT = build_power_poly(1.0 / 3.0, -7)
 # the fused sRGB -> XYZ and XYZ -> sRGB kernels: degree 7 for u**2.4 (relative error 2.4e-9) over the
-# five octaves u in [2**-4, 2) (v < 2.055: every in-gamut value and some headroom); degree 8 for
-# L**(1/2.4) (3.8e-9) over L in [2**-9, 2**7)
+# five octaves u' = v + 0.055 in [2**-4, 2) (v < 1.9: every in-gamut value and some headroom); degree
+# 7 for L**(1/2.4) (2.6e-8) over L in [2**-9, 2**7); both evaluated in float32
 POW_DECODE_XYZ = build_short_power_poly(2.4, -4, 5, 7)
-POW_ENCODE_XYZ = (build_short_power_poly(1.0 / 2.4, -9, 16, 8)[0],) + POW_ENCODE[1:]
+POW_ENCODE_XYZ = (build_short_power_poly(1.0 / 2.4, -9, 16, 7)[0],) + POW_ENCODE[1:]
 _EX_R = POW_ENCODE_XYZ[2]
 _EX_EMIN = np.int32(_EX_R[0])
 # ... evaluated in float32 (twice the SIMD lanes of float64): the coefficients rounded to float32;
@@ -111,8 +112,9 @@ _DX_F = tuple(np.float32(f / 1.055**2.4) for f in POW_DECODE_XYZ[1])
 _EX_C = tuple(np.float32(c) for c in POW_ENCODE_XYZ[0])
 _EX_F = (np.float32(1.055 * POW_ENCODE_XYZ[1][0]),) + tuple(np.float32(f) for f in POW_ENCODE_XYZ[1][1:])
 ATAN_C = _atan_coeffs()
-SIN_C = _fit_even(lambda v: np.sin(v) / v, -math.pi / 3, math.pi / 3, 7)
-COS_C = _fit_even(np.cos, -math.pi / 3, math.pi / 3, 7)
+# degree 4 in v^2: with float32 coefficients degree 4 and 7 both come within 9e-9 (sin) and 1.5e-9 (cos)
+SIN_C = _fit_even(lambda v: np.sin(v) / v, -math.pi / 3, math.pi / 3, 4)
+COS_C = _fit_even(np.cos, -math.pi / 3, math.pi / 3, 4)
 
 F_DECODE_T = np.float32(K.SRGB_DECODE_T)
 F_ENCODE_T = np.float32(K.SRGB_ENCODE_T)
@@ -180,11 +182,10 @@ def _decode5_ok(v):
 
 @njit(inline="always", **_OPTS)
 def _encode16(v, c, tab, emin):
-    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ in float32 (degree 8, 16 octaves chosen by the
+    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ in float32 (degree 7, 16 octaves chosen by the
     bits of the exponent, 1.055 folded into the first factor); right where :func:`_encode_ok` holds."""
     eb, t = _mant32(v)
-    p = (((((((c[8] * t + c[7]) * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t
-         + c[1]) * t + c[0]
+    p = ((((((c[7] * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
     k = eb - np.int32(127) - emin
     one = np.float32(1.0)
     # 2 ** (p e) from four selected powers, as in _powm
@@ -509,7 +510,7 @@ def lab_to_srgb(src, dst, minv, white, ec, et, er):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
+@njit(**_POPTS_FMA)
 def rgb_to_hsi(src, dst, coef):
     c0, c1, c2, c3, c4 = coef[0], coef[1], coef[2], coef[3], coef[4]
     c5, c6, c7, c8 = coef[5], coef[6], coef[7], coef[8]
@@ -553,8 +554,8 @@ def rgb_to_hsi(src, dst, coef):
 
 @njit(**_POPTS_FMA)
 def hsi_to_rgb(src, dst, c_sin, c_cos):
-    s0, s1, s2, s3, s4, s5, s6, s7 = c_sin[0], c_sin[1], c_sin[2], c_sin[3], c_sin[4], c_sin[5], c_sin[6], c_sin[7]
-    k0, k1, k2, k3, k4, k5, k6, k7 = c_cos[0], c_cos[1], c_cos[2], c_cos[3], c_cos[4], c_cos[5], c_cos[6], c_cos[7]
+    s0, s1, s2, s3, s4 = c_sin[0], c_sin[1], c_sin[2], c_sin[3], c_sin[4]
+    k0, k1, k2, k3, k4 = c_cos[0], c_cos[1], c_cos[2], c_cos[3], c_cos[4]
     third = np.float32(1.0 / 3.0)
     two_thirds = np.float32(2.0 / 3.0)
     half_sqrt3 = np.float32(math.sqrt(3.0) / 2.0)
@@ -575,8 +576,8 @@ def hsi_to_rgb(src, dst, c_sin, c_cos):
             # v = u - 60 deg in [-pi/3, pi/3): cos u / cos(60 deg - u) = 0.5 - (sqrt 3 / 2) tan v
             v = (u - sixth) * two_pi
             w = v * v
-            sn = v * (((((((s7 * w + s6) * w + s5) * w + s4) * w + s3) * w + s2) * w + s1) * w + s0)
-            cs = ((((((k7 * w + k6) * w + k5) * w + k4) * w + k3) * w + k2) * w + k1) * w + k0
+            sn = v * ((((s4 * w + s3) * w + s2) * w + s1) * w + s0)
+            cs = (((k4 * w + k3) * w + k2) * w + k1) * w + k0
             lo = inten * (one - s)
             hi = inten * (one + s * (np.float32(0.5) - half_sqrt3 * sn / cs))
             rest = np.float32(3.0) * inten - (lo + hi)

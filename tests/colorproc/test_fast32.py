@@ -86,7 +86,7 @@ def _fused(kernel, v):
 
 def test_short_polynomials_relative_error():
     assert F.poly_rel_error(2.4, F.POW_DECODE_XYZ[0]) < 3e-9
-    assert F.poly_rel_error(1 / 2.4, F.POW_ENCODE_XYZ[0]) < 5e-9
+    assert F.poly_rel_error(1 / 2.4, F.POW_ENCODE_XYZ[0]) < 3e-8  # degree 7: below float32's 6e-8
 
 
 def _random_floats(hi, n=2_000_000, seed=0):
@@ -109,15 +109,16 @@ def test_fused_decode_within_five_ulps():
     assert np.abs(out[big, 0] - exact[big]).max() <= np.spacing(np.float32(exact[big].max()))
 
 
-def test_fused_encode_within_four_ulps():
-    # float32 evaluation: measured over 2e7 random float32 in [0, 127): max 3.25 ulps, mean 0.29
+def test_fused_encode_within_five_ulps():
+    # float32 evaluation, degree 7: measured over 2e7 random float32 in [0, 127): max 4.76 ulps,
+    # mean 0.34 (relative error below 3.5e-7)
     v = np.concatenate([np.linspace(-0.5, 2.5, 1_000_001), np.geomspace(0.0031309, 1.0, 300_001),
                         _random_floats(127.0), [200.0]])
     out = _fused(F.xyz_to_srgb, v)
     exact = cp.linear_to_srgb(v.astype(np.float32).astype(np.float64))
     for k in range(3):
         u = _ulps(out[:, k], exact)
-        assert u.max() <= 4.0 and u.mean() < 0.5
+        assert u.max() <= 5.0 and u.mean() < 0.7  # this mix: max 4.82, mean 0.58
 
 
 def test_fused_kernels_nan_and_gamut():
