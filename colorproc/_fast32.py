@@ -17,7 +17,9 @@ memory traffic. Every approximation is bounded and tested against the float64 ke
   for ``L^(1/2.4)`` (2.6e-8), both near-minimax (least squares on Chebyshev nodes) and evaluated in
   FLOAT32 (coefficients rounded to float32; twice the SIMD lanes of float64, which made these kernels
   1.3-1.5x faster): measured over 2e7 random float32, decoding is within 4.4 ulps of the exact value
-  (mean 0.28 ulp), encoding within 4.8 (mean 0.34), that is below 3.5e-7 relative;
+  (mean 0.28 ulp), encoding within 4.8 (mean 0.34), that is below 3.5e-7 relative; the fused
+  sRGB -> Lab kernel takes the same decoding and a degree-7 float32 cube root (:data:`POW_CBRT_LAB`;
+  its Lab within 1.2e-4 (dE76) of the float64 kernel's, at half the time);
 - ``atan`` by a least-squares polynomial of degree 8 in ``a^2`` on [0, 1] (error 1.2e-8 rad);
 - ``sin``/``cos`` on [-pi/3, pi/3] by polynomials of degree 4 in ``v^2`` with float32 coefficients
   (error below 9e-9 and 1.5e-9, as low as degree 7 gets once its coefficients are float32).
@@ -111,6 +113,13 @@ _DX_C = tuple(np.float32(c) for c in POW_DECODE_XYZ[0])
 _DX_F = tuple(np.float32(f / 1.055**2.4) for f in POW_DECODE_XYZ[1])
 _EX_C = tuple(np.float32(c) for c in POW_ENCODE_XYZ[0])
 _EX_F = (np.float32(1.055 * POW_ENCODE_XYZ[1][0]),) + tuple(np.float32(f) for f in POW_ENCODE_XYZ[1][1:])
+# the fused sRGB -> Lab kernel: the XYZ decoding above and the cube root t**(1/3) for t in [2**-7, 2**9)
+# by a degree-7 polynomial on the mantissa (POW_CBRT's octave factors), also in float32
+POW_CBRT_LAB = (build_short_power_poly(1.0 / 3.0, -7, 16, 7)[0],) + POW_CBRT[1:]
+_CB_C = tuple(np.float32(c) for c in POW_CBRT_LAB[0])
+_CB_F = tuple(np.float32(f) for f in POW_CBRT_LAB[1])
+_CB_EMIN = np.int32(POW_CBRT_LAB[2][0])
+_CB_HI = np.float32(POW_CBRT_LAB[2][1])
 ATAN_C = _atan_coeffs()
 # degree 4 in v^2: with float32 coefficients degree 4 and 7 both come within 9e-9 (sin) and 1.5e-9 (cos)
 SIN_C = _fit_even(lambda v: np.sin(v) / v, -math.pi / 3, math.pi / 3, 4)
@@ -193,6 +202,19 @@ def _encode16(v, c, tab, emin):
     f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
     pw = p * f - np.float32(0.055)  # one FMA
     return v * np.float32(12.92) if v <= F_ENCODE_T else pw
+
+
+@njit(inline="always", **_OPTS)
+def _cbrt16(t, c, tab, emin):
+    """The CIE function f of float32 ``t`` with the cube root by POW_CBRT_LAB in float32 (degree 7, 16
+    octaves chosen by the bits of the exponent); right for ``t < _CB_HI``."""
+    eb, u = _mant32(t)
+    p = ((((((c[7] * u + c[6]) * u + c[5]) * u + c[4]) * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0]
+    k = eb - np.int32(127) - emin
+    one = np.float32(1.0)
+    f = tab[0] * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
+    f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
+    return p * f if t > F_CIE_E else (F_CIE_K * t + np.float32(16.0)) * np.float32(1.0 / 116.0)
 
 
 @njit(inline="always", **_OPTS)
@@ -416,9 +438,10 @@ def xyz_to_srgb(src, dst, m):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
-def srgb_to_lab(src, dst, m, white, dc, dt, dr, cc, ct, cr):
-    chi = cr[1]
+@njit(**_POPTS_FMA)
+def srgb_to_lab(src, dst, m, white):
+    # POW_DECODE_XYZ and POW_CBRT_LAB in float32, as module constants (numba folds them into the code)
+    chi = _CB_HI
     mm = _m3(m, white, np.ones(3))  # X / Xn directly
     n = src.shape[0]
     for c in prange((n + CHUNK - 1) // CHUNK):
@@ -426,14 +449,14 @@ def srgb_to_lab(src, dst, m, white, dc, dt, dr, cc, ct, cr):
         ok = True
         for j in range(cnt):
             r0, g0, b0 = X[j], Y[j], Z[j]
-            r = _decode_v(r0, dc, dt, dr)
-            g = _decode_v(g0, dc, dt, dr)
-            b = _decode_v(b0, dc, dt, dr)
+            r = _decode5(r0, _DX_C, _DX_F)
+            g = _decode5(g0, _DX_C, _DX_F)
+            b = _decode5(b0, _DX_C, _DX_F)
             tx, ty, tz = _mul3(mm, r, g, b)
-            ok &= _decode_ok(r0) & _decode_ok(g0) & _decode_ok(b0) & (tx < chi) & (ty < chi) & (tz < chi)
-            fx = _lab_f_v(tx, cc, ct, cr)
-            fy = _lab_f_v(ty, cc, ct, cr)
-            fz = _lab_f_v(tz, cc, ct, cr)
+            ok &= _decode5_ok(r0) & _decode5_ok(g0) & _decode5_ok(b0) & (tx < chi) & (ty < chi) & (tz < chi)
+            fx = _cbrt16(tx, _CB_C, _CB_F, _CB_EMIN)
+            fy = _cbrt16(ty, _CB_C, _CB_F, _CB_EMIN)
+            fz = _cbrt16(tz, _CB_C, _CB_F, _CB_EMIN)
             X[j], Y[j], Z[j] = _lab_out(fx, fy, fz)
         if not ok:
             for j in range(cnt):
@@ -441,7 +464,7 @@ def srgb_to_lab(src, dst, m, white, dc, dt, dr, cc, ct, cr):
                 g = _decode_exact(src[a + j, 1])
                 b = _decode_exact(src[a + j, 2])
                 tx, ty, tz = _mul3(mm, r, g, b)
-                if not (_decode_ok(src[a + j, 0]) & _decode_ok(src[a + j, 1]) & _decode_ok(src[a + j, 2])
+                if not (_decode5_ok(src[a + j, 0]) & _decode5_ok(src[a + j, 1]) & _decode5_ok(src[a + j, 2])
                         & (tx < chi) & (ty < chi) & (tz < chi)):
                     fx, fy, fz = _lab_f_exact(tx), _lab_f_exact(ty), _lab_f_exact(tz)
                     X[j], Y[j], Z[j] = _lab_out(fx, fy, fz)

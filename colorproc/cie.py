@@ -275,8 +275,7 @@ def rgb_to_lab(image) -> np.ndarray:
     """
     arr = as_float_image(image, "image", channels=3)
     if arr.dtype == np.float32:
-        return apply_pixelwise(F.srgb_to_lab, arr, 3, XYZ_FROM_LINEAR_RGB, D65_WHITE, *F.POW_DECODE,
-                               *F.POW_CBRT)
+        return apply_pixelwise(F.srgb_to_lab, arr, 3, XYZ_FROM_LINEAR_RGB, D65_WHITE)
     return apply_pixelwise(K.srgb_to_lab, arr, 3, XYZ_FROM_LINEAR_RGB, D65_WHITE)
 
 

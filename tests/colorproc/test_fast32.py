@@ -138,3 +138,16 @@ def test_fused_xyz_agrees_with_float64_beyond_the_cube():
     xyz = r64.astype(np.float32)
     s64 = cp.xyz_to_rgb(xyz.astype(np.float64))
     assert np.abs(cp.xyz_to_rgb(xyz) - s64).max() < 1e-5 * max(1.0, np.abs(s64).max())
+
+
+def test_fused_srgb_to_lab_in_float32():
+    # decode and cube root in float32 (POW_DECODE_XYZ, POW_CBRT_LAB): measured over 4e6 random pixels
+    # dE76 to the float64 kernel max 1.2e-4, mean 1.9e-5 (float64 polynomials: 6.3e-5, 1.2e-5)
+    rng = np.random.default_rng(3)
+    rgb = np.concatenate([rng.random((1_000_000, 3)), rng.uniform(-0.1, 1.95, (20_000, 3)),
+                          [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [0.04045, 0.5, 1.9]]]).astype(np.float32)
+    l32 = cp.rgb_to_lab(rgb)
+    assert l32.dtype == np.float32
+    de = np.sqrt(((l32.astype(np.float64) - cp.rgb_to_lab(rgb.astype(np.float64))) ** 2).sum(-1))
+    assert de.max() < 3e-4 and de.mean() < 4e-5
+    assert F.poly_rel_error(1 / 3, F.POW_CBRT_LAB[0]) < 3e-8
