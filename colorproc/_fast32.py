@@ -190,31 +190,32 @@ def _decode5_ok(v):
 
 
 @njit(inline="always", **_OPTS)
-def _encode16(v, c, tab, emin):
-    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ in float32 (degree 7, 16 octaves chosen by the
-    bits of the exponent, 1.055 folded into the first factor); right where :func:`_encode_ok` holds."""
-    eb, t = _mant32(v)
+def _pow16(x, c, tab, emin):
+    """``x ** p`` in float32 for float32 ``x`` > 0 over 16 octaves from ``2 ** emin``: a degree-7
+    polynomial ``c`` on the mantissa times ``2 ** (p e)`` from the four factors ``tab`` selected by
+    the bits of the exponent, as in :func:`_powm` (wrong but finite or NaN outside the octaves)."""
+    eb, t = _mant32(x)
     p = ((((((c[7] * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2]) * t + c[1]) * t + c[0]
     k = eb - np.int32(127) - emin
     one = np.float32(1.0)
-    # 2 ** (p e) from four selected powers, as in _powm
     f = tab[0] * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
     f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
-    pw = p * f - np.float32(0.055)  # one FMA
+    return p * f
+
+
+@njit(inline="always", **_OPTS)
+def _encode16(v, c, tab, emin):
+    """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ in float32 (:func:`_pow16`, 1.055 folded into
+    the first factor); right where :func:`_encode_ok` holds."""
+    pw = _pow16(v, c, tab, emin) - np.float32(0.055)  # one FMA
     return v * np.float32(12.92) if v <= F_ENCODE_T else pw
 
 
 @njit(inline="always", **_OPTS)
 def _cbrt16(t, c, tab, emin):
-    """The CIE function f of float32 ``t`` with the cube root by POW_CBRT_LAB in float32 (degree 7, 16
-    octaves chosen by the bits of the exponent); right for ``t < _CB_HI``."""
-    eb, u = _mant32(t)
-    p = ((((((c[7] * u + c[6]) * u + c[5]) * u + c[4]) * u + c[3]) * u + c[2]) * u + c[1]) * u + c[0]
-    k = eb - np.int32(127) - emin
-    one = np.float32(1.0)
-    f = tab[0] * (tab[1] if (k & 1) != 0 else one) * (tab[2] if (k & 2) != 0 else one)
-    f = f * (tab[3] if (k & 4) != 0 else one) * (tab[4] if (k & 8) != 0 else one)
-    return p * f if t > F_CIE_E else (F_CIE_K * t + np.float32(16.0)) * np.float32(1.0 / 116.0)
+    """The CIE function f of float32 ``t`` with the cube root by POW_CBRT_LAB in float32
+    (:func:`_pow16`); right for ``t < _CB_HI``."""
+    return _pow16(t, c, tab, emin) if t > F_CIE_E else (F_CIE_K * t + np.float32(16.0)) * np.float32(1.0 / 116.0)
 
 
 @njit(inline="always", **_OPTS)

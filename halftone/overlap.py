@@ -185,12 +185,9 @@ def screen_overlap(dpi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, si
     """The :class:`InkOverlap` of the pipeline's AM screens (:func:`halftone.screen_cmyk` at the
     global origin, thresholds by :func:`halftone.separation.pixel_thresholds` on a ``size``-pixel
     square patch, the tone curves' default), memoised per parameters."""
-    angles = tuple(float(a) for a in angles)
-    if len(angles) != 4:
-        raise ValueError(f"angles: expected 4 angles (C, M, Y, K), got {angles!r}")
-    spots = (spot,) * 4 if isinstance(spot, str) else tuple(spot)
-    if len(spots) != 4:
-        raise ValueError(f"spot: expected a name or 4 names (C, M, Y, K), got {spot!r}")
+    from .separation import plate_angles_spots
+
+    angles, spots = plate_angles_spots(angles, spot)
     return _screen_overlap(float(dpi), float(lpi), angles, spots, size, grid)
 
 
@@ -268,6 +265,9 @@ def add_departure(x, table, r, S, dS, jac):  # pragma: no cover - compiled
     ff = np.empty(4)
     lo = np.empty(4, np.int64)
     grad = np.empty(4)
+    w = np.empty(4)
+    sg = np.empty(4)
+    at = np.empty(4, np.int64)
     for T in range(3, 16):
         if (T >> 3) + ((T >> 2) & 1) + ((T >> 1) & 1) + (T & 1) < 2:
             continue
@@ -282,25 +282,25 @@ def add_departure(x, table, r, S, dS, jac):  # pragma: no cover - compiled
                 lo[j] = 1
         val = 0.0
         grad[:] = 0.0
-        for b0 in range(lo[0], 2):
-            w0 = ff[0] if b0 else 1.0 - ff[0]
-            s0 = 1.0 if b0 else -1.0
-            for b1 in range(lo[1], 2):
-                w1 = ff[1] if b1 else 1.0 - ff[1]
-                s1 = 1.0 if b1 else -1.0
-                for b2 in range(lo[2], 2):
-                    w2 = ff[2] if b2 else 1.0 - ff[2]
-                    s2 = 1.0 if b2 else -1.0
-                    for b3 in range(lo[3], 2):
-                        w3 = ff[3] if b3 else 1.0 - ff[3]
-                        s3 = 1.0 if b3 else -1.0
-                        d = table[ii[0] + b0, ii[1] + b1, ii[2] + b2, ii[3] + b3]
-                        val += w0 * w1 * w2 * w3 * d
-                        if jac:
-                            grad[0] += s0 * w1 * w2 * w3 * d
-                            grad[1] += w0 * s1 * w2 * w3 * d
-                            grad[2] += w0 * w1 * s2 * w3 * d
-                            grad[3] += w0 * w1 * w2 * s3 * d
+        for corner in range(16):  # the cell's corners (bits C, M, Y, K), those of weight 0 skipped
+            skip = False
+            for j in range(4):
+                b = (corner >> (3 - j)) & 1
+                skip |= b < lo[j]
+                w[j] = ff[j] if b else 1.0 - ff[j]
+                sg[j] = 1.0 if b else -1.0
+                at[j] = ii[j] + b
+            if skip:
+                continue
+            d = table[at[0], at[1], at[2], at[3]]
+            val += w[0] * w[1] * w[2] * w[3] * d
+            if jac:
+                for j in range(4):
+                    o = sg[j] * d
+                    for q in range(4):
+                        if q != j:
+                            o *= w[q]
+                    grad[j] += o
         for e in range(3):
             S[e] += val * r[T, e]
         if jac:

@@ -972,13 +972,19 @@ def tone_curves(dpi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", steps: i
     of :class:`ToneCurve`; ``steps`` reporting levels (0..1) for ``requested`` / ``measured``."""
     if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 2 <= steps <= 4097:
         raise ValueError(f"steps: expected an integer in [2, 4097], got {steps!r}")
+    angles, spots = plate_angles_spots(angles, spot)
+    return _curves(float(dpi), float(lpi), angles, spots, int(steps))
+
+
+def plate_angles_spots(angles, spot) -> tuple[tuple, tuple]:
+    """``(angles, spots)`` as 4-tuples (C, M, Y, K): a ``ValueError`` naming the problem otherwise."""
     angles = tuple(float(a) for a in angles)
     if len(angles) != 4:
         raise ValueError(f"angles: expected 4 angles (C, M, Y, K), got {angles!r}")
     spots = (spot,) * 4 if isinstance(spot, str) else tuple(spot)
     if len(spots) != 4:
         raise ValueError(f"spot: expected a name or 4 names (C, M, Y, K), got {spot!r}")
-    return _curves(float(dpi), float(lpi), angles, spots, int(steps))
+    return angles, spots
 
 
 #: Buckets per unit of coverage of :func:`_interp_planes`' knot index (each bucket holds the knots
