@@ -15,6 +15,8 @@ import warnings
 
 import numpy as np
 
+from ._memory import with_small_pages
+
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
 
 #: How each space's channels are mapped to [0, 1] for integer files: value -> (value - lo) / (hi - lo).
@@ -246,6 +248,7 @@ def _cmd_equalize(args) -> list[str]:
     return [out]
 
 
+@with_small_pages
 def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     from .errors import ColorprocError

@@ -19,6 +19,8 @@ import sys
 
 import numpy as np
 
+from colorproc._memory import with_small_pages
+
 __all__ = ["main"]
 
 _LUMA = np.array([0.2126, 0.7152, 0.0722])
@@ -125,6 +127,7 @@ def _run(args) -> str:
     return write_image(args.output, out, bit_depth=8, dpi=data.dpi, protect=[args.input])
 
 
+@with_small_pages
 def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     from colorproc import ColorprocError

@@ -25,6 +25,8 @@ import time
 
 import numpy as np
 
+from colorproc._memory import with_small_pages
+
 __all__ = ["main", "parse_size", "MAX_PIXELS"]
 
 #: The largest image the command renders (width x height), 64 megapixels.
@@ -162,6 +164,7 @@ def _write_npz(path, protect, **arrays):
         raise
 
 
+@with_small_pages
 def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     from colorproc import ColorprocError
