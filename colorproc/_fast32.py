@@ -139,9 +139,8 @@ F_CIE_K = np.float32(K.CIE_K)
 def _powm(x, c, tab, emin):
     """``x ** p`` by :func:`build_power_poly`'s pieces; ``x`` float64 within their range (any other
     value gives a wrong but finite-or-NaN result that the caller replaces)."""
-    bits = np.float64(x).view(np.int64)
-    e = (bits >> np.int64(52)) - np.int64(1023)
-    t = np.int64((bits & np.int64(0xFFFFFFFFFFFFF)) | np.int64(0x3FF0000000000000)).view(np.float64) - 1.5
+    eb, t = _mant(x)
+    e = eb - np.int64(1023)
     p = (((((((((c[9] * t + c[8]) * t + c[7]) * t + c[6]) * t + c[5]) * t + c[4]) * t + c[3]) * t + c[2])
           * t + c[1]) * t + c[0])
     k = e - emin

@@ -257,37 +257,28 @@ def _fs_row(img, out, line, y, rev, mid, lo, hi):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _fs_edge_px(img, out, line, y, x, c7, p0, p1, mid, lo, hi):  # pragma: no cover - compiled
+    """:func:`_fs_px` left to right where column ``x`` may be outside the image (nothing done); at
+    the last column the row's carry is stored."""
+    W = img.shape[1]
+    f = False
+    if 0 <= x < W:
+        c7, p0, p1, f = _fs_px(img, out, line, y, x, 1, c7, p0, p1, mid, lo, hi)
+        if x == W - 1:
+            line[W] = p0
+    return c7, p0, p1, f
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _fs_guarded(img, out, line, y, s, st, mid, lo, hi):  # pragma: no cover - compiled
     """Step ``s`` of a band of four rows (row ``j`` at column ``s - 2 j``), each row only where it is
     inside the image; a row at its last column stores its carry. ``st``: the rows' 12 carried values."""
-    W = img.shape[1]
     a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1 = st
-    flag = False
-    x = s
-    if 0 <= x < W:
-        a7, a0, a1, f = _fs_px(img, out, line, y, x, 1, a7, a0, a1, mid, lo, hi)
-        flag |= f
-        if x == W - 1:
-            line[W] = a0
-    x = s - 2
-    if 0 <= x < W:
-        b7, b0, b1, f = _fs_px(img, out, line, y + 1, x, 1, b7, b0, b1, mid, lo, hi)
-        flag |= f
-        if x == W - 1:
-            line[W] = b0
-    x = s - 4
-    if 0 <= x < W:
-        c7, c0, c1, f = _fs_px(img, out, line, y + 2, x, 1, c7, c0, c1, mid, lo, hi)
-        flag |= f
-        if x == W - 1:
-            line[W] = c0
-    x = s - 6
-    if 0 <= x < W:
-        d7, d0, d1, f = _fs_px(img, out, line, y + 3, x, 1, d7, d0, d1, mid, lo, hi)
-        flag |= f
-        if x == W - 1:
-            line[W] = d0
-    return (a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1), flag
+    a7, a0, a1, f0 = _fs_edge_px(img, out, line, y, s, a7, a0, a1, mid, lo, hi)
+    b7, b0, b1, f1 = _fs_edge_px(img, out, line, y + 1, s - 2, b7, b0, b1, mid, lo, hi)
+    c7, c0, c1, f2 = _fs_edge_px(img, out, line, y + 2, s - 4, c7, c0, c1, mid, lo, hi)
+    d7, d0, d1, f3 = _fs_edge_px(img, out, line, y + 3, s - 6, d7, d0, d1, mid, lo, hi)
+    return (a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1), f0 | f1 | f2 | f3
 
 
 @njit(cache=True, nogil=True, inline="always")

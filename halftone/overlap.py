@@ -172,10 +172,9 @@ def measure_overlap(thresholds, grid: int = OVERLAP_GRID, source: dict | None = 
 
 @functools.lru_cache(maxsize=16)
 def _screen_overlap(dpi, lpi, angles, spots, size, grid):
-    from .separation import _patch_size, pixel_thresholds
+    from .separation import patch_thresholds
 
-    size = _patch_size(dpi, lpi, size)
-    th = [pixel_thresholds(dpi, lpi, angles[j], spots[j], size=size) for j in range(4)]
+    th = [patch_thresholds(dpi, lpi, angles[j], spots[j], size) for j in range(4)]
     return measure_overlap(th, grid, {"dpi": dpi, "lpi": lpi, "angles": list(angles),
                                       "spot": list(spots)})
 
@@ -238,13 +237,19 @@ def moebius(root) -> np.ndarray:
     return np.ascontiguousarray(out)
 
 
+def check_overlap(overlap) -> InkOverlap:
+    """``overlap`` itself, :data:`DEMICHEL` for None; a ``TypeError`` for anything else."""
+    if overlap is None:
+        return DEMICHEL
+    if not isinstance(overlap, InkOverlap):
+        raise TypeError(f"overlap: expected a halftone.overlap.InkOverlap or None, got {type(overlap).__name__}")
+    return overlap
+
+
 def overlap_args(overlap, root):
     """``(table, r)`` for the kernels: the overlap's table (or a 1-node one for Demichel) and the
     Moebius transform of ``root``."""
-    ov = DEMICHEL if overlap is None else overlap
-    if not isinstance(ov, InkOverlap):
-        raise TypeError(f"overlap: expected an InkOverlap or None, got {type(overlap).__name__}")
-    return np.ascontiguousarray(ov.table), moebius(root)
+    return np.ascontiguousarray(check_overlap(overlap).table), moebius(root)
 
 
 @njit(cache=True, nogil=True)

@@ -93,7 +93,7 @@ from numba import njit, prange
 from colorproc.cie import XYZ_FROM_LINEAR_RGB
 from colorproc.transfer import srgb_to_linear
 
-from .overlap import DEMICHEL, InkOverlap, add_departure, overlap_args
+from .overlap import DEMICHEL, InkOverlap, add_departure, check_overlap, overlap_args
 from .simulate import PRIMARIES_XYZ, _D50_WHITE, _D65_TO_D50, _check_n, xyz_d65_to_lab_d50
 
 __all__ = [
@@ -666,14 +666,6 @@ def _cached_lut(gcr, limit, n, intent, grid, disk, overlap):
     return SeparationLUT(gcr, limit, n, intent, grid, table, res, time.perf_counter() - t, source, overlap)
 
 
-def _check_overlap(overlap) -> InkOverlap:
-    if overlap is None:
-        return DEMICHEL
-    if not isinstance(overlap, InkOverlap):
-        raise TypeError(f"overlap: expected a halftone.overlap.InkOverlap or None, got {type(overlap).__name__}")
-    return overlap
-
-
 def separation_lut(gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float = 1.7,
                    intent: str = "relative", grid: int = DEFAULT_GRID, *, cache: bool = True,
                    overlap=None) -> SeparationLUT:
@@ -684,7 +676,7 @@ def separation_lut(gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float 
     if isinstance(grid, bool) or not isinstance(grid, (int, np.integer)) or not 2 <= grid <= 129:
         raise ValueError(f"grid: expected an integer number of nodes per axis in [2, 129], got {grid!r}")
     return _cached_lut(_check_gcr(gcr), _check_limit(ink_limit), _check_n(yn_n), _check_intent(intent),
-                       int(grid), bool(cache), _check_overlap(overlap))
+                       int(grid), bool(cache), check_overlap(overlap))
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -935,6 +927,19 @@ def pixel_thresholds(dpi, lpi, angle, spot="round", *, size=None) -> np.ndarray:
     return np.nextafter(t, np.float32(np.inf))
 
 
+@functools.lru_cache(maxsize=16)
+def _patch_thresholds(dpi, lpi, angle, spot, size):
+    t = pixel_thresholds(dpi, lpi, angle, spot, size=size)
+    t.setflags(write=False)
+    return t
+
+
+def patch_thresholds(dpi, lpi, angle, spot="round", size=None) -> np.ndarray:
+    """:func:`pixel_thresholds`, memoised and read-only: the tone curves and the overlap measurement
+    (:func:`halftone.overlap.screen_overlap`) share one patch per plate."""
+    return _patch_thresholds(float(dpi), float(lpi), float(angle), spot, _patch_size(dpi, lpi, size))
+
+
 def tone_response(dpi, lpi, angle, spot="round", levels=None, *, size=None) -> np.ndarray:
     """Mean inked fraction of flat patches screened with :func:`halftone.am_screen` (global origin),
     measured by screening each level (the direct reference for :class:`ToneCurve`).
@@ -957,7 +962,7 @@ def _curves(dpi, lpi, angles, spots, steps):
     requested = tuple(float(v) for v in np.linspace(0.0, 1.0, steps))
     out = []
     for i in range(4):
-        t = np.sort(pixel_thresholds(dpi, lpi, angles[i], spots[i]).ravel()).astype(np.float64)
+        t = np.sort(patch_thresholds(dpi, lpi, angles[i], spots[i]).ravel()).astype(np.float64)
         uniq, first = np.unique(t, return_index=True)
         ends = np.concatenate([first[1:], [t.size]])
         levels = ends / t.size  # coverage printed from each distinct threshold up
