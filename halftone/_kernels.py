@@ -375,45 +375,157 @@ def fs_diffuse(img, out, line, serpentine, mid, lo, hi):
 # --- variable-coefficient error diffusion (Ostromoukhov 2001, Zhou-Fang 2003) --------------------------
 
 
-@njit(cache=True, nogil=True)
-def varcoeff_diffuse(img, idx, out, wtab, strength, noise, serpentine, lo, hi):
-    """Bi-level error diffusion with per-level weights over right, down-left and down.
+#: Fixed point of the variable-coefficient kernel: values in units of 2^-FIX_BITS (the value 1 is
+#: 2^FIX_BITS), weights in units of 2^-FIX_BITS of the error.
+FIX_BITS = 28
+_FIX_ONE = float(1 << FIX_BITS)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
 
-    ``img`` (H, W) working values; ``idx`` (H, W) uint8 input levels choosing the row of ``wtab``
-    (256, 3: fractions for right, down-left, down) and of ``strength`` (256). The threshold is
-    ``mid + strength[k] * noise[y, x] * (hi - lo) / 2`` with ``mid = (lo + hi) / 2`` (``noise`` of shape
-    (0, 0) means no modulation); white (``out = 1``, working value ``hi``) where ``v > threshold``.
-    Right-to-left rows (``serpentine``, odd rows) mirror the kernel. Error leaving the image is dropped.
+
+@njit(cache=True, nogil=True, inline="always")
+def noise24(key, y, x):  # pragma: no cover - compiled
+    """A 24-bit uniform integer for pixel ``(y, x)`` under ``key`` (uint64): SplitMix64's finaliser of
+    ``key + (y << 32 | x)``. Counter-based, so any pixel's value is known without the others'."""
+    z = key + ((np.uint64(y) << np.uint64(32)) | np.uint64(x))
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    z = z ^ (z >> np.uint64(31))
+    return np.int64(z >> np.uint64(40))
+
+
+@njit(cache=True, nogil=True)
+def _vc_prepare(srow, wrow, lin, amp, key, y, mod, mid, zero, one, s255, vi, kk, th):
+    """One row's per-pixel inputs of :func:`varcoeff_fixed`, in loops without a chain from pixel to
+    pixel (the compiler vectorises them): clamp and check, level, fixed-point value and (``mod``)
+    the threshold. Returns True when some input was NaN or outside [0, 1]."""
+    n = srow.shape[0]
+    f = False
+    for x in range(n):
+        v0 = srow[x]
+        f |= not ((v0 >= zero) & (v0 <= one))
+        vc = v0 if v0 >= zero else zero  # NaN goes to 0 (then reported)
+        vc = vc if vc <= one else one
+        kk[x] = np.int64(np.rint(vc * s255))
+        vf = wrow[x] if lin else np.float64(vc)
+        vi[x] = np.int64(vf * _FIX_ONE + 0.5)
+    if mod:
+        for x in range(n):
+            th[x] = mid + ((amp[kk[x] & 255] * noise24(key, y, x)) >> 24)
+    return f
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _vc_row(orow, vi, kk, th, tab, R, d, mod, mid, white):  # pragma: no cover - compiled
+    """One row of :func:`varcoeff_fixed` in direction ``d`` (a constant at each call site, as is
+    ``mod``, so each of the four variants compiles to its own lean loop). ``white``: the bits of 1.0
+    in ``orow``'s integer view. Returns the cell the row leaves behind its last pixel."""
+    W = vi.shape[0]
+    hi = np.int64(1) << FIX_BITS
+    a = np.int64(0)
+    x = W - 1 if d < 0 else 0
+    n1 = R[x + 1]
+    for _ in range(W):
+        k = kk[x] & 255  # the mask tells the compiler 0 <= k: no wraparound
+        wa = tab[k, 0]
+        v = vi[x] + n1
+        m = ((th[x] if mod else mid) - v) >> 63  # -1 where v > t (white), else 0
+        orow[x] = white & m
+        c0 = ((v * wa) >> FIX_BITS) - (wa & m)  # floor((v - q) wa / 2^28), q = hi & m: wa 2^28 | q wa
+        e = v - (hi & m)
+        c1 = (e * tab[k, 1]) >> FIX_BITS
+        i = x + 1
+        R[i - d] = a + c1
+        a = e - c0 - c1
+        n1 = R[i + d] + c0
+        x += d
+    return a
+
+
+@njit(cache=True, nogil=True)
+def _vc_diffuse_row(orow, vi, kk, th, tab, R, rev, mod, white):  # pragma: no cover - compiled
+    """One prepared row of :func:`varcoeff_fixed`, right to left where ``rev``; stores the cell the
+    row leaves behind its last pixel."""
+    W = vi.shape[0]
+    mid = (np.int64(1) << FIX_BITS) >> 1
+    if rev:
+        if mod:
+            R[1] = _vc_row(orow, vi, kk, th, tab, R, -1, True, mid, white)
+        else:
+            R[1] = _vc_row(orow, vi, kk, th, tab, R, -1, False, mid, white)
+    elif mod:
+        R[W] = _vc_row(orow, vi, kk, th, tab, R, 1, True, mid, white)
+    else:
+        R[W] = _vc_row(orow, vi, kk, th, tab, R, 1, False, mid, white)
+
+
+@njit(cache=True, nogil=True)
+def varcoeff_fixed(src, work, out, tab, amp, key, mod, serpentine, zero, one, s255, white):
+    """Bi-level variable-coefficient error diffusion (Ostromoukhov, Zhou-Fang) in 28-bit fixed point.
+
+    ``src`` (H, W) float32/float64 input as given: clamped to [0, 1] (``zero``, ``one`` of its dtype);
+    the level ``k = rint(255 * clamped)`` (in its dtype, as numpy does on the clipped array) picks the
+    weights. The working value is ``floor(value * 2^28 + 1/2)`` (in float64) of the clamped input, or
+    of ``work[y, x]`` where ``work`` is not empty (linear light); the levels are 0 and ``2^28``.
+    ``tab`` (256, 2) int64 per level: the right and down-left weights times 2^28 (the down neighbour
+    gets the rest of the error, so the error is conserved exactly). Threshold
+    ``t = 2^27 + (amp[k] * u) >> 24`` with ``u`` = :func:`noise24` (``mod``), else ``2^27``; white
+    where ``v > t``. The terms are ``floor(e * w / 2^28)``; the right one is computed as
+    ``floor(v * w0 / 2^28) - w0 [white]``, the same integer (``q * w0`` is a multiple of 2^28), which
+    keeps the multiplication off the chain from one pixel to the next. The decision is the sign of
+    ``t - v`` used as a mask (|v|, |t| < 2^62: no overflow), not a compare and select: the compiler
+    turns those into a branch, which the unpredictable pattern mispredicts at every other pixel.
+    ``out`` is written through its integer view (``white``: the bits of 1.0, or 0). Right-to-left
+    rows (``serpentine``, odd rows) mirror the kernel; error leaving the image is dropped. One line
+    of ``W + 2`` (index = column + 1). Returns True when some input was NaN or outside [0, 1].
     """
-    H, W = img.shape
-    mod = noise.shape[0] > 0
-    mid = 0.5 * (lo + hi)
-    half = 0.5 * (hi - lo)
-    cur = np.zeros(W + 2)
-    nxt = np.zeros(W + 2)
+    H, W = src.shape
+    lin = work.shape[0] > 0
+    mid = (np.int64(1) << FIX_BITS) >> 1
+    R = np.zeros(W + 2, dtype=np.int64)
+    vi = np.empty(W, dtype=np.int64)
+    kk = np.empty(W, dtype=np.int64)
+    th = np.empty(W if mod else 0, dtype=np.int64)
+    flag = False
     for y in range(H):
-        rev = serpentine and (y & 1) == 1
-        d = -1 if rev else 1
-        for i in range(W):
-            x = W - 1 - i if rev else i
-            v = img[y, x] + cur[x + 1]
-            k = idx[y, x]
-            t = mid
-            if mod:
-                t = mid + strength[k] * noise[y, x] * half
-            if v > t:
-                out[y, x] = 1.0
-                e = v - hi
-            else:
-                out[y, x] = 0.0
-                e = v - lo
-            cur[x + 1 + d] += e * wtab[k, 0]
-            nxt[x + 1 - d] += e * wtab[k, 1]
-            nxt[x + 1] += e * wtab[k, 2]
-        tmp = cur
-        cur = nxt
-        nxt = tmp
-        nxt[:] = 0.0
+        flag |= _vc_prepare(src[y], work[y] if lin else work[0:0, 0:0].ravel(), lin, amp, key, y, mod,
+                            mid, zero, one, s255, vi, kk, th)
+        _vc_diffuse_row(out[y], vi, kk, th, tab, R, serpentine and (y & 1) == 1, mod, white)
+    return flag
+
+
+@njit(cache=True, nogil=True)
+def vc_produce(src, work, amp, key, mod, zero, one, s255, VI, KK, TH, prog):  # pragma: no cover - compiled
+    """The preparing half of :func:`varcoeff_fixed` on its own thread: row ``y`` into slot
+    ``y % NS`` of the rings ``VI``, ``KK``, ``TH`` (NS, W) once the diffusing thread has finished row
+    ``y - NS`` (``prog[STRIDE]``: rows diffused), then ``prog[0] = y + 1`` (release). Returns the
+    NaN/range flag."""
+    H = src.shape[0]
+    NS = VI.shape[0]
+    lin = work.shape[0] > 0
+    mid = (np.int64(1) << FIX_BITS) >> 1
+    flag = False
+    for y in range(H):
+        _wait(prog, 1, y - NS + 1)
+        s = y % NS
+        flag |= _vc_prepare(src[y], work[y] if lin else work[0:0, 0:0].ravel(), lin, amp, key, y, mod,
+                            mid, zero, one, s255, VI[s], KK[s], TH[s])
+        _store_release(prog, 0, y + 1)
+    return flag
+
+
+@njit(cache=True, nogil=True)
+def vc_consume(out, tab, VI, KK, TH, prog, mod, serpentine, white):  # pragma: no cover - compiled
+    """The diffusing half: each row once :func:`vc_produce` has prepared it, then ``prog[STRIDE] = y
+    + 1`` (release), which frees its slot."""
+    H, W = out.shape
+    NS = VI.shape[0]
+    R = np.zeros(W + 2, dtype=np.int64)
+    for y in range(H):
+        _wait(prog, 0, y + 1)
+        s = y % NS
+        _vc_diffuse_row(out[y], VI[s], KK[s], TH[s], tab, R, serpentine and (y & 1) == 1, mod, white)
+        _store_release(prog, STRIDE, y + 1)
 
 
 # --- bi-level fast paths of the other fixed kernels ----------------------------------------------------
@@ -661,54 +773,4 @@ def fixed_diffuse(img, out, w, serpentine, mid, lo, hi):
     while y < H:
         flag |= _g_row(img, out, R, Q, y, -1 if (serpentine and (y & 1) == 1) else 1, w, mid, lo, hi)
         y += 1
-    return flag
-
-
-@njit(cache=True, nogil=True)
-def varcoeff_fast(src, work, out, wtab, strength, noise, serpentine, lo, hi, zero, one, s255):
-    """:func:`varcoeff_diffuse` bit for bit, with the input levels, the clamp and the value check fused.
-
-    ``src`` (H, W) float32/float64 input as given; its values are clamped to [0, 1] (``zero``, ``one``
-    of its dtype) and ``k = rint(255 * clamped)`` is computed in its dtype (``s255``), as numpy does on
-    the clipped array. The working value is the clamped input, or ``work[y, x]`` where ``work`` is not
-    empty (linear light). Running sums travel in registers: ``n1`` (the pixel's sum: the line's value
-    from the row above plus the right neighbour's term) and ``a`` (the next row's cell behind the
-    pixel: its down term, to which the next pixel's down-left term is added before it goes to the
-    line). One line of ``W + 2`` (index = column + 1). Returns True when some input was NaN or outside
-    [0, 1].
-    """
-    H, W = src.shape
-    lin = work.shape[0] > 0
-    mod = noise.shape[0] > 0
-    mid = 0.5 * (lo + hi)
-    half = 0.5 * (hi - lo)
-    R = np.zeros(W + 2)
-    flag = False
-    for y in range(H):
-        rev = serpentine and (y & 1) == 1
-        d = -1 if rev else 1
-        x = W - 1 if rev else 0
-        n1 = R[x + 1]
-        a = 0.0
-        f = False
-        for _ in range(W):
-            v0 = src[y, x]
-            f |= not ((v0 >= zero) & (v0 <= one))
-            vc = v0 if v0 >= zero else zero  # NaN goes to 0 (then reported)
-            vc = vc if vc <= one else one
-            k = np.int64(np.rint(vc * s255))
-            t = mid
-            if mod:
-                t = mid + strength[k] * noise[y, x] * half
-            v = (work[y, x] if lin else vc) + n1
-            b = v > t
-            out[y, x] = 1.0 if b else 0.0
-            e = v - (hi if b else lo)
-            i = x + 1
-            R[i - d] = a + e * wtab[k, 1]
-            a = e * wtab[k, 2]
-            n1 = R[i + d] + e * wtab[k, 0]
-            x += d
-        R[x + 1 - d] = a
-        flag |= f
     return flag

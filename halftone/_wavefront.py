@@ -99,3 +99,27 @@ def fixed_diffuse_threads(img, out, w, mid, lo, hi, threads: int) -> bool:
     for y in range(4 * nbands, H):
         flag |= _g_row(img, out, R, Q, y, 1, w, mid, lo, hi)
     return bool(flag)
+
+
+#: Rows prepared ahead of the diffusing thread by :func:`varcoeff_pipelined`.
+VC_RING = 8
+
+
+def varcoeff_pipelined(src, work, out, tab, amp, key, mod, serp, zero, one, s255, white) -> bool:
+    """:func:`halftone._kernels.varcoeff_fixed` on two threads, the same bits: serpentine rows depend
+    on the whole row above, so the rows cannot overlap, but each row's preparation (clamp, check,
+    levels, fixed-point values, Zhou-Fang's threshold noise: about a third of the time) can run
+    ahead on a pool thread, :data:`VC_RING` rows at most, while the calling thread diffuses."""
+    from ._kernels import vc_consume, vc_produce
+
+    H, W = src.shape
+    VI = np.empty((VC_RING, W), dtype=np.int64)
+    KK = np.empty((VC_RING, W), dtype=np.int64)
+    TH = np.empty((VC_RING, W if mod else 0), dtype=np.int64)
+    prog = np.zeros(2 * STRIDE, dtype=np.int64)
+    job = _pool(1).submit(vc_produce, src, work, amp, key, mod, zero, one, s255, VI, KK, TH, prog)
+    try:
+        vc_consume(out, tab, VI, KK, TH, prog, mod, serp, white)
+    finally:
+        flag = bool(job.result())
+    return flag

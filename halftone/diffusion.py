@@ -231,8 +231,9 @@ def error_diffusion(
         ``method="floyd-steinberg"`` this gives Pillow's ``Image.convert("1")`` bit for bit. A user
         kernel must then have rational weights (denominator up to 65536).
     seed : int
-        Seed of Zhou-Fang's threshold modulation (``numpy.random.default_rng(seed)``): the same seed
-        gives the same halftone. Ignored by the other methods.
+        Seed of Zhou-Fang's threshold modulation (:func:`halftone.varcoeff.threshold_noise`, a
+        counter-based hash of the seed and the pixel position): the same seed gives the same
+        halftone. Ignored by the other methods.
     threads : int, optional
         Threads for bi-level fixed kernels in raster order (not serpentine; Floyd-Steinberg and every
         named kernel, the float arithmetic and Floyd-Steinberg's integer one): rows in bands of four
@@ -240,9 +241,11 @@ def error_diffusion(
         same bits for any count. Default (None): numba's thread count for images of
         :data:`THREADED_PIXELS` or more, else 1; 0 means numba's thread count, 1 the calling thread
         alone. On two idle cores at 2048 x 2048: Floyd-Steinberg 1.5x, Jarvis-Judice-Ninke 1.9x; a
-        core busy with other work makes the bands wait for each other (then pass 1). Multi-level,
-        serpentine, user kernels outside the fast layouts and the variable-coefficient methods run on
-        one thread.
+        core busy with other work makes the bands wait for each other (then pass 1). The
+        variable-coefficient methods (serpentine: each row needs the whole row above) prepare rows
+        on a second thread ahead of the diffusing one (:func:`halftone._wavefront.varcoeff_pipelined`),
+        the same bits. Multi-level, serpentine fixed kernels and user kernels outside the fast
+        layouts run on one thread.
 
     Returns
     -------
@@ -273,7 +276,8 @@ def error_diffusion(
     if var is not None:
         if levels != 2 or integer:
             raise ValueError(f"error_diffusion: {var!r} is bi-level float diffusion (levels=2, integer=False)")
-        return _variable(image, var, True if serpentine is None else bool(serpentine), bool(linear), seed)
+        return _variable(image, var, True if serpentine is None else bool(serpentine), bool(linear), seed,
+                         threads)
     serpentine = bool(serpentine)
     if kernel is not None:
         kern, fr = _user_kernel(kernel)
@@ -365,18 +369,19 @@ def _fs(img, out, line, serp, mid, lo, hi, threads: int) -> bool:
     return bool(K.fs_diffuse(img, out, line, serp, mid, lo, hi))
 
 
-def _variable(image, method: str, serp: bool, linear: bool, seed) -> np.ndarray:
+def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int = 1) -> np.ndarray:
     """Ostromoukhov / Zhou-Fang: weights chosen by each pixel's input level (see halftone.varcoeff)."""
     from . import varcoeff
 
+    mod = method == "zhou-fang"
+    key = varcoeff.noise_key(seed) if mod else np.uint64(0)
     # without linear light the kernel clamps, finds the levels and checks the values in its own pass
     arr = as_light_image(image, check=linear)
     if method == "ostromoukhov":
         wtab, strength = varcoeff.ostromoukhov_weights(), np.zeros(256)
     else:
         wtab, strength = varcoeff.zhou_fang_weights(), varcoeff.zhou_fang_strength()
-    rng = np.random.default_rng(seed) if method == "zhou-fang" else None
-    lo, hi = 0.0, 1.0
+    tab, amp = varcoeff.fixed_tables(wtab, strength)
     out = np.empty(arr.shape, dtype=arr.dtype)
     planes = [arr] if arr.ndim == 2 else [arr[..., c] for c in range(arr.shape[2])]
     one = arr.dtype.type(1)
@@ -389,10 +394,16 @@ def _variable(image, method: str, serp: bool, linear: bool, seed) -> np.ndarray:
             work = np.ascontiguousarray(srgb_to_linear(np.clip(p, 0, 1)), dtype=np.float64)
         else:
             work = np.zeros((0, 0))
-        noise = rng.random(p.shape) if rng is not None else np.zeros((0, 0))
         o = np.empty(p.shape, dtype=arr.dtype) if arr.ndim == 3 else out
-        flag |= K.varcoeff_fast(p, work, o, wtab, strength, noise, serp, lo, hi, one - one, one,
-                                arr.dtype.type(255.0))
+        ints = np.int32 if arr.dtype == np.float32 else np.int64
+        args = (p, work, o.view(ints), tab, amp, key, mod, serp, one - one, one, arr.dtype.type(255.0),
+                one.view(ints))
+        if threads > 1 and p.shape[0] > 1:
+            from ._wavefront import varcoeff_pipelined
+
+            flag |= varcoeff_pipelined(*args)
+        else:
+            flag |= K.varcoeff_fixed(*args)
         if arr.ndim == 3:
             out[..., c] = o
     if flag:

@@ -8,9 +8,21 @@ rows; serpentine order is part of both methods), with weights that depend on the
 * Ostromoukhov: a fixed threshold of 1/2 (white where ``v > 1/2``, ties dark).
 * Zhou-Fang: coefficients optimised at key levels and linearly interpolated between them (on the
   normalised weights), and a threshold modulated per pixel by a uniform random value,
-  ``t = 1/2 + strength(k) * u / 2`` with ``u`` uniform in [0, 1) from ``numpy.random.default_rng(seed)``
-  (the authors' program: ``128 + (rand() % 128) * strength`` on the 0 .. 255 scale). ``strength`` is
-  interpolated linearly between key levels as well.
+  ``t = 1/2 + strength(k) * u / 2`` with ``u`` uniform in [0, 1) (the authors' program:
+  ``128 + (rand() % 128) * strength`` on the 0 .. 255 scale). ``strength`` is interpolated linearly
+  between key levels as well. ``u`` is :func:`threshold_noise`: 24 bits from a counter-based hash of
+  the seed and the pixel's position (SplitMix64's finaliser), computed inside the kernel, so a seed
+  gives the same halftone and no noise image is drawn or stored.
+
+Arithmetic: 28-bit fixed point in 64-bit integers (:func:`fixed_tables`; the kernel is
+:func:`halftone._kernels.varcoeff_fixed`). Integer sums are exact, so the order of the additions does
+not matter and the loop can keep its multiplications off the chain from one pixel to the next
+(in floating point every operation waits for the previous pixel's). Each term is ``floor(e * w)``
+on the 2^-28 grid and the down neighbour gets the rest of the error, so the error is conserved
+exactly. The fixed point moves no decision on the test images against float64 (tested). Measured on
+the 2048 x 2048 benchmark photograph (2-core VM): Ostromoukhov 25 ms in float64, 15 ms in fixed
+point on one thread, 12 ms with the rows prepared on a second thread (Pillow's Floyd-Steinberg:
+18 ms).
 
 The numbers below are the authors' published data, entered by hand as facts (no program code was
 taken); sources are named on each table. Their provenance is noted in the project's closing report.
@@ -27,6 +39,9 @@ __all__ = [
     "ostromoukhov_weights",
     "zhou_fang_weights",
     "zhou_fang_strength",
+    "fixed_tables",
+    "noise_key",
+    "threshold_noise",
 ]
 
 #: V. Ostromoukhov, "A Simple and Efficient Error-Diffusion Algorithm", SIGGRAPH 2001 (pp. 567-572):
@@ -132,3 +147,50 @@ def zhou_fang_strength() -> np.ndarray:
     k = ZHOU_FANG_KEY_STRENGTHS
     half = np.interp(np.arange(128, dtype=np.float64), k[:, 0], k[:, 1])
     return np.ascontiguousarray(_mirror(half))
+
+
+_MASK64 = (1 << 64) - 1
+
+
+def fixed_tables(wtab: np.ndarray, strength: np.ndarray):
+    """Per-level integer tables of the fixed-point kernel (:func:`halftone._kernels.varcoeff_fixed`):
+    ``tab`` (256, 2): the right and down-left weights times 2^28, rounded;
+    ``amp`` (256,): ``round(strength * 2^27)``, the threshold modulation's amplitude. ``wtab``'s rows
+    must sum to 1 (the down neighbour takes the rest)."""
+    from ._kernels import FIX_BITS
+
+    wtab = np.asarray(wtab, dtype=np.float64)
+    if wtab.shape != (256, 3) or not np.allclose(wtab.sum(axis=1), 1.0, rtol=0, atol=1e-9):
+        raise ValueError("variable-coefficient weights: expected (256, 3) rows summing to 1")
+    one = 1 << FIX_BITS
+    w0 = np.rint(wtab[:, 0] * one).astype(np.int64)
+    w1 = np.rint(wtab[:, 1] * one).astype(np.int64)
+    amp = np.rint(np.asarray(strength, dtype=np.float64) * (one // 2)).astype(np.int64)
+    return np.ascontiguousarray(np.stack([w0, w1], axis=1)), amp
+
+
+def _mix64(z: np.ndarray) -> np.ndarray:
+    """SplitMix64's finaliser on uint64 values (wrapping arithmetic)."""
+    z = z.astype(np.uint64)
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+    return z ^ (z >> np.uint64(31))
+
+
+def noise_key(seed) -> np.uint64:
+    """The 64-bit key of a seed (any Python integer): SplitMix64's first output for it."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ValueError(f"seed: expected an integer, got {seed!r}")
+    s = (int(seed) + 0x9E3779B97F4A7C15) & _MASK64
+    return np.uint64(_mix64(np.array([s], dtype=np.uint64))[0])
+
+
+def threshold_noise(shape, seed=0) -> np.ndarray:
+    """Zhou-Fang's modulation values ``u * 2^24`` (int64 in [0, 2^24)) of an image of ``shape``: what
+    the kernel computes at each pixel (:func:`halftone._kernels.noise24`); ``u = threshold_noise / 2^24``
+    is uniform in [0, 1) and independent between pixels to the hash's quality."""
+    h, w = (int(n) for n in shape)
+    yy, xx = np.meshgrid(np.arange(h, dtype=np.uint64), np.arange(w, dtype=np.uint64), indexing="ij")
+    with np.errstate(over="ignore"):
+        z = noise_key(seed) + ((yy << np.uint64(32)) | xx)
+        return (_mix64(z) >> np.uint64(40)).astype(np.int64)

@@ -1,5 +1,6 @@
 """The bi-level fast paths (fixed kernels other than FS, variable coefficients) give exactly the bits of
-the generic numba kernels, which test_diffusion / test_varcoeff check against slow plain references."""
+the generic numba kernels, which test_diffusion checks against a slow plain reference; the
+variable-coefficient kernel against the plain-Python fixed-point reference of test_varcoeff."""
 
 import numpy as np
 import pytest
@@ -8,6 +9,8 @@ from colorproc import ClippingWarning, ImageValueError, srgb_to_linear
 from halftone import _kernels as K
 from halftone import error_diffusion
 from halftone.diffusion import DIFFUSION_KERNELS
+
+from ._varcoeff_ref import reference
 
 # widths and heights around the fast kernels' seams: 4-row raster bands, rows 4 columns apart (12 columns
 # of start-up), 2 virtual steps at each end of a row
@@ -100,17 +103,10 @@ def test_fixed_fast_path_checks_values_in_its_pass(serpentine):
 def _varcoeff_generic(img, method, serpentine, linear=False, seed=0):
     from halftone import varcoeff
 
-    p = np.clip(img, 0, 1)
-    idx = np.rint(p * 255.0).astype(np.uint8)
-    work = np.ascontiguousarray(srgb_to_linear(p) if linear else p, dtype=np.float64)
     if method == "ostromoukhov":
-        wtab, strength, noise = varcoeff.ostromoukhov_weights(), np.zeros(256), np.zeros((0, 0))
-    else:
-        wtab, strength = varcoeff.zhou_fang_weights(), varcoeff.zhou_fang_strength()
-        noise = np.random.default_rng(seed).random(p.shape)
-    out = np.empty(p.shape, dtype=img.dtype)
-    K.varcoeff_diffuse(work, idx, out, wtab, strength, noise, serpentine, 0.0, 1.0)
-    return out
+        return reference(img, varcoeff.ostromoukhov_weights(), serpentine=serpentine, linear=linear)
+    return reference(img, varcoeff.zhou_fang_weights(), varcoeff.zhou_fang_strength(), seed,
+                     serpentine=serpentine, linear=linear)
 
 
 @pytest.mark.parametrize("method", ["ostromoukhov", "zhou-fang"])
@@ -192,3 +188,28 @@ def test_threaded_fixed_kernels_give_the_serial_bits(method, shape):
     serial = error_diffusion(img, method)
     for threads in (2, 3):
         np.testing.assert_array_equal(error_diffusion(img, method, threads=threads), serial)
+
+
+@pytest.mark.parametrize("method", ["ostromoukhov", "zhou-fang"])
+@pytest.mark.parametrize("shape", [(1, 7), (2, 1), (9, 5), (23, 40), (70, 33)])
+def test_pipelined_varcoeff_gives_the_serial_bits(method, shape):
+    # rows prepared on a second thread (a ring of VC_RING rows, fewer or more rows than the ring)
+    # give the one-thread bits, raster and serpentine, float32 and float64, with the range check
+    from halftone._wavefront import VC_RING
+
+    assert VC_RING < 23
+    rng = np.random.default_rng(shape[0] * 100 + shape[1])
+    img = rng.random(shape)
+    img[::4, ::3] = 0.5
+    for a in (img, img.astype(np.float32)):
+        for serp in (True, False):
+            one = error_diffusion(a, method, serpentine=serp, seed=9, threads=1)
+            assert np.array_equal(error_diffusion(a, method, serpentine=serp, seed=9, threads=2), one)
+    bad = img.copy()
+    bad[-1, -1] = 1.25
+    with pytest.warns(ClippingWarning, match="1 of"):
+        got = error_diffusion(bad, method, threads=2)
+    assert np.array_equal(got, error_diffusion(np.clip(bad, 0, 1), method, threads=1))
+    bad[0, 0] = np.nan
+    with pytest.raises(ImageValueError, match="NaN"):
+        error_diffusion(bad, method, threads=2)

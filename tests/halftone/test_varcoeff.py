@@ -1,5 +1,6 @@
 """Ostromoukhov (2001) and Zhou-Fang (2003) variable-coefficient error diffusion: tables, a slow
-plain-Python reference (bit exact), tone, determinism, quality and texture figures."""
+plain-Python reference of the documented fixed-point arithmetic (bit exact), the threshold noise,
+tone, determinism, quality and texture figures."""
 
 from __future__ import annotations
 
@@ -11,32 +12,14 @@ from halftone import metrics as M
 from halftone.diffusion import error_diffusion
 from halftone.varcoeff import (
     OSTROMOUKHOV_COEFFICIENTS,
+    noise_key,
     ostromoukhov_weights,
+    threshold_noise,
     zhou_fang_strength,
     zhou_fang_weights,
 )
 
-
-def reference(img, table, strength=None, noise=None, serpentine=True):
-    """Slow plain Python: full error array, neighbours right, down-left, down (mirrored on reversed
-    rows), weights of the pixel's input level round(255 I); threshold 1/2 + s(k) u / 2."""
-    h, w = img.shape
-    err = [[0.0] * w for _ in range(h)]
-    out = np.zeros((h, w))
-    for y in range(h):
-        rev = serpentine and y % 2 == 1
-        d = -1 if rev else 1
-        for x in (range(w - 1, -1, -1) if rev else range(w)):
-            k = int(np.rint(float(img[y, x]) * 255.0))
-            v = float(img[y, x]) + err[y][x]
-            t = 0.5 if noise is None else 0.5 + strength[k] * noise[y, x] * 0.5
-            white = v > t
-            out[y, x] = 1.0 if white else 0.0
-            e = v - (1.0 if white else 0.0)
-            for (dy, dx), f in zip(((0, d), (1, -d), (1, 0)), table[k]):
-                if 0 <= y + dy < h and 0 <= x + dx < w:
-                    err[y + dy][x + dx] += e * f
-    return out
+from ._varcoeff_ref import reference
 
 
 @pytest.fixture(scope="module")
@@ -84,11 +67,54 @@ def test_ostromoukhov_matches_plain_reference(small, serpentine):
     np.testing.assert_array_equal(got, reference(small, ostromoukhov_weights(), serpentine=serpentine))
 
 
-@pytest.mark.parametrize("seed", [0, 5])
+@pytest.mark.parametrize("seed", [0, 5, -3, 2**70])
 def test_zhou_fang_matches_plain_reference(small, seed):
-    noise = np.random.default_rng(seed).random(small.shape)
-    want = reference(small, zhou_fang_weights(), zhou_fang_strength(), noise)
+    want = reference(small, zhou_fang_weights(), zhou_fang_strength(), seed)
     np.testing.assert_array_equal(halftone.dither(small, "zhou-fang", seed=seed), want)
+
+
+def test_fixed_point_follows_the_float_arithmetic():
+    # the 28-bit fixed point only moves decisions that the float recursion takes within rounding of
+    # a tie: on a 64 x 64 photograph-like patch, the float64 version (same visiting order, weights
+    # and threshold) differs in no pixel
+    rng = np.random.default_rng(8)
+    yy, xx = np.mgrid[:64, :64]
+    img = np.clip(0.5 + 0.4 * np.sin(xx / 7.0) * np.cos(yy / 4.0) + 0.05 * rng.standard_normal((64, 64)), 0, 1)
+    wt = ostromoukhov_weights()
+    err = np.zeros((65, 66))
+    want = np.zeros((64, 64))
+    for y in range(64):
+        d = -1 if y % 2 else 1
+        for x in (range(63, -1, -1) if d < 0 else range(64)):
+            k = int(np.rint(img[y, x] * 255))
+            v = img[y, x] + err[y, x + 1]
+            want[y, x] = v > 0.5
+            e = v - want[y, x]
+            err[y, x + 1 + d] += e * wt[k, 0]
+            err[y + 1, x + 1 - d] += e * wt[k, 1]
+            err[y + 1, x + 1] += e * wt[k, 2]
+    assert np.array_equal(error_diffusion(img, "ostromoukhov"), want)
+
+
+def test_threshold_noise_uniform_independent_and_positional():
+    u = threshold_noise((256, 256), seed=0) / 2.0**24
+    assert u.min() >= 0 and u.max() < 1
+    # uniform: mean 1/2, variance 1/12, deciles within 4 standard errors of 0.1 each
+    assert abs(u.mean() - 0.5) < 4 * np.sqrt(1 / 12 / u.size)
+    assert abs(u.var() - 1 / 12) < 2e-3
+    counts = np.histogram(u, bins=10, range=(0, 1))[0] / u.size
+    assert np.abs(counts - 0.1).max() < 4 * np.sqrt(0.09 / u.size)
+    # neighbours uncorrelated (|r| below 4 / sqrt(n)) and the seeds independent
+    c = u - 0.5
+    for a, b in ((c[:, 1:], c[:, :-1]), (c[1:], c[:-1])):
+        assert abs(np.corrcoef(a.ravel(), b.ravel())[0, 1]) < 4 / np.sqrt(a.size)
+    v = threshold_noise((256, 256), seed=1) / 2.0**24
+    assert abs(np.corrcoef(u.ravel(), v.ravel())[0, 1]) < 4 / np.sqrt(u.size)
+    # positional: a pixel's value does not depend on the image size
+    assert np.array_equal(threshold_noise((40, 70), seed=3)[:17, :23], threshold_noise((17, 23), seed=3))
+    assert noise_key(5) != noise_key(6)
+    with pytest.raises(ValueError, match="seed"):
+        noise_key(1.5)
 
 
 def test_zhou_fang_seeded_and_deterministic():
