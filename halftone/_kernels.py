@@ -208,8 +208,8 @@ def _fs_px(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
 
 def _fs_px_float(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
     v0 = img[y, x]
-    f = not ((v0 >= 0.0) & (v0 <= 1.0))  # also true for NaN
-    v = min(max(v0, 0.0), 1.0) if f else v0
+    v = min(max(v0, 0.0), 1.0)
+    f = v != v0  # clamped, or NaN (NaN != anything)
     v = v + (line[x + 1] + c7)
     b = v > mid  # written as selects, not branches: the pattern is unpredictable
     out[y, x] = 1.0 if b else 0.0
@@ -566,8 +566,8 @@ def _g_decide_ov(img, out, y, x, n1, mid, lo, hi, real):
     def impl(img, out, y, x, n1, mid, lo, hi, real):
         if real:
             v0 = img[y, x]
-            f = not ((v0 >= 0.0) & (v0 <= 1.0))  # also true for NaN
-            v = min(max(v0, 0.0), 1.0) if f else v0
+            v = min(max(v0, 0.0), 1.0)
+            f = v != v0  # clamped, or NaN (NaN != anything)
             v = v + n1
             b = v > mid
             out[y, x] = 1.0 if b else 0.0
