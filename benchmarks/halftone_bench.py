@@ -10,8 +10,10 @@ the continuous-tone original (Gaussian eye model, sigma 1.5 px, 16 px border dro
 
 The fixed error-diffusion kernels run on numba's threads from a megapixel on (a wavefront of 4-row
 bands, the same bits as one thread: :mod:`halftone._wavefront`); the "one thread" row shows Floyd-
-Steinberg without it. Our contestants get the input as float32 in [0, 1] (what :func:`colorproc.read_image` returns for an
-8-bit file; the conversion is not timed) and, for Floyd-Steinberg, also as the uint8 array itself.
+Steinberg without it. The variable-coefficient methods (serpentine) prepare rows on a second
+thread ahead of the diffusing one. Our contestants get the input as float32 in [0, 1] (what
+:func:`colorproc.read_image` returns for an 8-bit file; the conversion is not timed) and, for
+Floyd-Steinberg and Ostromoukhov, also as the uint8 array itself (read as it is, output float64).
 """
 
 from __future__ import annotations
@@ -156,7 +158,10 @@ def case_halftone(config: Config) -> Case:
         ("burkes", diffusion("burkes"), _f32, ""),
         ("sierra", diffusion("sierra"), _f32, ""),
         ("atkinson", diffusion("atkinson"), _f32, "diffuses 6/8 of the error"),
-        ("ostromoukhov", diffusion("ostromoukhov"), _f32, "variable coefficients, serpentine"),
+        ("ostromoukhov", diffusion("ostromoukhov"), _f32,
+         "variable coefficients, serpentine; rows prepared on a second thread"),
+        ("ostromoukhov one thread", diffusion("ostromoukhov", threads=1), _f32, "threads=1"),
+        ("ostromoukhov (uint8 in)", diffusion("ostromoukhov"), None, "the uint8 array as input"),
         ("zhou-fang", diffusion("zhou-fang"), _f32, "variable coefficients + threshold modulation, seed 0"),
         ("random dither", lambda img: halftone.dither(img, "random"), _f32, "white-noise threshold, seed 0"),
         ("ordered o8x8", lambda img: halftone.ordered_dither(img, "o8x8"), _f32, "Bayer 8x8"),

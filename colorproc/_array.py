@@ -74,11 +74,12 @@ def as_float_image(
     elif kind == "b":
         arr = arr.astype(np.float64)
     elif kind == "u":
-        arr = arr.astype(np.float64) / float(np.iinfo(arr.dtype).max)
+        # one pass and one new array (the values of astype(float64) / max, the same IEEE divisions)
+        arr = np.divide(arr, float(np.iinfo(arr.dtype).max), dtype=np.float64)
     elif kind == "i":
         info = np.iinfo(arr.dtype)
         # as skimage.img_as_float: signed integers map to [-1, 1] (the minimum maps just below -1 / max)
-        arr = arr.astype(np.float64) / float(info.max)
+        arr = np.divide(arr, float(info.max), dtype=np.float64)
     else:
         raise ImageTypeError(
             f"{name}: expected a numeric image (float, integer or bool), got dtype {arr.dtype}"

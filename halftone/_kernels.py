@@ -206,8 +206,25 @@ def _fs_px(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
     raise NotImplementedError  # compiled only, through the overload below
 
 
+def _light(v):
+    """A pixel as a light intensity: floats as they are, 8-bit ``v / 255`` (in float64, the value
+    :func:`halftone._validate.as_light_image` gives it)."""
+    raise NotImplementedError  # compiled only, through the overload below
+
+
+#: The 8-bit values as light intensities (a constant of the compiled code).
+_LIGHT8 = np.arange(256, dtype=np.float64) / 255.0
+
+
+@overload(_light, inline="always")
+def _light_overload(v):
+    if isinstance(v, types.Integer):
+        return lambda v: _LIGHT8[np.uint8(v)]  # unsigned index: no wraparound
+    return lambda v: v
+
+
 def _fs_px_float(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
-    v0 = img[y, x]
+    v0 = _light(img[y, x])
     v = min(max(v0, 0.0), 1.0)
     f = v != v0  # clamped, or NaN (NaN != anything)
     v = v + (line[x + 1] + c7)
@@ -402,7 +419,7 @@ def _vc_prepare(srow, wrow, lin, amp, key, y, mod, mid, zero, one, s255, vi, kk,
     n = srow.shape[0]
     f = False
     for x in range(n):
-        v0 = srow[x]
+        v0 = _light(srow[x])  # 8-bit input: v / 255 in float64 (zero, one, s255 then float64)
         f |= not ((v0 >= zero) & (v0 <= one))
         vc = v0 if v0 >= zero else zero  # NaN goes to 0 (then reported)
         vc = vc if vc <= one else one
@@ -565,7 +582,7 @@ def _g_decide(img, out, y, x, n1, mid, lo, hi, real):
 def _g_decide_ov(img, out, y, x, n1, mid, lo, hi, real):
     def impl(img, out, y, x, n1, mid, lo, hi, real):
         if real:
-            v0 = img[y, x]
+            v0 = _light(img[y, x])
             v = min(max(v0, 0.0), 1.0)
             f = v != v0  # clamped, or NaN (NaN != anything)
             v = v + n1
@@ -754,16 +771,16 @@ def g_band4_synced(img, out, R, Q, y, w, mid, lo, hi, prog, band):  # pragma: no
 
 
 @njit(cache=True, nogil=True)
-def fixed_diffuse(img, out, w, serpentine, mid, lo, hi):
+def fixed_diffuse(img, out, w, serpentine, mid, lo, hi, R, Q):
     """Bi-level error diffusion of ``img`` (H, W) into ``out`` (0.0 / 1.0) with a fixed kernel, bit for
     bit as :func:`diffuse_float`; ``w`` is the weight tuple described above (12, 7 or 4 long, in the
     order ``(0,1) (0,2) (1,-2) .. (1,2) (2,-2) .. (2,2)``, reach-1 kernels ``(0,1) (1,-1) (1,0) (1,1)``).
     Working levels ``lo``, ``hi``, threshold ``mid`` (ties dark); the input is clamped to [0, 1] on the
-    fly. Returns True when some input was NaN or outside [0, 1] (the caller then reports it).
+    fly. ``R``, ``Q``: the lines of error for the next two rows (zeros, ``W + 2 * _GPAD`` long), which
+    carry on to a following call for the rows below. Returns True when some input was NaN or outside
+    [0, 1] (the caller then reports it).
     """
     H, W = img.shape
-    R = np.zeros(W + 2 * _GPAD)
-    Q = np.zeros(W + 2 * _GPAD)
     flag = False
     y = 0
     if not serpentine:

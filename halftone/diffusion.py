@@ -290,12 +290,20 @@ def error_diffusion(
     wfix = _fixed_weights(kern, fr) if levels == 2 and not fast and not integer else None
     # the fast float kernels clamp and check the values in their own pass
     fused_check = (fast or wfix is not None) and not integer and not linear
-    arr = as_light_image(image, check=not fused_check)
+    # bi-level Floyd-Steinberg reads 8-bit input as it is (v / 255 in float64, as as_light_image
+    # gives it), without a float64 copy of the image (the other kernels take the copy: one compiled
+    # set of them, not two)
+    raw8 = (fast and fused_check and isinstance(image, np.ndarray) and image.dtype == np.uint8
+            and image.ndim in (2, 3) and image.size > 0)
+    arr = image if raw8 else as_light_image(image, check=not fused_check)
     dy, dx = kern.as_arrays()
     serp = bool(serpentine)
-    out = np.empty(arr.shape, dtype=arr.dtype)
+    odt = np.float64 if raw8 else arr.dtype
+    out = np.empty(arr.shape, dtype=odt)
     planes = [arr] if arr.ndim == 2 else [arr[..., c] for c in range(arr.shape[2])]
-    outs = [out] if arr.ndim == 2 else [np.empty(arr.shape[:2], dtype=arr.dtype) for _ in planes]
+    if raw8:
+        planes = [np.ascontiguousarray(p) for p in planes]  # one byte a pixel; one compiled layout
+    outs = [out] if arr.ndim == 2 else [np.empty(arr.shape[:2], dtype=odt) for _ in planes]
     if integer:
         if levels != 2 or linear:
             raise ValueError(
@@ -320,6 +328,7 @@ def error_diffusion(
             lv_work = lv_out
         mids = (lv_work[:-1] + lv_work[1:]) / 2
         flag = False
+        mid, lo, hi = float(mids[0]), float(lv_work[0]), float(lv_work[1])
         for p, o in zip(planes, outs):
             if fused_check:
                 work = p
@@ -328,18 +337,17 @@ def error_diffusion(
                 if linear:
                     work = srgb_to_linear(work)
                 work = np.ascontiguousarray(work)
+            W = work.shape[1]
             if fast:
-                line = np.zeros(work.shape[1] + 2)
-                flag |= _fs(work, o, line, serp, float(mids[0]), float(lv_work[0]), float(lv_work[1]), threads)
+                flag |= _fs(work, o, np.zeros(W + 2), serp, mid, lo, hi, threads)
             elif wfix is not None:
                 if _wavefront_threads(serp, threads, work) > 1:
                     from ._wavefront import fixed_diffuse_threads
 
-                    flag |= fixed_diffuse_threads(work, o, wfix, float(mids[0]), float(lv_work[0]),
-                                                  float(lv_work[1]), threads)
+                    flag |= fixed_diffuse_threads(work, o, wfix, mid, lo, hi, threads)
                 else:
-                    flag |= K.fixed_diffuse(work, o, wfix, serp, float(mids[0]), float(lv_work[0]),
-                                            float(lv_work[1]))
+                    R, Q = np.zeros(W + 2 * K._GPAD), np.zeros(W + 2 * K._GPAD)
+                    flag |= K.fixed_diffuse(work, o, wfix, serp, mid, lo, hi, R, Q)
             else:
                 K.diffuse_float(work, o, dy, dx, fr, mids, lv_work, lv_out, serp)
         if flag:
@@ -352,7 +360,6 @@ def error_diffusion(
 
 #: From this many pixels on, error diffusion runs on all of numba's threads by default.
 THREADED_PIXELS = 1 << 20
-
 
 def _wavefront_threads(serp, threads: int, img) -> int:
     """Threads for the raster wavefront (:mod:`halftone._wavefront`): 1 for serpentine rows or an
@@ -375,16 +382,20 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
 
     mod = method == "zhou-fang"
     key = varcoeff.noise_key(seed) if mod else np.uint64(0)
-    # without linear light the kernel clamps, finds the levels and checks the values in its own pass
-    arr = as_light_image(image, check=linear)
+    # without linear light the kernel clamps, finds the levels and checks the values in its own
+    # pass, and reads 8-bit input as it is (v / 255 in float64)
+    raw8 = (not linear and isinstance(image, np.ndarray) and image.dtype == np.uint8
+            and image.ndim in (2, 3) and image.size > 0)
+    arr = image if raw8 else as_light_image(image, check=linear)
     if method == "ostromoukhov":
         wtab, strength = varcoeff.ostromoukhov_weights(), np.zeros(256)
     else:
         wtab, strength = varcoeff.zhou_fang_weights(), varcoeff.zhou_fang_strength()
     tab, amp = varcoeff.fixed_tables(wtab, strength)
-    out = np.empty(arr.shape, dtype=arr.dtype)
+    odt = np.dtype(np.float64) if raw8 else arr.dtype
+    out = np.empty(arr.shape, dtype=odt)
     planes = [arr] if arr.ndim == 2 else [arr[..., c] for c in range(arr.shape[2])]
-    one = arr.dtype.type(1)
+    one = odt.type(1)
     flag = False
     for c, p in enumerate(planes):
         p = np.ascontiguousarray(p)
@@ -394,9 +405,9 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
             work = np.ascontiguousarray(srgb_to_linear(np.clip(p, 0, 1)), dtype=np.float64)
         else:
             work = np.zeros((0, 0))
-        o = np.empty(p.shape, dtype=arr.dtype) if arr.ndim == 3 else out
-        ints = np.int32 if arr.dtype == np.float32 else np.int64
-        args = (p, work, o.view(ints), tab, amp, key, mod, serp, one - one, one, arr.dtype.type(255.0),
+        o = np.empty(p.shape, dtype=odt) if arr.ndim == 3 else out
+        ints = np.int32 if odt == np.float32 else np.int64
+        args = (p, work, o.view(ints), tab, amp, key, mod, serp, one - one, one, odt.type(255.0),
                 one.view(ints))
         if threads > 1 and p.shape[0] > 1:
             from ._wavefront import varcoeff_pipelined

@@ -213,3 +213,32 @@ def test_pipelined_varcoeff_gives_the_serial_bits(method, shape):
     bad[0, 0] = np.nan
     with pytest.raises(ImageValueError, match="NaN"):
         error_diffusion(bad, method, threads=2)
+
+
+@pytest.mark.parametrize("name", ["floyd-steinberg", "jarvis-judice-ninke"])
+def test_uint8_input_read_as_it_is_gives_the_float64_bits(name):
+    # Floyd-Steinberg reads 8-bit input directly (v / 255 in float64, no float64 copy of the image),
+    # the other kernels convert it first:
+    # the bits of the float64 image u / 255, raster and serpentine, one and two threads, grey and
+    # colour (channel planes with strides)
+    rng = np.random.default_rng(21)
+    for shape in [(37, 29), (5, 3), (64, 40, 3)]:
+        u8 = rng.integers(0, 256, shape, dtype=np.uint8)
+        f64 = u8 / 255.0
+        for serp in (False, True):
+            for threads in (1, 2):
+                got = error_diffusion(u8, name, serpentine=serp, threads=threads)
+                assert got.dtype == np.float64
+                assert np.array_equal(got, error_diffusion(f64, name, serpentine=serp, threads=threads)), (
+                    shape, serp, threads)
+
+
+@pytest.mark.parametrize("method", ["ostromoukhov", "zhou-fang"])
+def test_uint8_input_to_variable_coefficients_gives_the_float64_bits(method):
+    rng = np.random.default_rng(22)
+    for shape in [(37, 29), (1, 5), (30, 20, 2)]:
+        u8 = rng.integers(0, 256, shape, dtype=np.uint8)
+        for threads in (1, 2):
+            got = error_diffusion(u8, method, seed=3, threads=threads)
+            assert got.dtype == np.float64
+            assert np.array_equal(got, error_diffusion(u8 / 255.0, method, seed=3, threads=threads))
