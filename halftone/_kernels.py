@@ -183,7 +183,7 @@ def diffuse_int8(img, out, dy, dx, wi, divisor, serpentine):
 
 
 #: Columns between two publications of a band's progress (threaded Floyd-Steinberg).
-CHUNK = 64
+CHUNK = 256
 
 
 # --- Floyd-Steinberg fast paths ------------------------------------------------------------------------
