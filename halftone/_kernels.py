@@ -412,6 +412,16 @@ def noise24(key, y, x):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
+def random_threshold(img, out, key, amp):
+    """``out = img > 1/2 + amp (u - 1/2)`` (1.0 / 0.0), ``u = noise24(key, y, x) / 2^24`` per element
+    of the 2-D ``img`` (white-noise dither)."""
+    for y in range(img.shape[0]):
+        for x in range(img.shape[1]):
+            u = noise24(key, y, x) * (1.0 / 16777216.0)
+            out[y, x] = 1.0 if img[y, x] > 0.5 + amp * (u - 0.5) else 0.0
+
+
+@njit(cache=True, nogil=True)
 def _vc_prepare(srow, wrow, lin, amp, key, y, mod, mid, zero, one, s255, vi, kk, th):
     """One row's per-pixel inputs of :func:`varcoeff_fixed`, in loops without a chain from pixel to
     pixel (the compiler vectorises them): clamp and check, level, fixed-point value and (``mod``)

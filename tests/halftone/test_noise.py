@@ -26,3 +26,20 @@ def test_random_dither_amplitude_and_errors():
         halftone.random_dither(ramp, amplitude=2)
     with pytest.raises(ValueError, match="no option"):
         halftone.dither(ramp, "random", levels=2)
+
+
+def test_random_dither_thresholds_are_the_documented_noise_and_positional():
+    from halftone.varcoeff import threshold_noise
+
+    rng = np.random.default_rng(2)
+    img = rng.random((40, 50))
+    u = threshold_noise(img.shape, seed=7) / 2.0**24
+    for amp in (1.0, 0.4):
+        want = (img > 0.5 + amp * (u - 0.5)).astype(float)
+        assert np.array_equal(halftone.random_dither(img, seed=7, amplitude=amp), want)
+    # a tile at the origin gets the bits of the whole image; colour uses column x * C + c
+    assert np.array_equal(halftone.random_dither(img[:17, :23], seed=7), halftone.random_dither(img, seed=7)[:17, :23])
+    rgb = rng.random((10, 12, 3)).astype(np.float32)
+    got = halftone.random_dither(rgb, seed=1)
+    assert got.dtype == np.float32 and got.shape == rgb.shape
+    assert np.array_equal(got.reshape(10, 36), halftone.random_dither(rgb.reshape(10, 36), seed=1))
