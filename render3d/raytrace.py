@@ -169,7 +169,7 @@ from .raster import RasterBuffers
 from .scene import Camera, Scene
 from .texture import _bilinear_cell, _bilinear_channel
 
-__all__ = ["raytrace", "RaytraceResult", "fresnel_dielectric", "refract_direction", "POINT_FALLOFFS",
+__all__ = ["raytrace", "direct_radiance_at", "RaytraceResult", "fresnel_dielectric", "refract_direction", "POINT_FALLOFFS",
            "OFFSETS", "TEXTURE_MODES", "TILE", "STATS"]
 
 POINT_FALLOFFS = ("inverse-square", "syllabus")
@@ -1211,6 +1211,77 @@ def _texture_arrays(flat, textures: bool, bump: bool, mipmaps: bool = False):
             c(pu, np.float64), c(pv, np.float64), c(ok, np.bool_), c(dens, np.float64), l_off, l_h, l_w, n_lev)
 
 
+def _scene_arrays(flat, bvh):
+    """The geometry, material and light tuples of the compiled tracer for ``flat`` and its ``bvh``."""
+    c = np.ascontiguousarray
+    prim_area = np.full(flat.n_primitives, -1, np.int64)
+    for a in range(len(flat.area_lights)):
+        prim_area[int(flat.area_first[a]):int(flat.area_first[a]) + int(flat.area_count[a])] = a
+    geo = (bvh.node_lo, bvh.node_hi, bvh.node_first, bvh.node_count, bvh.prim_order, bvh.tri_vertices,
+           bvh.sphere_centers, bvh.sphere_radii, c(flat.tri_normals, np.float64), c(flat.tri_face_normals, np.float64),
+           c(flat.prim_material, np.int64), prim_area)
+    lit = (np.any(flat.mat_diffuse > 0, axis=1) | np.any(flat.mat_specular > 0, axis=1))
+    mats = (c(flat.mat_diffuse, np.float64), c(flat.mat_ambient, np.float64), c(flat.mat_specular, np.float64),
+            c(flat.mat_reflectance, np.float64), c(flat.mat_transmittance, np.float64), c(flat.mat_ior, np.float64),
+            c(flat.mat_emission, np.float64), c(flat.mat_shininess, np.float64), c(lit))
+    return geo, mats, _light_arrays(flat)
+
+
+_POINT_CHUNK = 256
+
+
+@njit(cache=True, parallel=True)
+def _direct_points(geo, mats, lights, P, NG, V, M, seed, light_samples, falloff, use_offset, bvh_depth, out,
+                   stats):  # pragma: no cover - compiled
+    """:func:`_direct` at each point ``P[i]`` (geometric = shading normal ``NG[i]``, towards ``V[i]``,
+    material ``M[i]``, untextured), in chunks over numba's threads; the key of point ``i`` depends on
+    ``seed`` and ``i`` only (the same values for any thread count)."""
+    n = P.shape[0]
+    base = _mix64(np.uint64(seed) ^ _GOLD)
+    one = (1.0, 1.0, 1.0)
+    for k in prange((n + _POINT_CHUNK - 1) // _POINT_CHUNK):
+        st = stats[k]
+        tstack = np.empty(2 * bvh_depth + 4, np.int64)
+        fbuf = np.empty(1, np.float64)
+        ibuf = fbuf.view(np.int64)
+        res = np.empty(3)
+        for i in range(k * _POINT_CHUNK, min(n, (k + 1) * _POINT_CHUNK)):
+            key = _mix64(base + np.uint64(i + 1) * _GOLD)
+            _direct(geo, mats, lights, P[i, 0], P[i, 1], P[i, 2], NG[i, 0], NG[i, 1], NG[i, 2], NG[i, 0], NG[i, 1],
+                    NG[i, 2], V[i, 0], V[i, 1], V[i, 2], M[i], one, key, light_samples, falloff, use_offset, tstack,
+                    st, fbuf, ibuf, res)
+            out[i, 0] = res[0]
+            out[i, 1] = res[1]
+            out[i, 2] = res[2]
+
+
+def direct_radiance_at(flat, points, normals, towards, materials, *, seed: int = 0, light_samples: int = 1,
+                       bvh: BVH | None = None, point_falloff: str = "inverse-square") -> np.ndarray:
+    """The direct light (N, 3) that surface points reflect towards unit directions ``towards``: the
+    ray tracer's next-event estimate (point, directional and sampled area lights with shadow rays,
+    Wächter-Binder offsets; textures not applied), ``normals`` the geometric normals on the side the
+    light is reflected to, ``materials`` the flat material indices. Deterministic for its ``seed``."""
+    if isinstance(flat, Scene):
+        flat = flatten(flat)
+    P = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    NG = np.ascontiguousarray(normals, dtype=np.float64).reshape(-1, 3)
+    V = np.ascontiguousarray(towards, dtype=np.float64).reshape(-1, 3)
+    M = np.ascontiguousarray(materials, dtype=np.int64).reshape(-1)
+    if not (len(P) == len(NG) == len(V) == len(M)):
+        raise ValueError("direct_radiance_at: points, normals, towards and materials differ in length")
+    light_samples = _int_arg(light_samples, "light_samples", 1)
+    falloff = POINT_FALLOFFS.index(_choice_arg(point_falloff, "point_falloff", POINT_FALLOFFS))
+    if bvh is None:
+        bvh = BVH.from_flat(flat)
+    geo, mats, lights = _scene_arrays(flat, bvh)
+    out = np.zeros((len(P), 3))
+    if len(P):
+        stats = np.zeros(((len(P) + _POINT_CHUNK - 1) // _POINT_CHUNK, len(STATS)), np.int64)
+        _direct_points(geo, mats, lights, P, NG, V, M, np.uint64(_int_arg(seed, "seed", 0)), light_samples, falloff,
+                       True, int(bvh.max_depth), out, stats)
+    return out
+
+
 def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, min_contribution: float = 1e-3,
              spp: int = 1, adaptive: bool = False, adaptive_threshold: float = 0.1, adaptive_spp: int | None = None,
              seed: int = 0, light_samples: int = 1, backface: bool = False, progress: bool = False,
@@ -1277,17 +1348,7 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     cam_arr[5] = (cam.near, cam.far, 0.0)
 
     c = np.ascontiguousarray
-    prim_area = np.full(flat.n_primitives, -1, np.int64)
-    for a in range(len(flat.area_lights)):
-        prim_area[int(flat.area_first[a]):int(flat.area_first[a]) + int(flat.area_count[a])] = a
-    geo = (bvh.node_lo, bvh.node_hi, bvh.node_first, bvh.node_count, bvh.prim_order, bvh.tri_vertices,
-           bvh.sphere_centers, bvh.sphere_radii, c(flat.tri_normals, np.float64), c(flat.tri_face_normals, np.float64),
-           c(flat.prim_material, np.int64), prim_area)
-    lit = (np.any(flat.mat_diffuse > 0, axis=1) | np.any(flat.mat_specular > 0, axis=1))
-    mats = (c(flat.mat_diffuse, np.float64), c(flat.mat_ambient, np.float64), c(flat.mat_specular, np.float64),
-            c(flat.mat_reflectance, np.float64), c(flat.mat_transmittance, np.float64), c(flat.mat_ior, np.float64),
-            c(flat.mat_emission, np.float64), c(flat.mat_shininess, np.float64), c(lit))
-    lights = _light_arrays(flat)
+    geo, mats, lights = _scene_arrays(flat, bvh)
     env = (c(flat.scene.ambient, np.float64).reshape(3), c(flat.scene.background, np.float64).reshape(3))
     tex = _texture_arrays(flat, tex_mode is not None, bump_maps, tex_mode == "trilinear")
     tex_mode_i = 0 if tex_mode is None else TEXTURE_MODES.index(tex_mode)

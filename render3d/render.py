@@ -78,13 +78,14 @@ _TRACE = ("max_depth", "min_contribution", "spp", "adaptive", "adaptive_threshol
 
 def _two_pass(flat, width, height, *, shading, backface, reversed_z, camera, progress, **options):
     """:func:`render3d.twopass.two_pass`: the radiosity solution (``max_patches``, ``form_factors``,
-    ``solver``, ...), gathered at every pixel sample (``gather`` rays, ``supersample``), plus the ray
+    ``solver``, ...), gathered at every pixel sample (``gather`` rays, ``supersample``, ``gather_direct``
+    "exact" or "patches": see :func:`render3d.twopass.gather_indirect`), plus the ray
     tracer's emission, direct and specular light (``spp``, ``light_samples``, ``max_depth``, ...)."""
     from .twopass import two_pass
 
     _no_reversed_z("two-pass", reversed_z)
     trace = {k: options.pop(k) for k in _TRACE if k in options and k != "seed"}
-    gather = {k: options.pop(k) for k in ("gather", "supersample", "seed") if k in options}
+    gather = {k: options.pop(k) for k in ("gather", "supersample", "seed", "gather_direct") if k in options}
     image, buffers, _ = two_pass(flat, width, height, camera=camera, backface=backface, progress=progress,
                                  trace_options=trace, radiosity_options=options, **gather)
     return image, buffers

@@ -10,9 +10,14 @@ Pass 2, per pixel sample:
   reflections and refractions;
 - the indirect light of a diffuse surface point ``x`` is **gathered** (the "final gather" of the
   two-pass methods): ``L_ind(x) = rho(x) / pi * integral of L(y) cos(theta) d omega`` over the
-  hemisphere, with ``L(y) = (B - E)(y) / pi`` the reflected radiance of the patch point ``y`` that a
-  ray from ``x`` reaches (the corner-interpolated solution, as the radiosity display uses; the back
-  of a one-sided patch is black). The integral is estimated with ``gather`` cosine-distributed rays
+  hemisphere, with ``L(y)`` the radiance that the surface point ``y`` a ray from ``x`` reaches
+  reflects towards ``x``: by default its direct light computed exactly there (next-event estimation:
+  one light sample and shadow ray per gather ray, :func:`render3d.raytrace.direct_radiance_at`) plus
+  ``B_indirect(y) / pi``, the patches' light that bounced more than once; with
+  ``direct="patches"`` the patches' whole reflected radiosity ``(B - E)(y) / pi`` (cheaper, and
+  biased where the patches cannot follow the direct light: next to the light, in concave corners).
+  Patch values are corner-interpolated, as the radiosity display does; the back of a one-sided
+  patch is black. The integral is estimated with ``gather`` cosine-distributed rays
   per sample, stratified on a square grid and jittered (seeded, counter-based: the same image for
   any thread count), cast through a BVH of the patches. Gathering at the pixel instead of reading
   the patch under it removes the patches' discretisation where it shows most, at the receiving
@@ -52,11 +57,17 @@ def _hash01(keys: np.ndarray) -> np.ndarray:
     return (z >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
 
 
+GATHER_DIRECT = ("exact", "patches")
+
+
 def gather_indirect(solution, width: int, height: int, camera=None, *, gather: int = 64, supersample: int = 2,
-                    seed: int = 0, batch: int = 1 << 20) -> np.ndarray:
+                    seed: int = 0, batch: int = 1 << 20, direct: str = "exact") -> np.ndarray:
     """The gathered indirect radiance (H, W, 3) float32 of a radiosity ``solution`` seen through
     ``camera`` (see the module docstring); ``gather`` rays per sub-pixel sample (rounded up to a
-    square number for the stratification)."""
+    square number for the stratification). ``direct``: how the light a gathered point reflects is
+    made up: ``"exact"`` its direct light by next-event estimation (one light sample per gather ray,
+    shadow rays through the scene) plus the patches' indirect radiosity ``B - E - B_direct``;
+    ``"patches"`` the patches' reflected radiosity ``B - E`` alone."""
     from .accel import build_bvh
     from .camera import generate_rays
     from .offset import offset_ray_origin
@@ -68,6 +79,9 @@ def gather_indirect(solution, width: int, height: int, camera=None, *, gather: i
     for name, v in (("width", width), ("height", height), ("gather", gather), ("supersample", supersample)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
             raise ValueError(f"{name} must be a positive integer, got {v!r}")
+    if direct not in GATHER_DIRECT:
+        raise ValueError(f"direct must be one of {', '.join(GATHER_DIRECT)}, got {direct!r}")
+    exact = direct == "exact"
     flat = solution.flat
     cam = flat.scene.camera if camera is None else camera
     ss = int(supersample)
@@ -98,8 +112,14 @@ def gather_indirect(solution, width: int, height: int, camera=None, *, gather: i
     # the patches as the gather's targets
     p = solution.patches
     ptv, owner, cidx = _patch_triangles(p)
-    corner = vertex_radiosity(p, solution.B - solution.E, "fit") / np.pi
+    corner = vertex_radiosity(p, solution.B_indirect if exact else solution.B - solution.E, "fit") / np.pi
     bvh_patch = build_bvh(ptv)
+    if exact:
+        from .accel import BVH
+        from .raytrace import direct_radiance_at
+
+        bvh_full = BVH.from_flat(flat)
+        patch_mat = p.surf_material[p.surf]
     acc = np.zeros((len(sel), 3))
     i_str, j_str = np.divmod(np.arange(n_rays), k)
     per = max(1, batch // n_rays)
@@ -126,6 +146,11 @@ def gather_indirect(solution, width: int, height: int, camera=None, *, gather: i
             b1, b2 = h.barycentrics[hit, 0], h.barycentrics[hit, 1]
             cv = corner[pp[:, None], cidx[t]]
             v = (1.0 - b1 - b2)[:, None] * cv[:, 0] + b1[:, None] * cv[:, 1] + b2[:, None] * cv[:, 2]
+            if exact and front.any():
+                dh = dirs.reshape(-1, 3)[hit][front]
+                y = org.reshape(-1, 3)[hit][front] + h.t[hit][front, None] * dh
+                v[front] += direct_radiance_at(flat, y, p.normal[pp[front]], -dh, patch_mat[pp[front]],
+                                               seed=(seed * 1_000_003 + a) % (1 << 62), bvh=bvh_full)
             val[hit] = np.where(front[:, None], v, 0.0)
         acc[a:b] = val.reshape(m, n_rays, 3).mean(axis=1)
     out.reshape(-1, 3)[sel] = rho * acc
@@ -133,7 +158,8 @@ def gather_indirect(solution, width: int, height: int, camera=None, *, gather: i
 
 
 def two_pass(flat, width: int, height: int, *, camera=None, backface: bool = False, progress: bool = False,
-             gather: int = 64, supersample: int = 2, seed: int = 0, trace_options=None, radiosity_options=None):
+             gather: int = 64, supersample: int = 2, seed: int = 0, trace_options=None, radiosity_options=None,
+             gather_direct: str = "exact"):
     """Render ``flat`` by the two-pass method (see the module docstring): returns ``(image, buffers,
     solution)`` with ``image`` = ray-traced emission, direct and specular light + the gathered indirect
     light, ``buffers`` the ray tracer's primary hits."""
@@ -141,7 +167,8 @@ def two_pass(flat, width: int, height: int, *, camera=None, backface: bool = Fal
     from .raytrace import raytrace
 
     solution = solve_radiosity(flat, **(radiosity_options or {}))
-    indirect = gather_indirect(solution, width, height, camera, gather=gather, supersample=supersample, seed=seed)
+    indirect = gather_indirect(solution, width, height, camera, gather=gather, supersample=supersample, seed=seed,
+                               direct=gather_direct)
     res = raytrace(flat, width, height, camera=camera, backface=backface, progress=progress, seed=seed,
                    **(trace_options or {}))
     return (res.image + indirect).astype(np.float32), res.buffers, solution

@@ -95,3 +95,61 @@ def test_final_gather_agrees_with_the_patch_solution_away_from_edges(cbox):
         gather_indirect(sol, 8, 8, gather=0)
     with pytest.raises(TypeError):
         gather_indirect("not a solution", 8, 8)
+
+
+def test_direct_radiance_at_points_equals_the_ray_tracers_direct_light(cbox):
+    # the direct light at the primary hits, computed point by point, against the ray tracer's own
+    # max_depth=0 image at the pixel centres (both sample the area light; 64 samples each)
+    from render3d.raytrace import direct_radiance_at
+
+    w = h = 24
+    rt = render3d.render(cbox, w, h, method="raytrace", spp=1, light_samples=64, max_depth=0, seed=5)
+    from render3d.camera import generate_rays
+
+    from render3d.accel import BVH
+
+    cam = cbox.scene.camera
+    o, d = generate_rays(cam, w, h)
+    cos = d @ cam.forward
+    hit = BVH.from_flat(cbox).closest_hit(o, d, cam.near / cos, cam.far / cos)
+    ids = hit.primitive_id
+    np.testing.assert_array_equal(ids, rt.primitive_id)
+    # walls and boxes, not the lamp, and not pixels on an edge between surfaces, where a point an ulp
+    # off (each computes its own) can put the shadow ray's origin behind the neighbouring wall
+    src = np.where(ids >= 0, cbox.tri_source[np.maximum(ids, 0)], -99)
+    edge = np.zeros(ids.shape, bool)
+    edge[1:] |= src[1:] != src[:-1]
+    edge[:-1] |= src[1:] != src[:-1]
+    edge[:, 1:] |= src[:, 1:] != src[:, :-1]
+    edge[:, :-1] |= src[:, 1:] != src[:, :-1]
+    sel = (ids >= 0) & (ids < 34) & ~edge
+    P = o[sel] + hit.t[sel, None] * d[sel]
+    N = cbox.tri_face_normals[ids[sel]]
+    N = np.where((np.einsum("ij,ij->i", N, d[sel]) > 0)[:, None], -N, N)
+    got = direct_radiance_at(cbox, P, N, -d[sel], cbox.tri_material[ids[sel]], light_samples=64, seed=1)
+    y = lambda im: im @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    want = y(rt.image[sel])
+    assert sel.sum() > 250 and np.isfinite(got).all() and (got >= 0).all()
+    assert y(got).mean() == pytest.approx(want.mean(), rel=0.01)
+    # pixel by pixel within the two estimates' noise (64 stratified samples each: a few per cent)
+    lit = want > 0.05 * want.max()
+    assert np.median(np.abs(y(got)[lit] / want[lit] - 1)) < 0.03
+    with pytest.raises(ValueError, match="length"):
+        direct_radiance_at(cbox, P[:3], N[:2], -d[sel][:3], cbox.tri_material[ids[sel]][:3])
+
+
+def test_gather_with_exact_direct_light_agrees_with_the_patch_gather(cbox):
+    from render3d.radiosity import solve_radiosity
+    from render3d.twopass import gather_indirect
+
+    sol = solve_radiosity(cbox, max_patches=400)
+    a = gather_indirect(sol, 32, 32, gather=64, supersample=1, seed=1, direct="exact")
+    b = gather_indirect(sol, 32, 32, gather=64, supersample=1, seed=1, direct="patches")
+    y = lambda im: im @ np.array([0.2126, 0.7152, 0.0722])  # noqa: E731
+    ids = render3d.render(cbox, 32, 32).primitive_id
+    walls = (ids >= 0) & (ids < 34)
+    # the same light on average (the patches' direct light is right on average, wrong in detail)
+    assert y(a)[walls].mean() == pytest.approx(y(b)[walls].mean(), rel=0.04)
+    np.testing.assert_array_equal(a, gather_indirect(sol, 32, 32, gather=64, supersample=1, seed=1))
+    with pytest.raises(ValueError, match="direct"):
+        gather_indirect(sol, 8, 8, direct="sometimes")
