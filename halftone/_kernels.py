@@ -228,9 +228,11 @@ def _fs_px_float(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
     v = min(max(v0, 0.0), 1.0)
     f = v != v0  # clamped, or NaN (NaN != anything)
     v = v + (line[x + 1] + c7)
-    b = v > mid  # written as selects, not branches: the pattern is unpredictable
-    out[y, x] = 1.0 if b else 0.0
-    e = v - (hi if b else lo)
+    # bi-level Floyd-Steinberg works and writes in the levels 0 and 1 (``lo``, ``hi``: the callers'
+    # contract, linear light included); one select, not a branch: the pattern is unpredictable
+    q = 1.0 if v > mid else 0.0
+    out[y, x] = q
+    e = v - q
     line[x + 1 - d] = p0 + e * 0.1875
     return e * 0.4375, p1 + e * 0.3125, e * 0.0625, f
 
@@ -596,9 +598,9 @@ def _g_decide_ov(img, out, y, x, n1, mid, lo, hi, real):
             v = min(max(v0, 0.0), 1.0)
             f = v != v0  # clamped, or NaN (NaN != anything)
             v = v + n1
-            b = v > mid
-            out[y, x] = 1.0 if b else 0.0
-            return v - (hi if b else lo), f
+            q = 1.0 if v > mid else 0.0  # the levels 0 and 1 (the callers' contract): one select
+            out[y, x] = q
+            return v - q, f
         return 0.0 * n1, False
 
     return impl

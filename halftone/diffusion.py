@@ -329,6 +329,8 @@ def error_diffusion(
         mids = (lv_work[:-1] + lv_work[1:]) / 2
         flag = False
         mid, lo, hi = float(mids[0]), float(lv_work[0]), float(lv_work[1])
+        # the bi-level fast kernels work in the levels 0 and 1 (linear light maps them to themselves)
+        assert not (fast or wfix is not None) or (lo, hi) == (0.0, 1.0), (lo, hi)
         for p, o in zip(planes, outs):
             if fused_check:
                 work = p
