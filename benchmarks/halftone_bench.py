@@ -171,6 +171,10 @@ def case_halftone(config: Config) -> Case:
          "void-and-cluster 64x64, seed 0"),
     ]:
         ours.append(Contestant(f"halftone {name}", "printkit", fn, prepare=prep, role="ours", note=note))
+    # the issue's floor for the memory-bound methods: "a numpy copy of the same array" (a new array,
+    # its pages faulted in as our outputs' are; the copyto rows below write into an existing one)
+    ours.append(Contestant("numpy copy of the float32 input (new array)", "numpy", lambda img: img.copy(), prepare=_f32,
+                           role="floor", note="np.ndarray.copy: allocation and page faults included"))
     ours.append(Contestant("halftone direct binary search", "printkit",
                            lambda img: halftone.direct_binary_search(img), prepare=_f32, role="ours", slow=True,
                            note="DBS from Floyd-Steinberg, sigma 1.5, to a local minimum; the quality ceiling "
