@@ -180,7 +180,7 @@ def test_ostromoukhov_beats_raster_fs_in_hvs_psnr(camera1024):
 
 @pytest.mark.parametrize("level", [0.25, 0.375])
 def test_zhou_fang_anisotropy_far_below_raster_fs(level):
-    # 16 periodograms of 64^2: measured raster FS +9.3 / +12.0 dB, Zhou-Fang -10.1 / -10.1 dB at
+    # 16 periodograms of 64^2: measured raster FS +9.3 / +12.0 dB, Zhou-Fang -10.1 / -10.0 dB at
     # 0.25 / 0.375 (white noise would be -12 dB). (At exactly 0.5 raster FS is a checkerboard whose
     # power lies beyond the Nyquist annuli, so the figure is undefined there.)
     def zf(a):
