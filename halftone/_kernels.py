@@ -426,8 +426,8 @@ def random_threshold(img, out, key, amp):
 @njit(cache=True, nogil=True)
 def _vc_prepare(srow, wrow, lin, amp, key, y, mod, mid, zero, one, s255, vi, kk, th):
     """One row's per-pixel inputs of :func:`varcoeff_fixed`, in loops without a chain from pixel to
-    pixel (the compiler vectorises them): clamp and check, level, fixed-point value and (``mod``)
-    the threshold. Returns True when some input was NaN or outside [0, 1]."""
+    pixel, kept out of the serial loop: clamp and check, level, fixed-point value and (``mod``) the
+    threshold. Returns True when some input was NaN or outside [0, 1]."""
     n = srow.shape[0]
     f = False
     for x in range(n):
@@ -783,16 +783,16 @@ def g_band4_synced(img, out, R, Q, y, w, mid, lo, hi, prog, band):  # pragma: no
 
 
 @njit(cache=True, nogil=True)
-def fixed_diffuse(img, out, w, serpentine, mid, lo, hi, R, Q):
+def fixed_diffuse(img, out, w, serpentine, mid, lo, hi):
     """Bi-level error diffusion of ``img`` (H, W) into ``out`` (0.0 / 1.0) with a fixed kernel, bit for
     bit as :func:`diffuse_float`; ``w`` is the weight tuple described above (12, 7 or 4 long, in the
     order ``(0,1) (0,2) (1,-2) .. (1,2) (2,-2) .. (2,2)``, reach-1 kernels ``(0,1) (1,-1) (1,0) (1,1)``).
     Working levels ``lo``, ``hi``, threshold ``mid`` (ties dark); the input is clamped to [0, 1] on the
-    fly. ``R``, ``Q``: the lines of error for the next two rows (zeros, ``W + 2 * _GPAD`` long), which
-    carry on to a following call for the rows below. Returns True when some input was NaN or outside
-    [0, 1] (the caller then reports it).
+    fly. Returns True when some input was NaN or outside [0, 1] (the caller then reports it).
     """
     H, W = img.shape
+    R = np.zeros(W + 2 * _GPAD)
+    Q = np.zeros(W + 2 * _GPAD)
     flag = False
     y = 0
     if not serpentine:

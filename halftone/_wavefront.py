@@ -88,13 +88,12 @@ def fs_diffuse_threads(img, out, line, mid, lo, hi, threads: int) -> bool:
     return bool(flag)
 
 
-def fixed_diffuse_threads(img, out, w, mid, lo, hi, threads: int, R=None, Q=None) -> bool:
-    """:func:`halftone._kernels.fixed_diffuse` in raster order on ``threads`` threads: the same bits.
-    ``R``, ``Q``: the error lines carried from rows above (zeros when not given)."""
+def fixed_diffuse_threads(img, out, w, mid, lo, hi, threads: int) -> bool:
+    """:func:`halftone._kernels.fixed_diffuse` in raster order on ``threads`` threads: the same bits."""
     H, W = img.shape
     nbands = H // 4
-    R = np.zeros(W + 2 * _GPAD) if R is None else R
-    Q = np.zeros(W + 2 * _GPAD) if Q is None else Q
+    R = np.zeros(W + 2 * _GPAD)
+    Q = np.zeros(W + 2 * _GPAD)
     flag = _run(_g_worker, (img, out, R, Q, w, mid, lo, hi), nbands, max(1, min(int(threads), nbands))) \
         if nbands else False
     for y in range(4 * nbands, H):

@@ -348,8 +348,7 @@ def error_diffusion(
 
                     flag |= fixed_diffuse_threads(work, o, wfix, mid, lo, hi, threads)
                 else:
-                    R, Q = np.zeros(W + 2 * K._GPAD), np.zeros(W + 2 * K._GPAD)
-                    flag |= K.fixed_diffuse(work, o, wfix, serp, mid, lo, hi, R, Q)
+                    flag |= K.fixed_diffuse(work, o, wfix, serp, mid, lo, hi)
             else:
                 K.diffuse_float(work, o, dy, dx, fr, mids, lv_work, lv_out, serp)
         if flag:
@@ -362,6 +361,7 @@ def error_diffusion(
 
 #: From this many pixels on, error diffusion runs on all of numba's threads by default.
 THREADED_PIXELS = 1 << 20
+
 
 def _wavefront_threads(serp, threads: int, img) -> int:
     """Threads for the raster wavefront (:mod:`halftone._wavefront`): 1 for serpentine rows or an
