@@ -403,14 +403,32 @@ _M2 = np.uint64(0x94D049BB133111EB)
 
 
 @njit(cache=True, nogil=True, inline="always")
-def noise24(key, y, x):  # pragma: no cover - compiled
-    """A 24-bit uniform integer for pixel ``(y, x)`` under ``key`` (uint64): SplitMix64's finaliser of
-    ``key + (y << 32 | x)``. Counter-based, so any pixel's value is known without the others'."""
-    z = key + ((np.uint64(y) << np.uint64(32)) | np.uint64(x))
+def mix64(z):  # pragma: no cover - compiled
+    """SplitMix64's finaliser of a uint64 (wrapping arithmetic): a bijection with good avalanche."""
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
-    z = z ^ (z >> np.uint64(31))
-    return np.int64(z >> np.uint64(40))
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(cache=True, nogil=True, inline="always")
+def noise24(key, y, x):  # pragma: no cover - compiled
+    """A 24-bit uniform integer for pixel ``(y, x)`` under ``key`` (uint64): :func:`mix64` of
+    ``key + (y << 32 | x)``. Counter-based, so any pixel's value is known without the others'."""
+    return np.int64(mix64(key + ((np.uint64(y) << np.uint64(32)) | np.uint64(x))) >> np.uint64(40))
+
+
+@njit(cache=True, nogil=True)
+def noise_key(s):
+    """The key of a seed already reduced to uint64 ``s``: :func:`mix64` of ``s`` + the golden gamma."""
+    return mix64(s + np.uint64(0x9E3779B97F4A7C15))
+
+
+@njit(cache=True, nogil=True)
+def noise_plane(key, out):
+    """``out[y, x] = noise24(key, y, x)`` (int64)."""
+    for y in range(out.shape[0]):
+        for x in range(out.shape[1]):
+            out[y, x] = noise24(key, y, x)
 
 
 @njit(cache=True, nogil=True)

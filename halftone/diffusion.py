@@ -293,8 +293,7 @@ def error_diffusion(
     # bi-level Floyd-Steinberg reads 8-bit input as it is (v / 255 in float64, as as_light_image
     # gives it), without a float64 copy of the image (the other kernels take the copy: one compiled
     # set of them, not two)
-    raw8 = (fast and fused_check and isinstance(image, np.ndarray) and image.dtype == np.uint8
-            and image.ndim in (2, 3) and image.size > 0)
+    raw8 = fast and fused_check and _is_raw8(image)
     arr = image if raw8 else as_light_image(image, check=not fused_check)
     dy, dx = kern.as_arrays()
     serp = bool(serpentine)
@@ -339,9 +338,8 @@ def error_diffusion(
                 if linear:
                     work = srgb_to_linear(work)
                 work = np.ascontiguousarray(work)
-            W = work.shape[1]
             if fast:
-                flag |= _fs(work, o, np.zeros(W + 2), serp, mid, lo, hi, threads)
+                flag |= _fs(work, o, np.zeros(work.shape[1] + 2), serp, mid, lo, hi, threads)
             elif wfix is not None:
                 if _wavefront_threads(serp, threads, work) > 1:
                     from ._wavefront import fixed_diffuse_threads
@@ -361,6 +359,12 @@ def error_diffusion(
 
 #: From this many pixels on, error diffusion runs on all of numba's threads by default.
 THREADED_PIXELS = 1 << 20
+
+
+def _is_raw8(image) -> bool:
+    """A valid 8-bit image (grey or channels last, not empty) that a kernel may read as it is; anything
+    else goes through :func:`as_light_image`, which also names what is wrong with it."""
+    return isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim in (2, 3) and image.size > 0
 
 
 def _wavefront_threads(serp, threads: int, img) -> int:
@@ -386,8 +390,7 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
     key = varcoeff.noise_key(seed) if mod else np.uint64(0)
     # without linear light the kernel clamps, finds the levels and checks the values in its own
     # pass, and reads 8-bit input as it is (v / 255 in float64)
-    raw8 = (not linear and isinstance(image, np.ndarray) and image.dtype == np.uint8
-            and image.ndim in (2, 3) and image.size > 0)
+    raw8 = not linear and _is_raw8(image)
     arr = image if raw8 else as_light_image(image, check=linear)
     if method == "ostromoukhov":
         wtab, strength = varcoeff.ostromoukhov_weights(), np.zeros(256)

@@ -169,28 +169,21 @@ def fixed_tables(wtab: np.ndarray, strength: np.ndarray):
     return np.ascontiguousarray(np.stack([w0, w1], axis=1)), amp
 
 
-def _mix64(z: np.ndarray) -> np.ndarray:
-    """SplitMix64's finaliser on uint64 values (wrapping arithmetic)."""
-    z = z.astype(np.uint64)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
-
-
 def noise_key(seed) -> np.uint64:
     """The 64-bit key of a seed (any Python integer): SplitMix64's first output for it."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ValueError(f"seed: expected an integer, got {seed!r}")
-    s = (int(seed) + 0x9E3779B97F4A7C15) & _MASK64
-    return np.uint64(_mix64(np.array([s], dtype=np.uint64))[0])
+    from ._kernels import noise_key as key_of
+
+    return np.uint64(key_of(np.uint64(int(seed) & _MASK64)))
 
 
 def threshold_noise(shape, seed=0) -> np.ndarray:
     """Zhou-Fang's modulation values ``u * 2^24`` (int64 in [0, 2^24)) of an image of ``shape``: what
     the kernel computes at each pixel (:func:`halftone._kernels.noise24`); ``u = threshold_noise / 2^24``
     is uniform in [0, 1) and independent between pixels to the hash's quality."""
-    h, w = (int(n) for n in shape)
-    yy, xx = np.meshgrid(np.arange(h, dtype=np.uint64), np.arange(w, dtype=np.uint64), indexing="ij")
-    with np.errstate(over="ignore"):
-        z = noise_key(seed) + ((yy << np.uint64(32)) | xx)
-        return (_mix64(z) >> np.uint64(40)).astype(np.int64)
+    from ._kernels import noise_plane
+
+    out = np.empty(tuple(int(n) for n in shape), dtype=np.int64)
+    noise_plane(noise_key(seed), out)
+    return out

@@ -135,20 +135,21 @@ def gather_indirect(solution, width: int, height: int, camera=None, *, gather: i
         phi = 2.0 * np.pi * u2
         lx, ly, lz = r * np.cos(phi), r * np.sin(phi), np.sqrt(np.maximum(0.0, 1.0 - u1))
         dirs = (lx[..., None] * T[a:b, None, :] + ly[..., None] * S[a:b, None, :] + lz[..., None] * N[a:b, None, :])
-        org = np.broadcast_to(origins[a:b, None, :], dirs.shape)
-        h = bvh_patch.closest_hit(org.reshape(-1, 3), dirs.reshape(-1, 3))
+        org = np.broadcast_to(origins[a:b, None, :], dirs.shape).reshape(-1, 3)  # one copy a batch
+        dirs = dirs.reshape(-1, 3)
+        h = bvh_patch.closest_hit(org, dirs)
         hit = h.primitive_id >= 0
         val = np.zeros((m * n_rays, 3))
         if hit.any():
             t = h.primitive_id[hit]
             pp = owner[t]
-            front = np.einsum("ij,ij->i", dirs.reshape(-1, 3)[hit], p.normal[pp]) < 0
+            front = np.einsum("ij,ij->i", dirs[hit], p.normal[pp]) < 0
             b1, b2 = h.barycentrics[hit, 0], h.barycentrics[hit, 1]
             cv = corner[pp[:, None], cidx[t]]
             v = (1.0 - b1 - b2)[:, None] * cv[:, 0] + b1[:, None] * cv[:, 1] + b2[:, None] * cv[:, 2]
             if exact and front.any():
-                dh = dirs.reshape(-1, 3)[hit][front]
-                y = org.reshape(-1, 3)[hit][front] + h.t[hit][front, None] * dh
+                dh = dirs[hit][front]
+                y = org[hit][front] + h.t[hit][front, None] * dh
                 v[front] += direct_radiance_at(flat, y, p.normal[pp[front]], -dh, patch_mat[pp[front]],
                                                seed=(seed * 1_000_003 + a) % (1 << 62), bvh=bvh_full)
             val[hit] = np.where(front[:, None], v, 0.0)
