@@ -127,7 +127,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from .accel import _FAR_SCALE, BVH, _traverse
+from .accel import BVH, _traverse
 from .errors import SceneError, SceneWarning
 from .flatten import FlatScene, flatten
 from .raster import RasterBuffers, rasterize
@@ -632,7 +632,7 @@ def polygon_form_factor(receiver, emitter, samples: int = 32) -> float:
 
 @njit(cache=True, nogil=True)
 def _raycast_row_pass(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                      all_near, nlo, nhi, first, count, order, tv, n_tri, sc, sr, max_depth, far_scale, out):
+                      all_near, P, PI, order, tl, n_tri, sc, sr, max_depth, out):
     """One pass of a ray-cast row; returns True when the receiver is partly buried (some point of a
     point set without any unblocked ray) so that the caller redoes the row with one point set."""
     nf = PF.shape[1]
@@ -711,8 +711,8 @@ def _raycast_row_pass(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_
     tt = np.empty(m)
     bb = np.empty((m, 2))
     tests = np.zeros(1, np.int64)
-    _traverse(nlo, nhi, first, count, order, tv, n_tri, sc, sr, o[:m], d[:m], tmin, tmax, False, True,
-              max_depth, far_scale, ids, tt, bb, tests)
+    _traverse(P, PI, order, tl, n_tri, sc, sr, o[:m], d[:m], tmin, tmax, False, True,
+              np.empty((2 * max_depth + 4, 2)), ids, tt, bb, tests)
     # a receiver point with no unblocked ray at all is buried (inside a box standing on the floor):
     # the row averages over the exposed points only, so that a patch straddling a contact line gets
     # the radiosity of its exposed part
@@ -753,21 +753,21 @@ def _raycast_row_pass(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_
 
 @njit(cache=True, nogil=True)
 def _raycast_row(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                 nlo, nhi, first, count, order, tv, n_tri, sc, sr, max_depth, far_scale, out):
+                 P, PI, order, tl, n_tri, sc, sr, max_depth, out):
     """Row i of F over the emitters ``cols``; a partly buried receiver is redone with the near point
     set for every emitter, so that its exposed points are the same for the whole row."""
     if _raycast_row_pass(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                         False, nlo, nhi, first, count, order, tv, n_tri, sc, sr, max_depth, far_scale, out):
+                         False, P, PI, order, tl, n_tri, sc, sr, max_depth, out):
         _raycast_row_pass(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                          True, nlo, nhi, first, count, order, tv, n_tri, sc, sr, max_depth, far_scale, out)
+                          True, P, PI, order, tl, n_tri, sc, sr, max_depth, out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
 def _raycast_block(rows, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                   nlo, nhi, first, count, order, tv, n_tri, sc, sr, max_depth, far_scale, out):
+                   P, PI, order, tl, n_tri, sc, sr, max_depth, out):
     for r in prange(rows.shape[0]):
         _raycast_row(rows[r], cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                     nlo, nhi, first, count, order, tv, n_tri, sc, sr, max_depth, far_scale, out[r])
+                     P, PI, order, tl, n_tri, sc, sr, max_depth, out[r])
 
 
 class _RaycastContext:
@@ -791,9 +791,8 @@ class _RaycastContext:
         out = np.zeros((len(rows), len(cols)))
         if len(rows) and len(cols):
             _raycast_block(rows, cols, p.corners, p.nv, p.normal, p.centre, p.radius, p.surf, self.PF, self.TF,
-                           self.PN, self.TN, self.near_factor, self.delta, self.exposed_only, b.node_lo, b.node_hi, b.node_first,
-                           b.node_count, b.prim_order, b.tri_vertices, b.n_triangles, b.sphere_centers,
-                           b.sphere_radii, int(b.max_depth), _FAR_SCALE, out)
+                           self.PN, self.TN, self.near_factor, self.delta, self.exposed_only, *b.traversal_arrays,
+                           int(b.max_depth), out)
         return out
 
 

@@ -161,7 +161,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import get_num_threads, njit, prange, set_parallel_chunksize
 
-from .accel import BVH, _FAR_SCALE, _backfacing, _owns, _ray_setup, _sphere_hit
+from .accel import BVH, _closest, _sphere_hit
 from .camera import _depth_coefficients, frustum_half_extents, generate_rays
 from .flatten import FlatScene, flatten
 from .offset import offset_point
@@ -304,150 +304,15 @@ def refract_direction(direction, normal, eta_i, eta_t):
 # --------------------------------------------------------------------------- single-ray traversal
 
 
-@njit(cache=True, nogil=True, inline="always")
-def _slab(lo, hi, o, d, inv, t0, t1):
-    """One axis of the slab test (accel._box_entry's rules: far end enlarged by _FAR_SCALE, a zero
-    direction component tested by inclusion): the narrowed (t0, t1)."""
-    if d == 0.0:
-        if o < lo or o > hi:
-            return np.inf, -np.inf
-        return t0, t1
-    ta = (lo - o) * inv
-    tb = (hi - o) * inv
-    if ta > tb:
-        ta, tb = tb, ta
-    tb *= _FAR_SCALE
-    return max(t0, ta), min(t1, tb)
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _tri(tv, t_idx, okx, oky, okz, kx, ky, kz, Sx, Sy, Sz):
-    """accel._tri_hit with the ray origin already permuted to (kx, ky, kz): the same arithmetic in the
-    same order (so the same bits), without indexing a tuple per triangle."""
-    Ax = tv[t_idx, 0, kx] - okx
-    Ay = tv[t_idx, 0, ky] - oky
-    Az = tv[t_idx, 0, kz] - okz
-    Bx = tv[t_idx, 1, kx] - okx
-    By = tv[t_idx, 1, ky] - oky
-    Bz = tv[t_idx, 1, kz] - okz
-    Cx = tv[t_idx, 2, kx] - okx
-    Cy = tv[t_idx, 2, ky] - oky
-    Cz = tv[t_idx, 2, kz] - okz
-    Ax, Ay = Ax - Sx * Az, Ay - Sy * Az
-    Bx, By = Bx - Sx * Bz, By - Sy * Bz
-    Cx, Cy = Cx - Sx * Cz, Cy - Sy * Cz
-    U = Cx * By - Cy * Bx
-    V = Ax * Cy - Ay * Cx
-    W = Bx * Ay - By * Ax
-    if (U < 0.0 or V < 0.0 or W < 0.0) and (U > 0.0 or V > 0.0 or W > 0.0):
-        return np.nan, 0.0, 0.0
-    det = U + V + W
-    if not (det != 0.0 and abs(det) < np.inf):
-        return np.nan, 0.0, 0.0
-    sgn = 1.0
-    if det < 0.0:
-        sgn = -1.0
-        U, V, W, det = -U, -V, -W, -det
-    if U == 0.0 and not _owns(sgn * (Cx - Bx), sgn * (Cy - By)):
-        return np.nan, 0.0, 0.0
-    if V == 0.0 and not _owns(sgn * (Ax - Cx), sgn * (Ay - Cy)):
-        return np.nan, 0.0, 0.0
-    if W == 0.0 and not _owns(sgn * (Bx - Ax), sgn * (By - Ay)):
-        return np.nan, 0.0, 0.0
-    T = (U * Az + V * Bz + W * Cz) * Sz
-    t = T / det
-    if not abs(t) < np.inf:
-        return np.nan, 0.0, 0.0
-    return t, V / det, W / det
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _box(nlo, nhi, n, ox, oy, oz, dx, dy, dz, ix, iy, iz, tmin, tmax):
-    """Entry distance into box n within [tmin, tmax], inf on a miss (same result as accel._box_entry)."""
-    t0, t1 = _slab(nlo[n, 0], nhi[n, 0], ox, dx, ix, tmin, tmax)
-    if not t0 <= t1:
-        return np.inf
-    t0, t1 = _slab(nlo[n, 1], nhi[n, 1], oy, dy, iy, t0, t1)
-    if not t0 <= t1:
-        return np.inf
-    t0, t1 = _slab(nlo[n, 2], nhi[n, 2], oz, dz, iz, t0, t1)
-    if not t0 <= t1:
-        return np.inf
-    return t0
-
-
 @njit(cache=True, nogil=True)
 def _intersect(geo, ox, oy, oz, dx, dy, dz, t_lo, t_hi, cull, any_hit, ign_lo, ign_hi, stack, st):
     """Closest (or any) hit of one ray in [t_lo, t_hi], skipping primitive ids in [ign_lo, ign_hi):
-    (id, t, b1, b2), id -1 on a miss. The traversal and tie rule of accel._traverse."""
-    nlo, nhi, first, count, order, tv, sc, sr = geo[0], geo[1], geo[2], geo[3], geo[4], geo[5], geo[6], geo[7]
-    n_tri = tv.shape[0]
-    if not (t_lo <= t_hi) or nlo.shape[0] == 0:
-        return -1, np.inf, 0.0, 0.0
-    ix = 1.0 / dx if dx != 0.0 else 0.0
-    iy = 1.0 / dy if dy != 0.0 else 0.0
-    iz = 1.0 / dz if dz != 0.0 else 0.0
-    if _box(nlo, nhi, 0, ox, oy, oz, dx, dy, dz, ix, iy, iz, t_lo, t_hi) == np.inf:
-        return -1, np.inf, 0.0, 0.0
-    kx, ky, kz, Sx, Sy, Sz = _ray_setup(dx, dy, dz)
-    okx = ox if kx == 0 else (oy if kx == 1 else oz)
-    oky = ox if ky == 0 else (oy if ky == 1 else oz)
-    okz = ox if kz == 0 else (oy if kz == 1 else oz)
-    best_t = t_hi
-    best = -1
-    b1 = 0.0
-    b2 = 0.0
-    tests = 0
-    sp = 0
-    stack[sp] = 0
-    sp += 1
-    done = False
-    while sp > 0 and not done:
-        sp -= 1
-        n = stack[sp]
-        cnt = count[n]
-        if cnt > 0:
-            for k in range(first[n], first[n] + cnt):
-                p = order[k]
-                if p >= ign_lo and p < ign_hi:
-                    continue
-                tests += 1
-                if p < n_tri:
-                    if cull and _backfacing(tv, p, dx, dy, dz):
-                        continue
-                    t, u1, u2 = _tri(tv, p, okx, oky, okz, kx, ky, kz, Sx, Sy, Sz)
-                else:
-                    s = p - n_tri
-                    t = _sphere_hit(sc[s, 0], sc[s, 1], sc[s, 2], sr[s], ox, oy, oz, dx, dy, dz, t_lo)
-                    u1, u2 = 0.0, 0.0
-                if not (t >= t_lo and t <= best_t):
-                    continue
-                if t < best_t or best < 0 or p < best:
-                    best_t, best, b1, b2 = t, p, u1, u2
-                    if any_hit:
-                        done = True
-                        break
-            continue
-        c0 = first[n]
-        e0 = _box(nlo, nhi, c0, ox, oy, oz, dx, dy, dz, ix, iy, iz, t_lo, best_t)
-        e1 = _box(nlo, nhi, c0 + 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, t_lo, best_t)
-        if e0 <= e1:
-            if e1 < np.inf:
-                stack[sp] = c0 + 1
-                sp += 1
-            if e0 < np.inf:
-                stack[sp] = c0
-                sp += 1
-        else:
-            if e0 < np.inf:
-                stack[sp] = c0
-                sp += 1
-            stack[sp] = c0 + 1
-            sp += 1
+    (id, t, b1, b2), id -1 on a miss, by accel._closest (counts its primitive tests)."""
+    tv = geo[5]
+    hit, t, b1, b2, tests = _closest(geo[0], geo[1], geo[2], geo[3], tv.shape[0], geo[6], geo[7], ox, oy, oz, dx,
+                                     dy, dz, t_lo, t_hi, cull, any_hit, ign_lo, ign_hi, stack)
     st[_S_TESTS] += tests
-    if best < 0:
-        return -1, np.inf, 0.0, 0.0
-    return best, best_t, b1, b2
+    return hit, t, b1, b2
 
 
 @njit(cache=True, nogil=True)
@@ -981,7 +846,7 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
     ax, ay = _grid(max(adaptive_spp, 1))
     for k in prange(n_tiles):
         st = stats[k]
-        tstack = np.empty(2 * bvh_depth + 4, np.int64)
+        tstack = np.empty((2 * bvh_depth + 4, 2))  # accel.new_stack
         rs = (np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty(k_stack, np.int64),
               np.empty(k_stack, np.uint64), np.empty(k_stack, np.int64), np.empty((k_stack, 4)))
         fbuf = np.empty(1, np.float64)
@@ -1217,8 +1082,8 @@ def _scene_arrays(flat, bvh):
     prim_area = np.full(flat.n_primitives, -1, np.int64)
     for a in range(len(flat.area_lights)):
         prim_area[int(flat.area_first[a]):int(flat.area_first[a]) + int(flat.area_count[a])] = a
-    geo = (bvh.node_lo, bvh.node_hi, bvh.node_first, bvh.node_count, bvh.prim_order, bvh.tri_vertices,
-           bvh.sphere_centers, bvh.sphere_radii, c(flat.tri_normals, np.float64), c(flat.tri_face_normals, np.float64),
+    pack, pack_i, order, leaf_tris = bvh.traversal_arrays[:4]
+    geo = (pack, pack_i, order, leaf_tris, np.int64(bvh.max_depth), bvh.tri_vertices, bvh.sphere_centers, bvh.sphere_radii, c(flat.tri_normals, np.float64), c(flat.tri_face_normals, np.float64),
            c(flat.prim_material, np.int64), prim_area)
     lit = (np.any(flat.mat_diffuse > 0, axis=1) | np.any(flat.mat_specular > 0, axis=1))
     mats = (c(flat.mat_diffuse, np.float64), c(flat.mat_ambient, np.float64), c(flat.mat_specular, np.float64),
@@ -1241,7 +1106,7 @@ def _direct_points(geo, mats, lights, P, NG, V, M, seed, light_samples, falloff,
     one = (1.0, 1.0, 1.0)
     for k in prange((n + _POINT_CHUNK - 1) // _POINT_CHUNK):
         st = stats[k]
-        tstack = np.empty(2 * bvh_depth + 4, np.int64)
+        tstack = np.empty((2 * bvh_depth + 4, 2))  # accel.new_stack
         fbuf = np.empty(1, np.float64)
         ibuf = fbuf.view(np.int64)
         res = np.empty(3)

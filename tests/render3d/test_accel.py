@@ -51,6 +51,19 @@ def test_bvh_structure_is_a_valid_sah_tree():
         p = bvh.prim_order[bvh.node_first[n]:bvh.node_first[n] + bvh.node_count[n]]
         assert np.all(tv[p].min(axis=1) >= bvh.node_lo[n]) and np.all(tv[p].max(axis=1) <= bvh.node_hi[n])
     assert bvh.max_depth < 40
+    # the traversal's packed records: float32 boxes that contain the float64 ones (rounded outwards,
+    # at most one float32 step), children in record pairs from an even record (one 64-byte line)
+    rec = bvh.node_pack
+    assert rec.dtype == np.float32 and rec.shape == (bvh.n_nodes + 1, 8) and rec.ctypes.data % 64 == 0
+    box_lo, box_hi = rec[1:, :3].astype(np.float64), rec[1:, 3:6].astype(np.float64)
+    assert np.all(box_lo <= bvh.node_lo) and np.all(box_hi >= bvh.node_hi)
+    step = np.spacing(np.abs(bvh.node_lo).astype(np.float32)).astype(np.float64)
+    assert np.all(bvh.node_lo - box_lo <= step)
+    ints = rec.view(np.int32)[1:]
+    assert np.array_equal(ints[:, 7], bvh.node_count)
+    assert np.array_equal(ints[inner, 6], bvh.node_first[inner] + 1) and np.all(ints[inner, 6] % 2 == 0)
+    assert np.array_equal(ints[leaves, 6], bvh.node_first[leaves])
+    assert np.array_equal(bvh.leaf_triangles, tv[bvh.prim_order])
 
 
 def test_closest_hit_matches_brute_force_and_moller_trumbore_on_20000_random_rays():
