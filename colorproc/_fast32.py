@@ -26,7 +26,10 @@ memory traffic. Every approximation is bounded and tested against the float64 ke
 
 Layout: the pixels are cut into chunks of :data:`CHUNK` run in parallel; each chunk is copied into
 three planar buffers (structure of arrays), transformed there by a branch-free loop that the compiler
-vectorises (selects instead of branches, no table reads), and copied back interleaved. Values
+vectorises (selects instead of branches, no table reads), and copied back interleaved. Where the
+transfer function is applied to every value alike (sRGB -> XYZ decodes before its matrix, XYZ -> sRGB
+encodes after it), it runs as one flat loop over the chunk's 3 x CHUNK values, which keeps the
+polynomial's constants in registers (1.1-1.2x faster than the three channels in one loop). Values
 outside a table's range (and NaN) are flagged by the vector loop and redone by the exact formula in a
 scalar pass over that chunk only. The sRGB <-> XYZ and HSI -> RGB kernels let the compiler fuse
 ``a * b + c`` into one FMA (``fastmath={"contract"}``, one rounding instead of two, nothing else
@@ -388,54 +391,73 @@ def srgb_encode(src, dst, ec, et, er):
                     dst[i] = _encode_exact(src[i])
 
 
+@njit(inline="always", **_OPTS)
+def _m3_scalars(m):
+    mm = _m3(m, np.ones(3), np.ones(3))
+    return (mm[0, 0], mm[0, 1], mm[0, 2], mm[1, 0], mm[1, 1], mm[1, 2], mm[2, 0], mm[2, 1], mm[2, 2]), mm
+
+
 @njit(**_POPTS_FMA)
 def srgb_to_xyz(src, dst, m):
-    # the shorter POW_DECODE_XYZ, as module constants (numba folds them into the code)
-    ones = np.ones(3)
-    mm = _m3(m, ones, ones)
+    # the shorter POW_DECODE_XYZ, as module constants (numba folds them into the code). The decoding
+    # runs over the chunk's interleaved values as one flat loop (one value per lane: the constants
+    # stay in registers), the matrix as the chunk is written back
+    (m00, m01, m02, m10, m11, m12, m20, m21, m22), mm = _m3_scalars(m)
     n = src.shape[0]
     for c in prange((n + CHUNK - 1) // CHUNK):
-        a, cnt, X, Y, Z = _chunk(src, c)
+        a = c * CHUNK
+        cnt = min(n, a + CHUNK) - a
+        buf = np.empty(3 * CHUNK, dtype=np.float32)
+        s = src.reshape(src.size)[3 * a: 3 * (a + cnt)]
         ok = True
-        for j in range(cnt):
-            r0, g0, b0 = X[j], Y[j], Z[j]
-            ok &= _decode5_ok(r0) & _decode5_ok(g0) & _decode5_ok(b0)
-            r = _decode5(r0, _DX_C, _DX_F)
-            g = _decode5(g0, _DX_C, _DX_F)
-            b = _decode5(b0, _DX_C, _DX_F)
-            X[j], Y[j], Z[j] = _mul3(mm, r, g, b)
+        for j in range(3 * cnt):
+            v = s[j]
+            ok &= _decode5_ok(v)
+            buf[j] = _decode5(v, _DX_C, _DX_F)
         if not ok:
-            for j in range(cnt):
-                r0, g0, b0 = src[a + j, 0], src[a + j, 1], src[a + j, 2]
-                if not (_decode5_ok(r0) & _decode5_ok(g0) & _decode5_ok(b0)):
-                    r, g, b = _decode_exact(r0), _decode_exact(g0), _decode_exact(b0)
-                    X[j], Y[j], Z[j] = _mul3(mm, r, g, b)
-        _store3(dst, a, cnt, X, Y, Z)
+            for j in range(3 * cnt):
+                if not _decode5_ok(s[j]):
+                    buf[j] = _decode_exact(s[j])
+        d = dst.reshape(dst.size)[3 * a: 3 * (a + cnt)]
+        for j in range(cnt):
+            r, g, b = buf[3 * j], buf[3 * j + 1], buf[3 * j + 2]
+            d[3 * j] = m00 * r + m01 * g + m02 * b
+            d[3 * j + 1] = m10 * r + m11 * g + m12 * b
+            d[3 * j + 2] = m20 * r + m21 * g + m22 * b
 
 
 @njit(**_POPTS_FMA)
 def xyz_to_srgb(src, dst, m):
-    # POW_ENCODE_XYZ, as module constants (numba folds them into the code)
-    ones = np.ones(3)
-    mm = _m3(m, ones, ones)
+    # POW_ENCODE_XYZ, as module constants (numba folds them into the code). The matrix fills three
+    # planes of the chunk; the encoding runs over them as one flat loop (one value per lane: the
+    # constants stay in registers); values outside the polynomial's range take the exact formula
+    (m00, m01, m02, m10, m11, m12, m20, m21, m22), mm = _m3_scalars(m)
     n = src.shape[0]
     for c in prange((n + CHUNK - 1) // CHUNK):
-        a, cnt, X, Y, Z = _chunk(src, c)
-        ok = True
+        a = c * CHUNK
+        cnt = min(n, a + CHUNK) - a
+        buf = np.empty(3 * CHUNK, dtype=np.float32)
+        if cnt < CHUNK:
+            buf[:] = 0.0  # the planes' unused tails, encoded but never stored
+        s = src.reshape(src.size)[3 * a: 3 * (a + cnt)]
         for j in range(cnt):
-            x, y, z = X[j], Y[j], Z[j]
-            r, g, b = _mul3(mm, x, y, z)
-            ok &= _encode_ok(r, _EX_R) & _encode_ok(g, _EX_R) & _encode_ok(b, _EX_R)
-            X[j] = _encode16(r, _EX_C, _EX_F, _EX_EMIN)
-            Y[j] = _encode16(g, _EX_C, _EX_F, _EX_EMIN)
-            Z[j] = _encode16(b, _EX_C, _EX_F, _EX_EMIN)
+            x, y, z = s[3 * j], s[3 * j + 1], s[3 * j + 2]
+            buf[j] = m00 * x + m01 * y + m02 * z
+            buf[CHUNK + j] = m10 * x + m11 * y + m12 * z
+            buf[2 * CHUNK + j] = m20 * x + m21 * y + m22 * z
+        ok = True
+        for j in range(3 * CHUNK):
+            v = buf[j]
+            ok &= _encode_ok(v, _EX_R)
+            buf[j] = _encode16(v, _EX_C, _EX_F, _EX_EMIN)
         if not ok:
             for j in range(cnt):
-                x, y, z = src[a + j, 0], src[a + j, 1], src[a + j, 2]
-                r, g, b = _mul3(mm, x, y, z)
+                r, g, b = _mul3(mm, s[3 * j], s[3 * j + 1], s[3 * j + 2])
                 if not (_encode_ok(r, _EX_R) & _encode_ok(g, _EX_R) & _encode_ok(b, _EX_R)):
-                    X[j], Y[j], Z[j] = _encode_exact(r), _encode_exact(g), _encode_exact(b)
-        _store3(dst, a, cnt, X, Y, Z)
+                    buf[j], buf[CHUNK + j], buf[2 * CHUNK + j] = _encode_exact(r), _encode_exact(g), _encode_exact(b)
+        d = dst.reshape(dst.size)[3 * a: 3 * (a + cnt)]
+        for j in range(cnt):
+            d[3 * j], d[3 * j + 1], d[3 * j + 2] = buf[j], buf[CHUNK + j], buf[2 * CHUNK + j]
 
 
 @njit(**_POPTS_FMA)
