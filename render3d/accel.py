@@ -28,7 +28,10 @@ found meanwhile is dropped unvisited; each axis's near face is picked once per r
 of the direction, so the slab test needs no swap. (Against the float64 node arrays, a plain node
 stack and swapped slabs this took incoherent closest-hit rays on a 3 x 10^5 triangle mesh from
 0.42x to 0.54x Embree's throughput, primary rays from 0.48x to 0.62x, same run, one thread; float64
-records gave 0.53x / 0.67x for twice the memory.)
+records gave 0.53x / 0.67x for twice the memory.) While a node's two children are tested, what each
+of them reads next (its children's records, or its leaf's first triangle) is prefetched
+(``llvm.prefetch``): the walk down the tree is a chain of dependent loads that mostly miss the L2
+cache, and this overlaps two of its links (incoherent rays 9 % faster, primary rays unchanged).
 
 Ray-triangle: watertight
 ------------------------
@@ -68,7 +71,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 __all__ = ["BVH", "Hits", "RayQueries", "build_bvh", "LEAF_SIZE", "N_BINS", "intersect_triangle", "intersect_sphere",
            "brute_force_closest_hit"]
@@ -81,6 +87,9 @@ N_BINS = 16
 _EPS = np.finfo(np.float64).eps * 0.5
 _GAMMA3 = 3 * _EPS / (1 - 3 * _EPS)
 _FAR_SCALE = 1.0 + 2.0 * _GAMMA3
+# the far distance as (hi - o) * (inv * _FAR_INV_SCALE): one rounding more than (hi - o) * inv * _FAR_SCALE,
+# so the enlargement is 2 gamma(5) (still at least the near end's gamma(3) error plus the far end's four)
+_FAR_INV_SCALE = 1.0 + 2.0 * (5 * _EPS / (1 - 5 * _EPS))
 
 
 # --------------------------------------------------------------------------- build
@@ -339,8 +348,42 @@ def _slab(lo, hi, o, d, inv, t0, t1, far_scale):
     return t0, t1
 
 
+@intrinsic
+def _prefetch_child(typingctx, P, PI, tl, c):
+    """Start loading what visiting packed node ``c`` reads first: its children's record pair (interior)
+    or its leaf's first triangle (a prefetch never faults; nothing is read here but ``c``'s record)."""
+    sig = types.void(P, PI, tl, c)
+
+    def codegen(context, builder, signature, args):
+        tP, tPI, ttl, tc = signature.args
+        i64 = ir.IntType(64)
+        aP = context.make_array(tP)(context, builder, args[0])
+        aPI = context.make_array(tPI)(context, builder, args[1])
+        atl = context.make_array(ttl)(context, builder, args[2])
+        c = context.cast(builder, args[3], tc, types.intp)
+        zero = ir.Constant(i64, 0)
+
+        def ptr(aty, ary, inds):
+            return cgutils.get_item_pointer2(context, builder, data=ary.data, shape=cgutils.unpack_tuple(builder, ary.shape),
+                                             strides=cgutils.unpack_tuple(builder, ary.strides), layout=aty.layout,
+                                             inds=inds, wraparound=False, boundscheck=False)
+        first = builder.sext(builder.load(ptr(tPI, aPI, [c, ir.Constant(i64, 6)])), i64)
+        count = builder.load(ptr(tPI, aPI, [c, ir.Constant(i64, 7)]))
+        i8p = ir.IntType(8).as_pointer()
+        p_node = builder.bitcast(ptr(tP, aP, [first, zero]), i8p)
+        p_leaf = builder.bitcast(ptr(ttl, atl, [first, zero, zero]), i8p)
+        is_leaf = builder.icmp_signed(">", count, ir.Constant(count.type, 0))
+        target = builder.select(is_leaf, p_leaf, p_node)
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, ir.IntType(32), ir.IntType(32), ir.IntType(32)])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        builder.call(fn, [target, ir.Constant(ir.IntType(32), 0), ir.Constant(ir.IntType(32), 3),
+                          ir.Constant(ir.IntType(32), 1)])
+        return context.get_dummy_value()
+    return sig, codegen
+
+
 @njit(cache=True, nogil=True, inline="always")
-def _box_pack(P, n, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, tmin, tmax, par):
+def _box_pack(P, n, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, tmin, tmax, par):
     """Entry distance of the ray into the box of packed node ``n`` within [tmin, tmax], or inf when it
     misses. ``par`` (some direction component is 0) takes :func:`_slab`'s explicit in-slab test
     on every axis; otherwise the three slabs run without branches, a NaN product (a denormal
@@ -352,15 +395,15 @@ def _box_pack(P, n, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, tmin, tmax, 
         return t0 if t0 <= t1 else np.inf
     # the near face of each axis is chosen per ray (sx = 0 for dx > 0, 3 for dx < 0): no swap
     near = (np.float64(P[n, sx]) - ox) * ix
-    far = (np.float64(P[n, 3 - sx]) - ox) * ix * _FAR_SCALE
+    far = (np.float64(P[n, 3 - sx]) - ox) * fx
     t0 = near if near > tmin else tmin
     t1 = far if far < tmax else tmax
     near = (np.float64(P[n, sy]) - oy) * iy
-    far = (np.float64(P[n, 5 - sy]) - oy) * iy * _FAR_SCALE
+    far = (np.float64(P[n, 5 - sy]) - oy) * fy
     t0 = near if near > t0 else t0
     t1 = far if far < t1 else t1
     near = (np.float64(P[n, sz]) - oz) * iz
-    far = (np.float64(P[n, 7 - sz]) - oz) * iz * _FAR_SCALE
+    far = (np.float64(P[n, 7 - sz]) - oz) * fz
     t0 = near if near > t0 else t0
     t1 = far if far < t1 else t1
     return t0 if t0 <= t1 else np.inf
@@ -387,7 +430,8 @@ def _closest(P, PI, order, tl, n_tri, sc, sr, ox, oy, oz, dx, dy, dz, t_lo, t_hi
     iy = 1.0 / dy if dy != 0.0 else 0.0
     iz = 1.0 / dz if dz != 0.0 else 0.0
     sx, sy, sz = (0 if dx > 0.0 else 3), (1 if dy > 0.0 else 4), (2 if dz > 0.0 else 5)
-    if _box_pack(P, 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, t_lo, t_hi, par) == np.inf:
+    fx, fy, fz = ix * _FAR_INV_SCALE, iy * _FAR_INV_SCALE, iz * _FAR_INV_SCALE
+    if _box_pack(P, 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, t_lo, t_hi, par) == np.inf:
         return -1, np.inf, 0.0, 0.0, 0
     kx, ky, kz, Sx, Sy, Sz = _ray_setup(dx, dy, dz)
     okx = ox if kx == 0 else (oy if kx == 1 else oz)
@@ -427,8 +471,10 @@ def _closest(P, PI, order, tl, n_tri, sc, sr, ox, oy, oz, dx, dy, dz, t_lo, t_hi
                 break
         else:
             c0 = PI[n, 6]
-            e0 = _box_pack(P, c0, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, t_lo, best_t, par)
-            e1 = _box_pack(P, c0 + 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, t_lo, best_t, par)
+            _prefetch_child(P, PI, tl, c0)
+            _prefetch_child(P, PI, tl, c0 + 1)
+            e0 = _box_pack(P, c0, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, t_lo, best_t, par)
+            e1 = _box_pack(P, c0 + 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, t_lo, best_t, par)
             if e0 <= e1:
                 if e0 < np.inf:
                     if e1 < np.inf:
@@ -479,7 +525,8 @@ def _traverse(P, PI, order, tl, n_tri, sc, sr, o, d, tmin, tmax, cull, any_hit, 
         iy = 1.0 / dy if dy != 0.0 else 0.0
         iz = 1.0 / dz if dz != 0.0 else 0.0
         sx, sy, sz = (0 if dx > 0.0 else 3), (1 if dy > 0.0 else 4), (2 if dz > 0.0 else 5)
-        if _box_pack(P, 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, t_lo, t_hi, par) == np.inf:
+        fx, fy, fz = ix * _FAR_INV_SCALE, iy * _FAR_INV_SCALE, iz * _FAR_INV_SCALE
+        if _box_pack(P, 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, t_lo, t_hi, par) == np.inf:
             continue
         kx, ky, kz, Sx, Sy, Sz = _ray_setup(dx, dy, dz)
         okx = ox if kx == 0 else (oy if kx == 1 else oz)
@@ -516,8 +563,10 @@ def _traverse(P, PI, order, tl, n_tri, sc, sr, o, d, tmin, tmax, cull, any_hit, 
                     break
             else:
                 c0 = PI[n, 6]
-                e0 = _box_pack(P, c0, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, t_lo, best_t, par)
-                e1 = _box_pack(P, c0 + 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, sx, sy, sz, t_lo, best_t, par)
+                _prefetch_child(P, PI, tl, c0)  # both children's next reads, in flight during the box tests
+                _prefetch_child(P, PI, tl, c0 + 1)
+                e0 = _box_pack(P, c0, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, t_lo, best_t, par)
+                e1 = _box_pack(P, c0 + 1, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, t_lo, best_t, par)
                 if e0 <= e1:
                     if e0 < np.inf:
                         if e1 < np.inf:
