@@ -114,13 +114,28 @@ _MEMORY_WORKER = """
 import json, resource, sys
 import render3d
 from render3d import visibility
+
+
+def peak_kib():
+    # VmHWM: this process's own peak. ru_maxrss is not: Linux carries the forking parent's resident
+    # size into it across exec, so under a large parent every worker read the same number twice
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+
+
 a = json.loads(sys.argv[1])
 flat = render3d.flatten(render3d.scenes.load(a["scene"], **a["kw"]))
 fn = visibility.get(a["method"])
 fn(render3d.flatten(render3d.scenes.load("cornell-box")), 16, 16)  # imports and numba warm, not this scene's trees
-before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+before = peak_kib()
 out = fn(flat, a["w"], a["h"])
-after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+after = peak_kib()
 print(json.dumps({"before_kib": before, "after_kib": after}))
 """
 
