@@ -27,7 +27,7 @@ no shading; wall time, the machine's default thread count):
 
 Each method's primitive-id image is compared with the z-buffer's at every point (``differing_px``):
 a speed counts only for the right picture. Memory: the peak resident memory each method adds while it
-renders the points of sweeps 1 and 2, in a fresh process per point (``ru_maxrss`` after the render
+renders the points of sweeps 1 and 2, in a fresh process per point (peak resident size, ``VmHWM``, after the render
 minus before it, with the scene loaded and the method warmed up on another scene first), charted below
 the times.
 """
@@ -142,7 +142,7 @@ print(json.dumps({"before_kib": before, "after_kib": after}))
 
 def _memory(points, methods, log):
     """Peak memory (MiB) each method adds to a process that has loaded the scene (and run the method
-    once on another, tiny scene, so that imports and compiled code are in): ``ru_maxrss`` after the
+    once on another, tiny scene, so that imports and compiled code are in): the peak resident size (``VmHWM``) after the
     render minus before, in a fresh process per point (buffers, fragment lists, BSP tree or octree
     built for this scene, everything the method allocates while it runs)."""
     import json
