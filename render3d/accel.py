@@ -423,7 +423,8 @@ def _closest(P, PI, order, tl, n_tri, sc, sr, ox, oy, oz, dx, dy, dz, t_lo, t_hi
     Depth first, the nearer child first; the farther child goes on ``stack`` (:func:`new_stack`)
     with its entry distance, and a popped node that the best hit so far lies in front of is dropped.
     Of two hits at exactly the same t the lower id is kept."""
-    if not (t_lo <= t_hi) or P.shape[0] <= 1:
+    # a ray with a non-finite coordinate hits nothing (every box test would pass on NaN)
+    if not (t_lo <= t_hi) or P.shape[0] <= 1 or not (abs(ox) + abs(oy) + abs(oz) + abs(dx) + abs(dy) + abs(dz) < np.inf):
         return -1, np.inf, 0.0, 0.0, 0
     par = dx == 0.0 or dy == 0.0 or dz == 0.0
     ix = 1.0 / dx if dx != 0.0 else 0.0
@@ -518,7 +519,8 @@ def _traverse(P, PI, order, tl, n_tri, sc, sr, o, d, tmin, tmax, cull, any_hit, 
         out_t[r] = np.inf
         out_b[r, 0] = 0.0
         out_b[r, 1] = 0.0
-        if not (t_lo <= t_hi) or P.shape[0] <= 1:
+        # a ray with a non-finite coordinate hits nothing (every box test would pass on NaN)
+        if not (t_lo <= t_hi) or P.shape[0] <= 1 or not (abs(ox) + abs(oy) + abs(oz) + abs(dx) + abs(dy) + abs(dz) < np.inf):
             continue
         par = dx == 0.0 or dy == 0.0 or dz == 0.0
         ix = 1.0 / dx if dx != 0.0 else 0.0

@@ -231,6 +231,13 @@ def test_degenerate_and_nan_triangles_never_hit():
     h = bvh.closest_hit(oo, dd)
     assert set(np.unique(h.primitive_id)) <= {-1, 6}
     assert bvh.closest_hit(o, d).primitive_id == 6
+    # rays with a non-finite origin or direction coordinate hit nothing, as in brute force
+    bad_o = np.array([[np.nan, 0.2, 5.0], [0.2, 0.2, np.inf], [0.2, 0.2, 5.0], [0.2, 0.2, 5.0]])
+    bad_d = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, -1.0], [np.nan, 0.0, -1.0], [0.0, -np.inf, -1.0]])
+    h = bvh.closest_hit(bad_o, bad_d)
+    assert np.all(h.primitive_id == -1) and np.all(np.isinf(h.t))
+    assert np.array_equal(brute_force_closest_hit(tv, None, None, bad_o, bad_d).primitive_id, h.primitive_id)
+    assert not bvh.any_hit(bad_o, bad_d).any()
 
 
 @pytest.mark.parametrize("axis", [0, 1, 2])
