@@ -53,9 +53,10 @@ def test_two_pass_against_mitsuba_path_tracer(cbox):
     ``mi.cornell_box()``, box pixel filter): relative RMSE of luminance over the pixels that see
     geometry (the light and 2 pixels around it excluded; ``benchmarks.raytrace_mitsuba``'s
     definition). Test size 64 x 64, Mitsuba 512 spp (its own noise about 4 % here), ours 600
-    patches and 16 spp x 4 light samples: 6.0 % measured (mean ratio 1.003); held to 7 %. At 256 x 256
-    against an 8,192-spp Mitsuba reference, 2,000 patches and 256 spp x 4 light samples: 2.5 %
-    (mean ratio 0.9995), most of it the radiosity's indirect light at edges and concave corners."""
+    patches and 16 spp x 4 light samples: 6.0 % measured (mean ratio 1.003); held to 7 %. The issue's
+    size is out of a test's time: at 256 x 256 against a 16,384-spp Mitsuba reference (18 minutes),
+    2,000 patches, 256 gather rays and 64 spp x 4 light samples give 1.91 / 1.90 % for two seeds
+    (mean ratio 0.9977; our own noise 1.41 % per render; ``python -m benchmarks.twopass_mitsuba``)."""
     pytest.importorskip("mitsuba", reason="Mitsuba 3 is an optional reference peer (pip install mitsuba)")
     from benchmarks.mitsuba_ref import comparison_mask, mitsuba_cornell, rel_rmse
 
