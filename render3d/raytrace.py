@@ -1082,6 +1082,8 @@ def _scene_arrays(flat, bvh):
     prim_area = np.full(flat.n_primitives, -1, np.int64)
     for a in range(len(flat.area_lights)):
         prim_area[int(flat.area_first[a]):int(flat.area_first[a]) + int(flat.area_count[a])] = a
+    # geo: the BVH's traversal arrays (node records, their int32 view, prim_order, leaf-ordered triangles;
+    # accel._closest), the tree depth, the primitives, then normals, materials and area-light ids
     pack, pack_i, order, leaf_tris = bvh.traversal_arrays[:4]
     geo = (pack, pack_i, order, leaf_tris, np.int64(bvh.max_depth), bvh.tri_vertices, bvh.sphere_centers, bvh.sphere_radii, c(flat.tri_normals, np.float64), c(flat.tri_face_normals, np.float64),
            c(flat.prim_material, np.int64), prim_area)
