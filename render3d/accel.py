@@ -409,9 +409,11 @@ def _box_pack(P, n, ox, oy, oz, dx, dy, dz, ix, iy, iz, fx, fy, fz, sx, sy, sz, 
     return t0 if t0 <= t1 else np.inf
 
 
-def new_stack(max_depth: int) -> np.ndarray:
-    """A traversal stack for :func:`_closest` (node, entry distance) of a tree ``max_depth`` deep."""
-    return np.empty((2 * int(max_depth) + 4, 2))
+@njit(cache=True, nogil=True)
+def new_stack(max_depth):
+    """A traversal stack for :func:`_closest` and :func:`_traverse` (rows of node, entry distance) of a
+    tree ``max_depth`` deep (one push per level suffices; callable from Python and compiled code)."""
+    return np.empty((2 * max_depth + 4, 2))
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -770,7 +772,7 @@ class BVH(RayQueries):
 
     def _kernel(self, o, d, lo, hi, backface, any_hit, ids, t, b) -> int:
         tests = np.zeros(1, np.int64)
-        _traverse(*self.traversal_arrays, o, d, lo, hi, backface, any_hit, new_stack(self.max_depth), ids, t, b,
+        _traverse(*self.traversal_arrays, o, d, lo, hi, backface, any_hit, new_stack(int(self.max_depth)), ids, t, b,
                   tests)
         return int(tests[0])
 

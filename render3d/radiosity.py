@@ -127,7 +127,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
-from .accel import BVH, _traverse
+from .accel import BVH, _traverse, new_stack
 from .errors import SceneError, SceneWarning
 from .flatten import FlatScene, flatten
 from .raster import RasterBuffers, rasterize
@@ -712,7 +712,7 @@ def _raycast_row_pass(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_
     bb = np.empty((m, 2))
     tests = np.zeros(1, np.int64)
     _traverse(P, PI, order, tl, n_tri, sc, sr, o[:m], d[:m], tmin, tmax, False, True,
-              np.empty((2 * max_depth + 4, 2)), ids, tt, bb, tests)
+              new_stack(max_depth), ids, tt, bb, tests)
     # a receiver point with no unblocked ray at all is buried (inside a box standing on the floor):
     # the row averages over the exposed points only, so that a patch straddling a contact line gets
     # the radiosity of its exposed part

@@ -161,7 +161,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import get_num_threads, njit, prange, set_parallel_chunksize
 
-from .accel import BVH, _closest, _sphere_hit
+from .accel import BVH, _closest, _sphere_hit, new_stack
 from .camera import _depth_coefficients, frustum_half_extents, generate_rays
 from .flatten import FlatScene, flatten
 from .offset import offset_point
@@ -846,7 +846,7 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
     ax, ay = _grid(max(adaptive_spp, 1))
     for k in prange(n_tiles):
         st = stats[k]
-        tstack = np.empty((2 * bvh_depth + 4, 2))  # accel.new_stack
+        tstack = new_stack(bvh_depth)
         rs = (np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty(k_stack, np.int64),
               np.empty(k_stack, np.uint64), np.empty(k_stack, np.int64), np.empty((k_stack, 4)))
         fbuf = np.empty(1, np.float64)
@@ -1108,7 +1108,7 @@ def _direct_points(geo, mats, lights, P, NG, V, M, seed, light_samples, falloff,
     one = (1.0, 1.0, 1.0)
     for k in prange((n + _POINT_CHUNK - 1) // _POINT_CHUNK):
         st = stats[k]
-        tstack = np.empty((2 * bvh_depth + 4, 2))  # accel.new_stack
+        tstack = new_stack(bvh_depth)
         fbuf = np.empty(1, np.float64)
         ibuf = fbuf.view(np.int64)
         res = np.empty(3)
