@@ -27,9 +27,9 @@ Usage: ``python -m benchmarks.twopass_mitsuba [--size 256] [--mitsuba-spp 16384]
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -52,6 +52,7 @@ def main(argv=None) -> int:
     import render3d
 
     from .gi_bench import _reference
+    from .harness import write_json_atomic
 
     if args.reference:
         ref = np.load(args.reference)
@@ -90,8 +91,7 @@ def main(argv=None) -> int:
         print(f"mean of the {len(imgs)} renders: {100 * out['rel_rmse_of_mean']:.2f} %; own noise per render "
               f"{100 * out['own_noise_per_render']:.2f} %")
     if args.json:
-        with open(args.json, "w") as f:
-            json.dump(out, f, indent=1)
+        write_json_atomic(Path(args.json), out)
     return 0
 
 
