@@ -21,7 +21,7 @@ from .cie import (
 )
 from .convert import CHANNELS, SPACES, conversion_path, convert
 from .exposure import EQUALIZE_SPACES, EqualizeReport, equalize, equalize_channel
-from .errors import ColorprocError, ImageFileError, ImageTypeError, ImageValueError
+from .errors import ColorprocError, ImageFileError, ImageTypeError, ImageValueError, IntegerScaleWarning
 from .io import (
     ALPHA_POLICIES,
     DEFAULT_MAX_PIXELS,
@@ -70,6 +70,7 @@ __all__ = [
     "YIQ_FROM_RGB",
     "EQUALIZE_SPACES",
     "ClippingWarning",
+    "IntegerScaleWarning",
     "ColorprocError",
     "EqualizeReport",
     "HSIUndefined",

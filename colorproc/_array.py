@@ -3,20 +3,57 @@
 The data contract (see the project's DESIGN): images are numpy arrays with channels last; floats are
 kept as they are (float32 stays float32, float64 stays float64, float16 is widened to float32);
 integers and booleans are scaled from their full range as :func:`skimage.util.img_as_float` does
-(unsigned to [0, 1], signed to [-1, 1]) and become float64. Values are never clipped here.
+(unsigned to [0, 1], signed to [-1, 1]) and become float64. Values are never clipped here. A 32- or
+64-bit integer image whose values fit 16 bits gives an :class:`~colorproc.errors.IntegerScaleWarning`.
 """
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
-from .errors import ImageTypeError, ImageValueError
+from .errors import ImageTypeError, ImageValueError, IntegerScaleWarning
 
-__all__ = ["as_float_image", "float_dtype_of"]
+__all__ = ["as_float_image", "float_dtype_of", "check_int", "check_real"]
+
+
+def check_int(value, name: str, lo: int, hi: int) -> int:
+    """``value`` as an int in ``[lo, hi]``: an integer (not a bool, a float or a string), else
+    :class:`ImageTypeError` / :class:`ImageValueError` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ImageTypeError(f"{name}: expected an integer, got {value!r}")
+    if not lo <= value <= hi:
+        raise ImageValueError(f"{name}: expected an integer from {lo} to {hi:,}, got {value}")
+    return int(value)
+
+
+def check_real(value, name: str) -> float:
+    """``value`` as a finite float: a real number (not a bool, a string or an array), else
+    :class:`ImageTypeError` / :class:`ImageValueError` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ImageTypeError(f"{name}: expected a number, got {value!r}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ImageValueError(f"{name}: expected a finite number, got {value!r}")
+    return v
 
 
 def _describe(arr: np.ndarray) -> str:
     return f"shape {arr.shape} and dtype {arr.dtype}"
+
+
+def _warn_if_narrow(arr: np.ndarray, name: str) -> None:
+    """Warn when a 32- or 64-bit integer image uses no more than 16 bits of its range: scaled from
+    its full range, as documented, it comes out black (the common cause: ``astype(int)`` of 8-bit
+    data)."""
+    top = int(np.abs(arr).max()) if arr.dtype.kind == "i" else int(arr.max())
+    if 0 < top <= 65535:
+        info = np.iinfo(arr.dtype)
+        warnings.warn(IntegerScaleWarning(
+            f"{name}: a {arr.dtype} image is scaled from its full range (1 = {info.max:,}), but its largest "
+            f"value is {top}: it comes out black; give 8- or 16-bit data as uint8 or uint16, or floats "
+            "in [0, 1]"), stacklevel=4)
 
 
 def as_float_image(
@@ -60,17 +97,23 @@ def as_float_image(
     if image is None:
         raise ImageTypeError(f"{name}: expected an array, got None")
     from_array = isinstance(image, np.ndarray)
-    arr = np.asarray(image)
+    try:
+        arr = np.asarray(image)
+    except (TypeError, ValueError) as exc:  # ragged nested lists and the like
+        raise ImageValueError(f"{name}: not a rectangular array of numbers ({' '.join(str(exc).split())})") from None
     kind = arr.dtype.kind
     if not from_array and kind in "iub":
         # Python numbers and lists ([1, 0, 0]) are values, not integer-coded pixels: no scaling
         arr = arr.astype(np.float64)
         kind = "f"
+    if kind in "ui" and arr.dtype.itemsize > 2 and arr.size:
+        _warn_if_narrow(arr, name)
     if kind == "f":
-        if arr.dtype == np.float16:
-            arr = arr.astype(np.float32)
-        elif arr.dtype not in (np.float32, np.float64):
-            arr = arr.astype(np.float64)  # longdouble: keep the precision users expect of float64
+        if arr.dtype.itemsize <= 4:
+            if arr.dtype != np.float32:
+                arr = arr.astype(np.float32)  # float16, and float32 of the other byte order
+        elif arr.dtype != np.float64:
+            arr = arr.astype(np.float64)  # longdouble, or the other byte order
     elif kind == "b":
         arr = arr.astype(np.float64)
     elif kind == "u":

@@ -8,6 +8,7 @@ output is written atomically.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -15,6 +16,7 @@ import warnings
 
 import numpy as np
 
+from ._cli import Parser, UsageError as _UsageError, ink_limit_percent, run
 from ._memory import with_small_pages
 
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
@@ -39,8 +41,10 @@ examples:
       H, S, I as the R, G, B of a 16-bit PNG (each in [0, 1])
   colorproc convert photo.jpg photo-lab.tif --to lab --float
       L*, a*, b* as stored values in a 32-bit float TIFF
-  colorproc convert photo.jpg sep.tif --to cmyk --gcr 0.8 --ink-limit 3.0
-      a CMYK TIFF with 80 %% grey-component replacement and 300 %% total ink
+  colorproc convert photo.jpg sep.tif --to cmyk --gcr 0.8 --ink-limit 300
+      a CMYK TIFF with 80 % grey-component replacement and 300 % total ink
+  colorproc convert photo-lab.png back.png --from lab --to rgb
+      read a 16-bit file written by --to lab back (its channel encoding is undone)
   colorproc convert photo.png planes.png --to yiq --planes
       one grey file per channel: planes-Y.png, planes-I.png, planes-Q.png
   colorproc equalize dark.jpg bright.jpg --space yiq
@@ -54,12 +58,10 @@ channel encoding for integer files (value -> file, 0..1 of the file's range):
   xyz : X / 0.95046; Y; Z / 1.08906
   lab : L* / 100; (a* + 128) / 255; (b* + 128) / 255
   cmyk is written as a separated (CMYK) TIFF or JPEG; use --float to keep exact, unscaled values.
+  --from SPACE reads an 8/16-bit file by the same encoding (a float TIFF as stored values).
 exit status: 0 success, 2 bad input or options (one line on stderr), 1 internal error.
 """
 
-
-class _UsageError(Exception):
-    pass
 
 
 def encode_channels(values: np.ndarray, space: str) -> np.ndarray:
@@ -78,7 +80,7 @@ def _parser() -> argparse.ArgumentParser:
     from .convert import SPACES
     from .exposure import EQUALIZE_SPACES
 
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="colorproc",
         description="Convert images between colour models and equalise their luminance.",
         epilog=_EPILOG,
@@ -105,7 +107,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--from", dest="source", metavar="SPACE", default=None,
                    help="space of the input's values (default: rgb, or linear_rgb for camera RAW)")
     c.add_argument("--gcr", type=float, default=None, help="CMYK: grey-component replacement 0..1 (default 1)")
-    c.add_argument("--ink-limit", type=float, default=None, help="CMYK: total ink limit, e.g. 3.0 for 300%%")
+    c.add_argument("--ink-limit", type=float, default=None, help="CMYK: total ink limit in percent, 100 to 400 (e.g. 300; default none)")
     c.add_argument("--float", dest="float_out", action="store_true", help="write exact values as a 32-bit float TIFF")
     c.add_argument("--planes", action="store_true", help="write one grey file per channel (OUT-<channel>.ext)")
 
@@ -148,7 +150,13 @@ def _read(args, src):
         max_pixels = None
     elif max_pixels is None:
         max_pixels = io.DEFAULT_MAX_PIXELS
-    return io.read_image(src, raw_demosaic=args.raw_demosaic, max_pixels=max_pixels)
+    try:
+        return io.read_image(src, raw_demosaic=args.raw_demosaic, max_pixels=max_pixels)
+    except io.ImageFileError as exc:
+        msg = str(exc)
+        if "pass max_pixels=None" not in msg:
+            raise
+        raise _UsageError(msg.replace("pass max_pixels=None", "give --max-pixels 0")) from None
 
 
 def _as_rgb(data) -> np.ndarray:
@@ -172,13 +180,34 @@ def _write(args, out, image, *, mode=None, bit_depth=None, protect=(), dpi=None,
                        overwrite=not args.no_overwrite, dpi=dpi, icc_profile=icc)
     for w in caught:
         if issubclass(w.category, io.ClippingWarning):
-            print(f"colorproc: warning: {out}: {w.message}", file=sys.stderr)
+            msg = str(w.message)
+            print(f"colorproc: warning: {msg if msg.startswith(str(out)) else f'{out}: {msg}'}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
 
 
+_CMYK_EXTENSIONS = (".tif", ".tiff", ".jpg", ".jpeg")
+
+
+def _source_pixels(data, source: str) -> np.ndarray:
+    """The input's values in the ``--from`` space: channels checked, an integer file's encoding undone."""
+    from .convert import CHANNELS
+
+    if source in ("rgb", "linear_rgb"):
+        return _as_rgb(data)
+    need = len(CHANNELS[source])
+    px = data.pixels
+    if px.ndim != 3 or px.shape[2] != need:
+        raise _UsageError(f"{data.path}: --from {source} needs {need} channels, the file has a "
+                          f"{data.layout.upper()} image")
+    if data.bit_depth <= 16:  # an integer file: written by encode_channels
+        px = decode_channels(px, source).astype(px.dtype, copy=False)
+    return px
+
+
 def _cmd_convert(args) -> list[str]:
     from .convert import CHANNELS, _space, convert
+    from .io import check_output
 
     src, out = _paths(args)
     data = _read(args, src)
@@ -186,36 +215,52 @@ def _cmd_convert(args) -> list[str]:
     target = _space(args.to, "--to")
     if data.layout == "cmyk" and args.source is None:
         source = "cmyk"
-    px = data.pixels if source == "cmyk" else _as_rgb(data) if source in ("rgb", "linear_rgb") else data.pixels
+    px = _source_pixels(data, source)
     options = {}
     if args.gcr is not None:
         options["gcr"] = args.gcr
     if args.ink_limit is not None:
-        options["ink_limit"] = args.ink_limit
+        options["ink_limit"] = ink_limit_percent(args.ink_limit)
     if options and target != "cmyk":
         raise _UsageError("--gcr and --ink-limit apply only to --to cmyk")
-    values = convert(px, source, target, **options)
-    protect = [src] if src else []
-    written = []
+    ext = os.path.splitext(out)[1].lower()
     if args.float_out:
-        ext = os.path.splitext(out)[1].lower()
         if ext not in (".tif", ".tiff"):
             raise _UsageError(f"{out}: --float writes a 32-bit float TIFF; name the output .tif or .tiff")
         if args.planes:
             raise _UsageError("--float and --planes cannot be combined")
+    elif target == "cmyk" and not args.planes and ext not in _CMYK_EXTENSIONS:
+        raise _UsageError(f"{out}: a CMYK image is written as TIFF or JPEG; name the output .tif or .jpg")
+    protect = [src] if src else []
+    if args.planes:
+        base = os.path.splitext(out)[0]
+        paths = []
+        for name in CHANNELS[target]:
+            tag = name.replace("*", "").replace("'", "")
+            if target in ("xyy",) and name in ("y", "Y"):
+                tag = {"y": "y", "Y": "Ylum"}[name]
+            paths.append(f"{base}-{tag}{ext}")
+    else:
+        paths = [out]
+    for path in paths:  # every name checked before anything is computed or written
+        check_output(path, protect=protect, overwrite=not args.no_overwrite)
+    values = convert(px, source, target, **options)
+    if args.float_out:
         _write(args, out, values.astype(np.float32), bit_depth=32, protect=protect,
                mode="cmyk" if target == "cmyk" else None, dpi=data.dpi)
         return [out]
     encoded = encode_channels(values, target)
     if args.planes:
-        base, ext = os.path.splitext(out)
-        for i, name in enumerate(CHANNELS[target]):
-            tag = name.replace("*", "").replace("'", "")
-            if target in ("xyy",) and name in ("y", "Y"):
-                tag = {"y": "y", "Y": "Ylum"}[name]
-            path = f"{base}-{tag}{ext}"
-            _write(args, path, encoded[..., i], bit_depth=args.bit_depth, protect=protect, dpi=data.dpi)
-            written.append(path)
+        written = []
+        try:
+            for i, path in enumerate(paths):
+                _write(args, path, encoded[..., i], bit_depth=args.bit_depth, protect=protect, dpi=data.dpi)
+                written.append(path)
+        except BaseException:  # all the planes or none
+            for path in written:
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+            raise
         return written
     if target == "cmyk":
         _write(args, out, encoded, mode="cmyk", bit_depth=args.bit_depth, protect=protect, dpi=data.dpi)
@@ -253,32 +298,14 @@ def main(argv=None) -> int:
     """Run the command line; returns the exit status."""
     from .errors import ColorprocError
 
-    parser = _parser()
-    args = parser.parse_args(argv)
-    t0 = time.perf_counter()
-    try:
-        if args.command == "convert":
-            written = _cmd_convert(args)
-        else:
-            written = _cmd_equalize(args)
-    except (_UsageError, ColorprocError, ValueError, TypeError, OSError) as exc:
-        msg = " ".join(str(exc).split()) or type(exc).__name__
-        print(f"colorproc: error: {msg}", file=sys.stderr)
-        if args.debug:
-            raise
-        return 2
-    except KeyboardInterrupt:
-        print("colorproc: interrupted", file=sys.stderr)
-        return 130
-    except Exception as exc:  # a bug of ours: one line unless --debug
-        if args.debug:
-            raise
-        print(f"colorproc: internal error: {type(exc).__name__}: {exc} (run with --debug for the traceback)",
-              file=sys.stderr)
-        return 1
-    if not args.quiet and args.command == "convert":
-        print(f"wrote {', '.join(written)} ({time.perf_counter() - t0:.2f} s)")
-    return 0
+    def body(args):
+        t0 = time.perf_counter()
+        written = _cmd_convert(args) if args.command == "convert" else _cmd_equalize(args)
+        if not args.quiet and args.command == "convert":
+            print(f"wrote {', '.join(written)} ({time.perf_counter() - t0:.2f} s)")
+        return 0
+
+    return run("colorproc", _parser(), body, argv, bad_input=(ColorprocError,))
 
 
 if __name__ == "__main__":  # pragma: no cover

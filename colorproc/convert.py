@@ -15,7 +15,7 @@ import numpy as np
 
 from . import cie, models, transfer
 from ._array import as_float_image
-from .errors import ImageValueError
+from .errors import ImageTypeError, ImageValueError
 
 __all__ = ["convert", "SPACES", "CHANNELS", "conversion_path"]
 
@@ -77,7 +77,7 @@ def _space(name, what: str) -> str:
     key = name.strip()
     key = _ALIASES.get(key, _ALIASES.get(key.lower(), key.lower()))
     if key not in CHANNELS:
-        raise ValueError(f"{what}: unknown colour space {name!r}; valid spaces: {', '.join(SPACES)}")
+        raise ImageValueError(f"{what}: unknown colour space {name!r}; valid spaces: {', '.join(SPACES)}")
     return key
 
 
@@ -154,7 +154,7 @@ def convert(image, source: str, target: str, **options) -> np.ndarray:
         arr = func(arr, **kw)
     unused = set(options) - used
     if unused:
-        raise TypeError(
+        raise ImageTypeError(
             f"convert: option(s) {', '.join(sorted(unused))} not accepted by any step of "
             f"{' -> '.join(path)}"
         )

@@ -8,6 +8,11 @@ for a bad value, ``TypeError`` for a bad type, ``OSError`` for a file problem).
 from __future__ import annotations
 
 
+class IntegerScaleWarning(UserWarning):
+    """A 32- or 64-bit integer image holds values that fit 16 bits: scaled from its type's full range,
+    as integer images are, it comes out (nearly) black."""
+
+
 class ColorprocError(Exception):
     """Base class of all errors raised on purpose by colorproc."""
 

@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import cie, models
-from ._array import as_float_image
+from ._array import as_float_image, check_int, check_real
 from .errors import ImageValueError
 
 __all__ = ["equalize", "equalize_channel", "EqualizeReport", "EQUALIZE_SPACES"]
@@ -190,7 +190,8 @@ def equalize_channel(channel, *, bins: int = 256, method: str = "global", clip_l
     clip_limit : float
         CLAHE: the contrast limit, as scikit-image's ``equalize_adapthist`` defines it.
     tiles : int or (int, int)
-        CLAHE: the number of tiles along each axis.
+        CLAHE: the number of tiles along each axis, at most the image's size (a larger number is
+        taken as the size).
 
     Returns
     -------
@@ -199,9 +200,7 @@ def equalize_channel(channel, *, bins: int = 256, method: str = "global", clip_l
     """
     arr = as_float_image(channel, "channel", allow_nan=False)
     method = _choice(method, _METHODS, "method")
-    bins = int(bins)
-    if not 2 <= bins <= 65536:
-        raise ImageValueError(f"bins: expected 2 to 65536 levels, got {bins}")
+    bins = check_int(bins, "bins", 2, 65536)
     if method == "global":
         lut = _equalization_lut(_levels_histogram(arr, bins))
         return _map_through(arr, lut).astype(arr.dtype, copy=False)
@@ -213,12 +212,14 @@ def _clahe(arr: np.ndarray, clip_limit: float, tiles) -> np.ndarray:
 
     if arr.ndim != 2:
         raise ImageValueError(f"channel: CLAHE needs a 2-D channel, got shape {arr.shape}")
+    clip_limit = check_real(clip_limit, "clip_limit")
     if not 0 < clip_limit <= 1:
         raise ImageValueError(f"clip_limit: expected a fraction in (0, 1], got {clip_limit}")
-    ty, tx = (tiles, tiles) if np.isscalar(tiles) else tiles
-    ty, tx = int(ty), int(tx)
-    if ty < 1 or tx < 1 or ty > arr.shape[0] or tx > arr.shape[1]:
-        raise ImageValueError(f"tiles: expected 1 to the image size per axis, got {(ty, tx)} for {arr.shape}")
+    pair = (tiles, tiles) if np.isscalar(tiles) else tuple(tiles)
+    if len(pair) != 2:
+        raise ImageValueError(f"tiles: expected an integer or a (rows, columns) pair, got {tiles!r}")
+    # at most one tile per pixel row or column: the default 8 works on images smaller than 8 x 8
+    ty, tx = (min(check_int(t, "tiles", 1, 1 << 20), n) for t, n in zip(pair, arr.shape))
     # scikit-image's float implementation (OpenCV's is 8/16-bit only and its clip limit is relative to
     # the bin count, so a 16-bit quantisation would change the meaning of the limit)
     kernel = (max(1, arr.shape[0] // ty), max(1, arr.shape[1] // tx))
@@ -229,11 +230,11 @@ def _clahe(arr: np.ndarray, clip_limit: float, tiles) -> np.ndarray:
 
 def _choice(value, valid, what):
     if not isinstance(value, str):
-        raise ValueError(f"{what}: expected one of {', '.join(valid)}, got {value!r}")
+        raise ImageValueError(f"{what}: expected one of {', '.join(valid)}, got {value!r}")
     key = value.strip().lower()
     key = _ALIASES.get(key, key)
     if key not in valid:
-        raise ValueError(f"{what}: unknown value {value!r}; valid: {', '.join(valid)}")
+        raise ImageValueError(f"{what}: unknown value {value!r}; valid: {', '.join(valid)}")
     return key
 
 
@@ -316,8 +317,7 @@ def equalize(
     if space == "yiq":
         g = _GAMUTS.index(gamut)
         if method == "global":
-            if not 2 <= int(bins) <= 65536:
-                raise ImageValueError(f"bins: expected 2 to 65536 levels, got {bins}")
+            bins = check_int(bins, "bins", 2, 65536)
             # 8-bit images are read as they are (scaled by 1/255 inside the kernels): no float copy
             raw_u8 = u8_input and image.flags.c_contiguous
             flat = (image if raw_u8 else np.ascontiguousarray(arr)).reshape(-1, 3)

@@ -78,7 +78,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ._array import as_float_image
-from .errors import ImageFileError, ImageValueError
+from .errors import ImageFileError, ImageTypeError, ImageValueError
 
 __all__ = [
     "ALPHA_POLICIES",
@@ -92,6 +92,7 @@ __all__ = [
     "detect_format",
     "read_image",
     "read_raw_mosaic",
+    "check_output",
     "write_image",
 ]
 
@@ -237,6 +238,14 @@ class RawMosaic:
 
 # --------------------------------------------------------------------------------------------------
 # Lazy imports: importing colorproc must not pay for OpenCV, Pillow, tifffile and rawpy.
+
+
+def _path(path) -> str:
+    """``path`` as a str, or :class:`ImageTypeError` for what is not a path."""
+    try:
+        return os.fsdecode(os.fspath(path))
+    except TypeError:
+        raise ImageTypeError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
 
 
 def _pil():
@@ -385,7 +394,7 @@ def detect_format(path) -> str | None:
     ImageFileError
         If the file is missing, a directory, unreadable or empty.
     """
-    p = os.fsdecode(os.fspath(path))
+    p = _path(path)
     return _sniff(_read_header(p))
 
 
@@ -839,7 +848,7 @@ def read_raw_mosaic(path, *, max_pixels=DEFAULT_MAX_PIXELS) -> RawMosaic:
         If the file cannot be read, is not a RAW file, is too large, or has no colour filter mosaic
         (linear DNG, Foveon).
     """
-    p = os.fsdecode(os.fspath(path))
+    p = _path(path)
     max_pixels = _check_max_pixels(max_pixels)
     _read_header(p)
     with _open_raw(p, max_pixels) as raw:
@@ -928,7 +937,7 @@ def read_image(
     demosaic = _demosaic_name(raw_demosaic)
     max_pixels = _check_max_pixels(max_pixels)
     background = _check_background(background)
-    p = os.fsdecode(os.fspath(path))
+    p = _path(path)
     header = _read_header(p)
     fmt = _sniff(header)
     is_raw_ext = _extension(p) in RAW_EXTENSIONS
@@ -1165,6 +1174,31 @@ def _protected_match(path: str, protect) -> str | None:
     return None
 
 
+def check_output(path, *, protect=(), overwrite: bool = True) -> str:
+    """Check that ``path`` may be written as an output file, without writing anything.
+
+    The checks :func:`write_image` makes before it encodes: not one of the ``protect`` files (same
+    real path or hard link), not a directory, not existing when ``overwrite`` is False, in an existing
+    directory. Commands that write several files call it on every one first, so that a bad name
+    stops them before the first file is written. Returns the path as a string; raises
+    :class:`ImageFileError`.
+    """
+    p = _path(path)
+    hit = _protected_match(p, protect)
+    if hit is not None:
+        raise ImageFileError(
+            p, f"refusing to overwrite a protected file (it is {hit}, an input); choose another output"
+        )
+    if os.path.isdir(p):
+        raise ImageFileError(p, "is a directory")
+    if not overwrite and os.path.lexists(p):
+        raise ImageFileError(p, "already exists, and overwriting is off")
+    parent = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(parent):
+        raise ImageFileError(p, f"the directory {parent} does not exist")
+    return p
+
+
 def _atomic_write(path: str, write) -> None:
     directory = os.path.dirname(os.path.abspath(path))
     base = os.path.basename(path)[:180]
@@ -1297,7 +1331,7 @@ def write_image(
     >>> caught[0].message.count, img.dpi, (img.pixels * 65535).round().tolist()
     (1, (300.0, 300.0), [[[0.0, 32768.0, 65535.0]]])
     """
-    p = os.fsdecode(os.fspath(path))
+    p = _path(path)
     if format is None:
         fmt = WRITE_FORMATS.get(_extension(p))
         if fmt is None:
@@ -1329,19 +1363,7 @@ def write_image(
     else:
         level = int(compress_level)
 
-    hit = _protected_match(p, protect)
-    if hit is not None:
-        raise ImageFileError(
-            p, f"refusing to overwrite a protected file (it is {hit}, an input); choose another output"
-        )
-    if os.path.isdir(p):
-        raise ImageFileError(p, "is a directory")
-    if not overwrite and os.path.lexists(p):
-        raise ImageFileError(p, "already exists (overwrite=False)")
-    parent = os.path.dirname(os.path.abspath(p))
-    if not os.path.isdir(parent):
-        raise ImageFileError(p, f"the directory {parent} does not exist")
-
+    check_output(p, protect=protect, overwrite=overwrite)
     data, mode, bits = _prepare(image, mode, bit_depth, fmt, p)
     if fmt == "TIFF":
         if compression is None:

@@ -15,7 +15,7 @@ import numpy as np
 
 from . import _fast32 as F
 from . import _kernels as K
-from ._array import apply_pixelwise, as_float_image, transform3
+from ._array import apply_pixelwise, as_float_image, check_real, transform3
 from .errors import ImageValueError
 
 __all__ = [
@@ -165,11 +165,11 @@ def rgb_to_cmyk(
     [0.5, 0.75, 0.75, 0.0]
     """
     arr = as_float_image(image, "image", channels=3)
-    gcr = float(gcr)
+    gcr = check_real(gcr, "gcr")
     if not 0.0 <= gcr <= 1.0:
         raise ImageValueError(f"gcr: expected a value in [0, 1], got {gcr}")
     if ink_limit is not None:
-        ink_limit = float(ink_limit)
+        ink_limit = check_real(ink_limit, "ink_limit")
         if not 0.0 < ink_limit <= 4.0:
             raise ImageValueError(f"ink_limit: expected a total ink in (0, 4] (1 = 100 %), got {ink_limit}")
     # separate in float64 (X' = (X - K) / (1 - K) amplifies float32 rounding in dark colours), store once

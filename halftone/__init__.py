@@ -24,6 +24,7 @@ from .matrices import (
     THRESHOLD_MAPS,
     bayer_matrix,
     clustered_matrix,
+    is_threshold_map_name,
     map_levels,
     threshold_map,
     thresholds,
@@ -157,10 +158,8 @@ def dither(image, method: str = "floyd-steinberg", **options):
     else:
         _only(options, ("serpentine", "linear", "levels", "kernel", "integer", "threads"), method)
         return error_diffusion(image, key, **options)
-    try:
-        threshold_map(key)
-    except ValueError:
-        raise _unknown_name("halftone method", method, METHODS + ["bayer<N>", "clustered<N>"]) from None
+    if not is_threshold_map_name(key):
+        raise _unknown_name("halftone method", method, METHODS + ["bayer<N>", "clustered<N>"])
     _only(options, ("levels",), method)
     return ordered_dither(image, key, **options)
 

@@ -18,7 +18,10 @@ from colorproc._array import as_float_image
 
 from . import _kernels as K
 
-__all__ = ["as_light_image", "check_range", "unknown_name"]
+__all__ = ["as_light_image", "check_range", "unknown_name", "MAX_LEVELS"]
+
+#: The most output levels a halftone method takes (16 bits).
+MAX_LEVELS = 65536
 
 
 def as_light_image(image, name: str = "image", *, check: bool = True, stacklevel: int = 4) -> np.ndarray:

@@ -74,9 +74,16 @@ def default_cache_dir() -> Path:
     return Path.home() / ".cache" / "printkit"
 
 
+#: The largest mask :func:`blue_noise_mask` makes (void-and-cluster is quadratic in the pixel count).
+MAX_SIZE = 1024
+
+
 def _check_params(size, sigma, seed):
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 2:
         raise ValueError(f"blue_noise_mask: size must be an integer >= 2, got {size!r}")
+    if size > MAX_SIZE:
+        raise ValueError(f"blue_noise_mask: size {size} is over the limit of {MAX_SIZE} (the mask tiles; "
+                         f"{MAX_SIZE} x {MAX_SIZE} already holds more than 16-bit levels)")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"blue_noise_mask: seed must be a non-negative integer, got {seed!r}")
     try:

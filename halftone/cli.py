@@ -15,10 +15,12 @@ and exits with status 2; the input file is never overwritten and the output is w
 from __future__ import annotations
 
 import argparse
-import sys
+import contextlib
+import os
 
 import numpy as np
 
+from colorproc._cli import Parser, UsageError as _UsageError, ink_limit_percent, run
 from colorproc._memory import with_small_pages
 
 __all__ = ["main"]
@@ -27,7 +29,7 @@ _LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m halftone", description=__doc__.splitlines()[0])
+    p = Parser(prog="python -m halftone", description=__doc__.splitlines()[0])
     p.add_argument("input", nargs="?", help="image file to read (PNG, JPEG, TIFF, BMP, WebP, RAW)")
     p.add_argument("output", nargs="?", help="file to write (.png, .tif: 1-bit when bi-level)")
     p.add_argument("--method", "-m", default="floyd-steinberg", help="halftone method (see --list)")
@@ -40,17 +42,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--angles", default="15,75,0,45", help="cmyk-am: C,M,Y,K screen angles in degrees")
     p.add_argument("--spot", default="round", help="cmyk-am: spot shape (round, euclidean, elliptical, line, diamond)")
     p.add_argument("--gcr", type=float, default=0.8, help="cmyk-*: grey-component replacement 0..1 (default 0.8)")
-    p.add_argument("--ink-limit", type=float, default=300.0, help="cmyk-*: total ink limit in %% (default 300)")
+    p.add_argument("--ink-limit", type=float, default=300.0, help="cmyk-*: total ink limit in percent, 100 to 400 (default 300)")
     p.add_argument("--list", action="store_true", help="print every method and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
 
 
-class _UsageError(ValueError):
-    pass
-
-
 CMYK_METHODS = ("cmyk-am", "cmyk-fm", "cmyk-fm-ed")
+
+#: The largest plate (device pixels) that the cmyk-* methods hold in memory, about 20 bytes each.
+MAX_PLATE_PIXELS = 400_000_000
 
 
 def _run_cmyk(args, method: str) -> str:
@@ -59,7 +60,7 @@ def _run_cmyk(args, method: str) -> str:
     from colorproc import write_image
 
     from .fm import screen_cmyk_fm
-    from .pipeline import PLATE_NAMES, load, separate, upsample
+    from .pipeline import PLATE_NAMES, device_shape, load, separate, upsample
     from .screens import screen_cmyk
 
     out = Path(args.output)
@@ -73,26 +74,37 @@ def _run_cmyk(args, method: str) -> str:
         raise _UsageError(f"--angles: expected 4 numbers (C, M, Y, K), got {args.angles!r}")
     if not 0 <= args.gcr <= 1:
         raise _UsageError(f"--gcr: must lie in [0, 1], got {args.gcr}")
-    if not 0 < args.ink_limit <= 400:
-        raise _UsageError(f"--ink-limit: must lie in (0, 400] %, got {args.ink_limit}")
+    ink_limit = ink_limit_percent(args.ink_limit)
     from colorproc import read_image
+    from colorproc.io import check_output
 
+    targets = [out.with_name(f"{out.stem}-{name}{out.suffix}") for name in PLATE_NAMES]
+    for target in targets:  # every plate's name checked before anything is computed or written
+        check_output(target, protect=[args.input])
     data = read_image(args.input, alpha="composite")
     ppi = args.ppi if args.ppi is not None else float((data.dpi or (150.0, 150.0))[0])
+    Hd, Wd = device_shape(data.pixels.shape, args.dpi, ppi)
+    if Hd * Wd > MAX_PLATE_PIXELS:
+        raise _UsageError(f"{Wd}x{Hd} device pixels per plate ({data.pixels.shape[1]}x{data.pixels.shape[0]} at "
+                          f"{ppi:g} ppi to {args.dpi:g} dpi) is more than this command holds "
+                          f"({MAX_PLATE_PIXELS:,}); print-preview screens in bands")
     rgb = load(args.input)
-    cmyk, _ = separate(rgb, gcr=args.gcr, ink_limit=args.ink_limit / 100.0)
+    cmyk, _ = separate(rgb, gcr=args.gcr, ink_limit=ink_limit)
     device = upsample(cmyk, args.dpi, ppi)
-    if device.shape[0] * device.shape[1] > 400_000_000:
-        raise _UsageError(f"{device.shape[1]}x{device.shape[0]} device pixels per plate: too large for this command "
-                          "(use print-preview, which works in bands)")
     if method == "cmyk-am":
         plates = screen_cmyk(device, args.dpi, args.lpi, angles, args.spot)
     else:
         plates = screen_cmyk_fm(device, "blue-noise" if method == "cmyk-fm" else "error-diffusion")
     written = []
-    for k, name in enumerate(PLATE_NAMES):
-        target = out.with_name(f"{out.stem}-{name}{out.suffix}")
-        written.append(write_image(target, ~plates[..., k], mode="1bit", dpi=float(args.dpi), protect=[args.input]))
+    try:
+        for k, target in enumerate(targets):
+            written.append(write_image(target, ~plates[..., k], mode="1bit", dpi=float(args.dpi),
+                                       protect=[args.input]))
+    except BaseException:  # the four plates or none
+        for path in written:
+            with contextlib.suppress(OSError):
+                os.unlink(path)
+        raise
     return ", ".join(written)
 
 
@@ -134,16 +146,11 @@ def main(argv=None) -> int:
 
     from . import METHODS
 
-    args = _parser().parse_args(argv)
-    if args.list:
-        print("\n".join(list(METHODS) + list(CMYK_METHODS)))
+    def body(args):
+        if args.list:
+            print("\n".join(list(METHODS) + list(CMYK_METHODS)))
+            return 0
+        print(f"wrote {_run(args)}")
         return 0
-    try:
-        written = _run(args)
-    except (ColorprocError, ValueError, TypeError, OSError) as exc:
-        if args.debug:
-            raise
-        print(f"halftone: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
-    print(f"wrote {written}")
-    return 0
+
+    return run("halftone", _parser(), body, argv, bad_input=(ColorprocError,))

@@ -36,11 +36,18 @@ from colorproc._array import as_float_image
 __all__ = ["direct_binary_search", "hvs_error", "autocorrelation"]
 
 
+#: The widest eye filter (pixels) of :func:`autocorrelation`: a (2 * 182 + 1)^2 support.
+MAX_SIGMA = 32.0
+
+
 def autocorrelation(sigma: float) -> np.ndarray:
     """``c_pp``: the autocorrelation of the unit-sum Gaussian of ``sigma`` pixels, sampled on the
     pixel grid over ``(2 r + 1)^2`` with ``r = ceil(4 sqrt(2) sigma)`` (float64)."""
     if not (sigma > 0 and math.isfinite(sigma)):
         raise ValueError(f"sigma must be a positive number of pixels, got {sigma!r}")
+    if sigma > MAX_SIGMA:
+        raise ValueError(f"sigma {sigma:g} is over the limit of {MAX_SIGMA:g} pixels (the filter's support "
+                         "grows with sigma squared; the eye's is 1 to 3 pixels at print resolutions)")
     # the autocorrelation of a sampled Gaussian is computed exactly by correlating the sampled PSF
     rp = int(math.ceil(4 * sigma))
     x = np.arange(-rp, rp + 1)

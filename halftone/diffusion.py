@@ -31,7 +31,7 @@ from fractions import Fraction
 import numpy as np
 
 from . import _kernels as K
-from ._validate import as_light_image, check_range, unknown_name
+from ._validate import MAX_LEVELS, as_light_image, check_range, unknown_name
 
 __all__ = ["DiffusionKernel", "DIFFUSION_KERNELS", "DIFFUSION_ALIASES", "VARIABLE_METHODS",
            "diffusion_kernel", "error_diffusion", "variable_method"]
@@ -264,6 +264,8 @@ def error_diffusion(
     """
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 2:
         raise ValueError(f"error_diffusion: levels must be an integer >= 2, got {levels!r}")
+    if levels > MAX_LEVELS:
+        raise ValueError(f"error_diffusion: levels = {levels} is over the limit of {MAX_LEVELS} (16 bits)")
     if threads is not None and (isinstance(threads, bool) or not isinstance(threads, (int, np.integer))
                                 or threads < 0):
         raise ValueError(f"error_diffusion: threads must be None or an integer >= 0, got {threads!r}")

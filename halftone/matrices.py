@@ -51,6 +51,7 @@ __all__ = [
     "clustered_matrix",
     "threshold_map",
     "thresholds",
+    "is_threshold_map_name",
     "map_levels",
 ]
 
@@ -112,6 +113,9 @@ def bayer_matrix(n: int, base: str = "bayer") -> np.ndarray:
         raise ValueError(f"bayer_matrix: unknown base {base!r}; valid bases: {', '.join(_BASES)}")
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"bayer_matrix: n must be a positive integer, got {n!r}")
+    if n > MAX_ORDER:
+        raise ValueError(f"bayer_matrix: n = {n} is over the limit of {MAX_ORDER} ({MAX_ORDER}**2 levels "
+                         "are already far more than 16-bit input holds)")
     n = int(n)
     if base == "d3":
         if n % 3 or (n // 3) & (n // 3 - 1):
@@ -154,6 +158,12 @@ def _distance_order(n: int, black: bool) -> np.ndarray:
     return _rank(keys).reshape(n, n)
 
 
+#: The largest order :func:`bayer_matrix` makes (16.7 M entries).
+MAX_ORDER = 4096
+#: The largest order :func:`clustered_matrix` makes: 65,536 levels (its ranking is a sort in Python).
+MAX_CLUSTERED_ORDER = 256
+
+
 def clustered_matrix(n: int = 3) -> np.ndarray:
     """Clustered-dot ordered-dither matrix of order ``n``, grown from the cell centre.
 
@@ -185,6 +195,9 @@ def clustered_matrix(n: int = 3) -> np.ndarray:
     """
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"clustered_matrix: n must be a positive integer, got {n!r}")
+    if n > MAX_CLUSTERED_ORDER:
+        raise ValueError(f"clustered_matrix: n = {n} is over the limit of {MAX_CLUSTERED_ORDER} "
+                         f"({MAX_CLUSTERED_ORDER}**2 = {MAX_CLUSTERED_ORDER ** 2:,} levels, 16 bits)")
     if n == 3:
         return SYLLABUS_CLUSTERED_3.copy()
     return _distance_order(int(n), black=False)
@@ -248,6 +261,13 @@ _PATTERNS = {
     "bayer<N>": (re.compile(r"bayer(\d+)$"), lambda n: bayer_matrix(n), "Bayer N x N, N a power of two"),
     "clustered<N>": (re.compile(r"clustered(\d+)$"), lambda n: clustered_matrix(n), "clustered dot N x N"),
 }
+
+
+def is_threshold_map_name(name) -> bool:
+    """Whether ``name`` names a threshold map (:data:`THRESHOLD_MAPS`, ``bayer<N>``, ``clustered<N>``),
+    whatever its order (:func:`threshold_map` checks that)."""
+    key = str(name).strip().lower()
+    return key in _MAPS or any(p.match(key) for p, _, _ in _PATTERNS.values())
 
 
 def threshold_map(name: str) -> np.ndarray:

@@ -20,7 +20,7 @@ import functools
 import numpy as np
 
 from . import _kernels as K
-from ._validate import as_light_image, check_range
+from ._validate import MAX_LEVELS, as_light_image, check_range
 from .matrices import threshold_map, thresholds
 
 __all__ = ["ordered_dither", "tiled_thresholds"]
@@ -90,6 +90,8 @@ def ordered_dither(image, matrix="o8x8", levels: int = 2) -> np.ndarray:
     arr = as_light_image(image, check=False)
     if isinstance(levels, bool) or not isinstance(levels, (int, np.integer)) or levels < 2:
         raise ValueError(f"ordered_dither: levels must be an integer >= 2, got {levels!r}")
+    if levels > MAX_LEVELS:
+        raise ValueError(f"ordered_dither: levels = {levels} is over the limit of {MAX_LEVELS} (16 bits)")
     t = _as_thresholds(matrix)
     img = np.ascontiguousarray(arr)
     H, W = img.shape[:2]

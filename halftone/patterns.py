@@ -13,7 +13,7 @@ import numpy as np
 
 from colorproc._array import as_float_image
 
-from ._validate import unknown_name
+from ._validate import as_light_image, unknown_name
 from .matrices import SYLLABUS_D2, SYLLABUS_D3, bayer_matrix
 from .ordered import ordered_dither
 
@@ -78,7 +78,8 @@ def pattern_halftone(image, n: int = 3) -> np.ndarray:
            [1, 0]])
     """
     d = _mask(n)
-    arr = as_float_image(image, "image", ndim=(2, 3))
+    # NaN and clipping are reported for the input's pixels (once), not the enlarged image's
+    arr = np.clip(as_light_image(image, "image", stacklevel=3), 0.0, 1.0)
     big = np.repeat(np.repeat(arr, n, axis=0), n, axis=1)
     # the block of pixel (i, j) is rows n i .. n i + n - 1: ordered dithering with the mask as matrix
     # lights rank r where I > (r + 1/2) / n**2, i.e. exactly pattern round(n**2 I)

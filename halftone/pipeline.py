@@ -49,7 +49,7 @@ import numpy as np
 
 import colorproc
 from colorproc._memory import with_small_pages
-from colorproc.errors import ImageFileError, ImageValueError
+from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import read_image, write_image
 
 from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates, write_packed_plate
@@ -59,8 +59,9 @@ from .separation import DEFAULT_GRID, INTENTS, ink_totals, linearize, media_rela
 from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print, xyz_d65_to_lab_d50
 from .tiffstrip import BilevelTiffWriter, StripTiffWriter
 
-__all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "load", "separate", "screen", "screen_plates",
-           "screening_method", "simulate", "print_preview", "screening_info"]
+__all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "load",
+           "separate", "screen", "screen_plates", "screening_method", "simulate", "print_preview",
+           "screening_info", "device_shape", "upsample"]
 
 #: The colour-error statistics of the report are taken over a jittered subsample of about this many
 #: pixels: one pixel at a seeded random place in each ``k x k`` block (:func:`_subsample`). A regular
@@ -86,11 +87,20 @@ OUTPUT_FILES = ("preview.png", "loupe.png", "plate-C.tif", "plate-M.tif", "plate
                 "separation.tif", "report.json")
 
 
+def _is_render_result(obj) -> bool:
+    import sys
+
+    r3d = sys.modules.get("render3d")  # a RenderResult exists only once render3d is imported
+    return r3d is not None and isinstance(obj, r3d.RenderResult)
+
+
 def load(image) -> np.ndarray:
     """An image file (any format :func:`colorproc.read_image` reads) or array as encoded sRGB.
 
     Grey images are repeated into three channels, alpha is composited over white, camera RAW (linear)
-    is encoded, CMYK files are converted with :func:`colorproc.cmyk_to_rgb`. Returns float32
+    is encoded, CMYK files are converted with :func:`colorproc.cmyk_to_rgb`, a
+    :class:`render3d.RenderResult` is exposed automatically and encoded
+    (:func:`halftone.scene_input.encode_render`). Returns float32
     ``(H, W, 3)`` in [0, 1].
     """
     if isinstance(image, (str, os.PathLike)):
@@ -100,8 +110,18 @@ def load(image) -> np.ndarray:
             arr = colorproc.linear_to_srgb(np.clip(arr, 0.0, 1.0))
         elif enc == "coverage":
             arr = colorproc.cmyk_to_rgb(arr)
+    elif _is_render_result(image):
+        from .scene_input import encode_render
+
+        arr = encode_render(image)[0]
     else:
-        arr = np.asarray(image)
+        try:
+            arr = np.asarray(image)
+        except (TypeError, ValueError):
+            arr = np.asarray(None, dtype=object)
+        if arr.dtype.kind not in "uifb":
+            raise ImageTypeError(f"image: expected an image file's path, a numeric array, a render3d Scene or "
+                                 f"RenderResult, got {type(image).__name__}")
         if arr.dtype.kind in "ui":
             arr = arr.astype(np.float32) / np.float32(np.iinfo(arr.dtype).max)
     arr = np.asarray(arr, dtype=np.float32)
@@ -112,10 +132,11 @@ def load(image) -> np.ndarray:
     if arr.shape[2] == 4:  # straight RGBA over white paper
         a = arr[..., 3:]
         arr = arr[..., :3] * a + (1.0 - a)
+    name = os.fspath(image) if isinstance(image, (str, os.PathLike)) else "image"
     if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise ImageValueError(f"image: empty image of shape {arr.shape}")
+        raise ImageValueError(f"{name}: empty image of shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
-        raise ImageValueError("image: contains NaN or infinite values")
+        raise ImageValueError(f"{name}: contains NaN or infinite values")
     return np.clip(arr, 0.0, 1.0)
 
 
@@ -164,12 +185,29 @@ def _factor(dpi, ppi):
     return dpi / ppi
 
 
+def device_shape(shape, dpi, ppi) -> tuple[int, int]:
+    """``(height, width)`` in device pixels of an image of ``shape`` (its first two axes) at ``ppi``
+    printed at ``dpi``: what :func:`upsample` makes of it."""
+    f = _factor(dpi, ppi)
+    H, W = int(shape[0]), int(shape[1])
+    return max(1, int(round(H * f))), max(1, int(round(W * f)))
+
+
+#: The largest plate :func:`print_preview` makes (device pixels per plate) when it screens in bands
+#: (AM with a whole-number dpi / ppi): 4.3 G, an A0 page at 1200 dpi is 2.2 G. Override with
+#: ``max_device_pixels``.
+MAX_BANDED_PIXELS = 1 << 32
+#: ... and when it holds the plates whole (FM, named methods, a fractional dpi / ppi): 268 M, about
+#: 30 bytes each while screening and simulating (an A4 page at 1200 dpi is 140 M).
+MAX_WHOLE_PIXELS = 1 << 28
+
+
 def upsample(cmyk, dpi, ppi) -> np.ndarray:
     """Nearest-neighbour upsampling of a contone image at ``ppi`` to device resolution ``dpi``."""
     f = _factor(dpi, ppi)
     arr = np.asarray(cmyk)
     H, W = arr.shape[:2]
-    Hd, Wd = max(1, int(round(H * f))), max(1, int(round(W * f)))
+    Hd, Wd = device_shape(arr.shape, dpi, ppi)
     if float(f).is_integer():
         k = int(f)
         return np.repeat(np.repeat(arr, k, axis=0), k, axis=1)
@@ -358,7 +396,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                   loupe_zoom=4, progress=None, separation="model", intent="relative",
                   linearize_tone=True, plate_compression="deflate", render_method="auto",
                   print_width_mm=None, screening="am", profile=None, black_point_compensation=False,
-                  overlap="screen") -> dict:
+                  overlap="screen", max_device_pixels=None) -> dict:
     """Run the whole pipeline on ``image`` (path or array) and write its outputs into ``outdir``.
 
     The image is taken to be at ``ppi``: the preview has its size, the plates are ``dpi / ppi`` times
@@ -379,6 +417,9 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     diffusion) or any :func:`halftone.dither` method name applied to each plate (see
     :func:`screen_plates`). ``plate_compression``: ``"deflate"`` (default),
     ``"group4"``, ``"packbits"`` or ``"none"`` for the 1-bit plate TIFFs.
+    ``max_device_pixels``: the largest plate (device pixels) to make, checked before any
+    separation or screening; default :data:`MAX_BANDED_PIXELS` when the plates are screened in
+    bands, else :data:`MAX_WHOLE_PIXELS` (they are then held whole).
 
     ``profile``: an ICC output profile (path or bytes) that replaces the printer model
     (:mod:`halftone.icc`): the separation is LittleCMS's (``intent`` ``relative``, ``absolute`` or
@@ -413,7 +454,12 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     t_all = time.perf_counter()
     times = {}
     say = progress or (lambda name: None)
+    if not isinstance(outdir, (str, os.PathLike)):
+        raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
     outdir = _check_outdir(Path(os.fspath(outdir)))
+    for name, v, top in (("loupe_size", loupe_size, 4096), ("loupe_zoom", loupe_zoom, 64)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= top:
+            raise ValueError(f"{name}: expected an integer from 1 to {top}, got {v!r}")
     factor = _factor(dpi, ppi)
     lpi = float(lpi)
     if not 0 < lpi < float(dpi):
@@ -461,6 +507,18 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         t = time.perf_counter()
         original = load(image)
         times["load"] = time.perf_counter() - t
+    fused = screening == "am" and float(factor).is_integer()
+    Hd, Wd = device_shape(original.shape, dpi, ppi)
+    limit = max_device_pixels if max_device_pixels is not None else (
+        MAX_BANDED_PIXELS if fused else MAX_WHOLE_PIXELS)
+    if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1:
+        raise ValueError(f"max_device_pixels: expected a positive integer or None, got {max_device_pixels!r}")
+    if Hd * Wd > limit:
+        why = "" if max_device_pixels is not None else (
+            " (screened in bands)" if fused else " (held whole: FM, a named method or a fractional dpi / ppi)")
+        raise ValueError(f"{Wd} x {Hd} device pixels per plate ({original.shape[1]} x {original.shape[0]} pixels "
+                         f"at {float(ppi):g} ppi, printed at {float(dpi):g} dpi) is more than the limit of "
+                         f"{int(limit):,}{why}; lower the dpi, raise the ppi, or pass a larger max_device_pixels")
     rgb = original
     if equalize is not None:
         say("equalize")
@@ -486,11 +544,14 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         curves = tone_curves(dpi, lpi, angles, spot)
         times["tone_curves"] = time.perf_counter() - t
 
-    fused = screening == "am" and float(factor).is_integer()
     names = OUTPUT_FILES + (("soft-proof.png",) if profile is not None else ())
     final = [outdir / name for name in names]
     _protected(final + [outdir], protect)
-    stage = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    try:
+        stage = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
+    except OSError as exc:
+        raise OSError(f"{outdir}: cannot write beside it in {outdir.parent} "
+                      f"({exc.strerror or type(exc).__name__})") from None
     umask = os.umask(0)
     os.umask(umask)
     os.chmod(stage, 0o777 & ~umask)
@@ -591,7 +652,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
 
         mean_ink, max_total, mean_total = _ink_stats(cmyk)
         report = {
-            "input": str(image) if isinstance(image, (str, os.PathLike)) else ("<scene>" if scene else "<array>"),
+            "input": str(image) if isinstance(image, (str, os.PathLike)) else (
+                "<scene>" if scene else "<render>" if _is_render_result(image) else "<array>"),
             "sizes": {"image": list(original.shape[:2]), "device": [Hd, Wd], "preview": list(preview.shape[:2]),
                       "loupe": list(loupe.shape[:2]), "loupe_origin_device": [y0, x0]},
             "parameters": {"dpi": float(dpi), "lpi": lpi, "ppi": float(ppi), "device_pixels_per_image_pixel": factor,

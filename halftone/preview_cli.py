@@ -11,6 +11,8 @@ import argparse
 import os
 import sys
 
+from colorproc._cli import Parser, UsageError as _Usage, ink_limit_percent, run
+
 _EPILOG = """\
 examples:
   print-preview demo -o demo-preview
@@ -47,17 +49,8 @@ done, an interrupted run resumes, and a failing input is reported without stoppi
 """
 
 
-class _Usage(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):
-        raise _Usage(message)
-
-
 def _parser():
-    p = _Parser(prog="print-preview", description="Separate, screen and simulate the print of an image or scene.",
+    p = Parser(prog="print-preview", description="Separate, screen and simulate the print of an image or scene.",
                 epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("inputs", metavar="INPUT", nargs="+",
                    help="image, camera RAW, scene (JSON, OBJ, bundled name), 'demo', or a folder (batch)")
@@ -70,7 +63,7 @@ def _parser():
     p.add_argument("--lpi", type=float, default=100.0, help="screen ruling (default 100)")
     p.add_argument("--ppi", type=float, default=150.0, help="resolution of the input and the preview (default 150)")
     p.add_argument("--gcr", type=float, default=0.8, help="grey-component replacement 0..1 (default 0.8)")
-    p.add_argument("--ink-limit", type=float, default=300.0, help="total ink limit in percent (default 300)")
+    p.add_argument("--ink-limit", type=float, default=300.0, help="total ink limit in percent, 100 to 400 (default 300)")
     p.add_argument("--angles", default="15,75,0,45", help="screen angles C,M,Y,K in degrees (default 15,75,0,45)")
     p.add_argument("--spot", default="round", help="spot shape: round, euclidean, elliptical, line, diamond")
     p.add_argument("--yn-n", type=float, default=1.7, help="Yule-Nielsen exponent (default 1.7)")
@@ -92,6 +85,8 @@ def _parser():
                    help="compression of the 1-bit plate TIFFs (default deflate)")
     p.add_argument("--render-method", default="auto", help="scenes: render3d method (default auto)")
     p.add_argument("--print-width", type=float, metavar="MM", help="scenes: print width in millimetres")
+    p.add_argument("--max-device-pixels", type=int, metavar="N", help="largest plate in device pixels (default "
+                   "4294967296 when screened in bands, 268435456 when held whole)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     return p
 
@@ -107,12 +102,17 @@ def _angles(text):
 
 
 def _options(args, angles) -> dict:
-    return dict(dpi=args.dpi, lpi=args.lpi, ppi=args.ppi, gcr=args.gcr, ink_limit=args.ink_limit / 100.0,
+    if args.intent == "perceptual" and not args.profile:
+        raise _Usage("--intent perceptual needs --profile FILE.icc (the profile's perceptual table); the printer "
+                     "model separates relative or absolute")
+    if args.max_device_pixels is not None and args.max_device_pixels < 1:
+        raise _Usage(f"--max-device-pixels: must be a positive number of pixels, got {args.max_device_pixels}")
+    return dict(dpi=args.dpi, lpi=args.lpi, ppi=args.ppi, gcr=args.gcr, ink_limit=ink_limit_percent(args.ink_limit),
                 angles=angles, spot=args.spot, yn_n=args.yn_n, equalize=args.equalize,
                 separation=args.separation, intent=args.intent, linearize_tone=not args.no_linearize,
                 plate_compression=args.plate_compression, render_method=args.render_method,
                 print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
-                black_point_compensation=args.bpc, overlap=args.overlap)
+                black_point_compensation=args.bpc, overlap=args.overlap, max_device_pixels=args.max_device_pixels)
 
 
 def _step_bar(quiet: bool):
@@ -131,6 +131,14 @@ def _step_bar(quiet: bool):
     return bar, progress
 
 
+def _scene_options_unused(args, name) -> None:
+    given = [flag for flag, v in (("--render-method", args.render_method != "auto"),
+                                  ("--print-width", args.print_width is not None)) if v]
+    if given:
+        print(f"print-preview: warning: {' and '.join(given)} apply to scenes only; ignored for {name}",
+              file=sys.stderr)
+
+
 def _single(args, angles) -> int:
     from colorproc.errors import ColorprocError
     from render3d.errors import Render3dError
@@ -141,6 +149,8 @@ def _single(args, angles) -> int:
     src = args.inputs[0]
     if not is_scene_input(src) and not os.path.exists(src):
         raise _Usage(f"{src}: no such file, and not a scene (bundled scenes and 'demo' are rendered)")
+    if not is_scene_input(src):
+        _scene_options_unused(args, src)
     stem = "demo" if src == "demo" else os.path.splitext(os.path.basename(os.path.normpath(src)))[0]
     outdir = args.outdir or f"{stem}-preview"
     bar, progress = _step_bar(args.quiet)
@@ -188,7 +198,8 @@ def _batch(args, angles) -> int:
         if bar is not None:
             bar.close()
     for name, message in res["failed"]:
-        print(f"print-preview: error: {name}: {message}", file=sys.stderr)
+        text = " ".join(str(message).split())
+        print(f"print-preview: error: {text if text.startswith(str(name)) else f'{name}: {text}'}", file=sys.stderr)
     if not args.quiet:
         print(f"print-preview: {len(res['done'])} done, {len(res['skipped'])} skipped, {len(res['failed'])} failed "
               f"in {out} (manifest {os.path.basename(res['manifest'])})")
@@ -196,17 +207,16 @@ def _batch(args, angles) -> int:
 
 
 def main(argv=None) -> int:
-    try:
-        args = _parser().parse_args(argv)
+    """Run the command line; returns the exit status."""
+
+    def body(args):
         angles = _angles(args.angles)
         if args.jobs < 1:
             raise _Usage(f"--jobs: must be at least 1, got {args.jobs}")
         many = len(args.inputs) > 1 or args.out_dir is not None or os.path.isdir(args.inputs[0])
         return _batch(args, angles) if many else _single(args, angles)
-    except _Usage as exc:
-        msg = " ".join(str(exc).split())
-        print(f"print-preview: error: {msg}", file=sys.stderr)
-        return 2
+
+    return run("print-preview", _parser(), body, argv)
 
 
 if __name__ == "__main__":

@@ -79,13 +79,27 @@ def _size(scene, size, print_width_mm, ppi):
     return int(w), int(h)
 
 
+def encode_render(result, exposure="auto"):
+    """A :class:`render3d.RenderResult`'s linear image as encoded sRGB for print, and the exposure
+    used: ``"auto"`` maps the 99th percentile of the lit pixels' largest channel to 1
+    (:func:`render3d.tonemap.auto_exposure`), or a positive number multiplies the image."""
+    from render3d.tonemap import auto_exposure, encode
+
+    if isinstance(exposure, str) and exposure.strip().lower() == "auto":
+        k = auto_exposure(result.image, result.primitive_id >= 0)
+    else:
+        k = float(exposure)
+        if not (math.isfinite(k) and k > 0):
+            raise ValueError(f"exposure: expected 'auto' or a positive number, got {exposure!r}")
+    return encode(result.image, k), k
+
+
 def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, method: str = "auto",
                  exposure="auto", progress: bool = False, shadows: bool = True, **options):
     """Render a scene for print (see the module docstring). ``shadows``: shadow maps for the
     visible-surface methods (on by default: a print shows where objects stand). ``options`` go to
     :func:`render3d.render` (``spp``, ``max_depth``, ``shading``...)."""
     import render3d
-    from render3d.tonemap import auto_exposure, encode
 
     key = os.fspath(spec).strip().lower() if isinstance(spec, (str, os.PathLike)) else None
     if key == "demo":
@@ -106,11 +120,7 @@ def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, me
     t0 = time.perf_counter()
     result = render3d.render(flat, w, h, method=method, progress=progress, shadows=shadows, **options)
     seconds = time.perf_counter() - t0
-    if isinstance(exposure, str) and exposure.strip().lower() == "auto":
-        k = auto_exposure(result.image, result.primitive_id >= 0)
-    else:
-        k = float(exposure)
-    rgb = encode(result.image, k)
+    rgb, k = encode_render(result, exposure)
     info = {
         "scene": scene0.name or str(spec), "width": w, "height": h, "method": result.method,
         "reason": reason or result.reason, "shading": result.shading, "exposure": k, "seconds": seconds,

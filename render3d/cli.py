@@ -20,21 +20,17 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 import time
 
 import numpy as np
 
+from colorproc._cli import Parser, UsageError as _UsageError, run
 from colorproc._memory import with_small_pages
+
+from .render import MAX_PIXELS  # the largest image the command renders (width x height), 64 megapixels
 
 __all__ = ["main", "parse_size", "MAX_PIXELS"]
 
-#: The largest image the command renders (width x height), 64 megapixels.
-MAX_PIXELS = 64 * 1024 * 1024
-
-
-class _UsageError(ValueError):
-    pass
 
 
 def parse_size(text: str, aspect: float) -> tuple[int, int]:
@@ -48,9 +44,9 @@ def parse_size(text: str, aspect: float) -> tuple[int, int]:
     if not m:
         raise _UsageError(f"--size: expected WIDTHxHEIGHT or WIDTH, got {text!r}")
     w = int(m.group(1))
+    if w < 1 or (m.group(2) and int(m.group(2)) < 1):
+        raise _UsageError(f"--size: width and height must be positive, got {text.strip()!r}")
     h = int(m.group(2)) if m.group(2) else max(1, round(w / aspect))
-    if w < 1 or h < 1:
-        raise _UsageError(f"--size: width and height must be positive, got {w}x{h}")
     if w * h > MAX_PIXELS:
         raise _UsageError(f"--size: {w}x{h} is {w * h / 2**20:.0f} megapixels, over the limit of "
                           f"{MAX_PIXELS // 2**20}")
@@ -58,7 +54,7 @@ def parse_size(text: str, aspect: float) -> tuple[int, int]:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="python -m render3d", description=__doc__.splitlines()[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n"
@@ -106,6 +102,7 @@ def _run(args) -> tuple[str, str]:
     from pathlib import Path
 
     from colorproc import write_image
+    from colorproc.io import check_output
 
     from . import render
     from .loaders import open_scene
@@ -118,6 +115,10 @@ def _run(args) -> tuple[str, str]:
         raise _UsageError(f"--output: expected a .png or .tif file, got {args.output!r}")
     if args.bit_depth == 32 and out.suffix.lower() == ".png":
         raise _UsageError("--bit-depth 32 needs a .tif output")
+    protect = [args.scene] if Path(args.scene).exists() else []
+    check_output(out, protect=protect)
+    if args.buffers:
+        _check_npz(args.buffers, protect + [out])
     scene = open_scene(args.scene)
     cw, ch = scene.camera.resolution
     w, h = parse_size(args.size, cw / ch) if args.size else (cw, ch)
@@ -128,36 +129,52 @@ def _run(args) -> tuple[str, str]:
                     reversed_z=args.reversed_z, progress=not args.quiet, shadows=args.shadows,
                     shadow_samples=args.shadow_samples, **options)
     seconds = time.perf_counter() - t0
-    protect = [args.scene] if Path(args.scene).exists() else []
     if args.bit_depth == 32:
         written = write_image(out, result.image.astype(np.float32), bit_depth=32, protect=protect)
     else:
         k = _exposure(args.exposure, result.image, result.primitive_id)
         written = write_image(out, encode(result.image, k), bit_depth=args.bit_depth, protect=protect)
     if args.buffers:
-        _write_npz(args.buffers, protect + [written], primitive_id=result.primitive_id, depth=result.depth)
+        try:
+            _write_npz(args.buffers, primitive_id=result.primitive_id, depth=result.depth)
+        except BaseException:  # the image and its buffers, or neither
+            Path(written).unlink(missing_ok=True)
+            raise
     why = f" ({result.reason})" if result.reason else ""
     summary = f"wrote {written}: {w}x{h}, {result.method}{why}, {result.shading} shading, {seconds:.2f} s"
     return written, summary
 
 
-def _write_npz(path, protect, **arrays):
-    """Write ``arrays`` to ``path`` atomically (a temporary file in the same folder, then a rename)."""
+def _check_npz(path, protect):
+    """Check ``--buffers`` before anything is rendered or written."""
+    from pathlib import Path
+
+    from colorproc.io import check_output
+
+    if Path(path).suffix.lower() != ".npz":
+        raise _UsageError(f"--buffers: expected a .npz file, got {str(path)!r}")
+    check_output(path, protect=protect)
+
+
+def _write_npz(path, **arrays):
+    """Write ``arrays`` to ``path`` atomically (a temporary file in the same folder, then a rename),
+    with the permissions a new file gets (the umask's)."""
     import os
     import tempfile
     from pathlib import Path
 
     target = Path(path)
-    if target.suffix.lower() != ".npz":
-        raise _UsageError(f"--buffers: expected a .npz file, got {str(path)!r}")
-    for p in protect:
-        if Path(p).exists() and target.exists() and os.path.samefile(p, target):
-            raise _UsageError(f"--buffers: refusing to overwrite {p}")
-    fd, tmp = tempfile.mkstemp(suffix=".npz", prefix=".tmp-", dir=target.parent if str(target.parent) else ".")
+    fd, tmp = tempfile.mkstemp(suffix=".npz", prefix=f".{target.name}.", dir=target.parent if str(target.parent) else ".")
     try:
+        umask = os.umask(0)
+        os.umask(umask)
+        os.fchmod(fd, 0o666 & ~umask)
         with os.fdopen(fd, "wb") as f:
             np.savez_compressed(f, **arrays)
-        os.replace(tmp, target)
+        try:
+            os.replace(tmp, target)
+        except OSError as exc:
+            raise OSError(f"{path}: could not be written ({exc.strerror or exc})") from None
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
@@ -173,19 +190,15 @@ def main(argv=None) -> int:
     from .errors import Render3dError
     from .render import methods
 
-    args = _parser().parse_args(argv)
-    if args.list:
-        print("methods: auto, " + ", ".join(methods()))
-        print("shadings: flat, gouraud, phong")
-        print("scenes: " + ", ".join(scenes.names()))
-        return 0
-    try:
+    def body(args):
+        if args.list:
+            print("methods: auto, " + ", ".join(methods()))
+            print("shadings: flat, gouraud, phong")
+            print("scenes: " + ", ".join(scenes.names()))
+            return 0
         _, summary = _run(args)
-    except (Render3dError, ColorprocError, ValueError, TypeError, OSError) as exc:
-        if args.debug:
-            raise
-        print(f"render3d: error: {' '.join(str(exc).split()) or type(exc).__name__}", file=sys.stderr)
-        return 2
-    if not args.quiet:
-        print(summary)
-    return 0
+        if not args.quiet:
+            print(summary)
+        return 0
+
+    return run("render3d", _parser(), body, argv, bad_input=(Render3dError, ColorprocError))

@@ -15,7 +15,7 @@ import numpy as np
 from . import auto as _auto
 from . import visibility as _visibility
 from .flatten import FlatScene, flatten
-from .scene import Scene
+from .scene import Camera, Scene
 from .shading import SHADING_MODES, shade
 
 __all__ = ["RenderResult", "render", "methods", "RENDERERS"]
@@ -116,6 +116,21 @@ def _canonical(method) -> str:
     return next(k for k, v in _visibility.METHODS.items() if v is fn)
 
 
+#: The largest image :func:`render` makes (width x height): 64 megapixels.
+MAX_PIXELS = 64 * 1024 * 1024
+
+
+def _image_size(width, height) -> tuple[int, int]:
+    for name, v in (("width", width), ("height", height)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
+            raise ValueError(f"render: {name} must be a positive integer number of pixels, got {v!r}")
+    w, h = int(width), int(height)
+    if w * h > MAX_PIXELS:
+        raise ValueError(f"render: {w} x {h} is {w * h / 2**20:.0f} megapixels, over the limit of "
+                         f"{MAX_PIXELS // 2**20}")
+    return w, h
+
+
 def render(scene, width: int, height: int, method: str = "zbuffer", shading: str = "phong", *,
            backface: bool = False, reversed_z: bool = False, camera=None, progress: bool = False,
            shadows: bool = False, shadow_samples: int = 16, shadow_bias=None, shadow_resolution=None,
@@ -134,6 +149,9 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
     ``shadow_pcf``, ``textures``, ``fog``: passed to :func:`render3d.shading.shade` (visible-surface
     methods; see there: shadow maps, area-light samples, texture filtering, ``Scene.fog``).
     """
+    width, height = _image_size(width, height)
+    if camera is not None and not isinstance(camera, Camera):
+        raise TypeError(f"camera: expected a render3d Camera or None (the scene's), got {type(camera).__name__}")
     mode = str(shading).strip().lower()
     if mode not in SHADING_MODES:
         raise ValueError(f"unknown shading {shading!r}; valid shadings: {', '.join(SHADING_MODES)}")
@@ -143,7 +161,6 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
         flat = scene
     else:
         raise TypeError(f"render expects a render3d Scene or FlatScene, got {type(scene).__name__}")
-    width, height = int(width), int(height)
     reason = ""
     if str(method).strip().lower() == "auto":
         name, reason = _auto.choose(flat, width, height, methods())

@@ -62,7 +62,7 @@ def test_convert_float_tiff_is_exact(photo, tmp_path, capsys):
 def test_convert_cmyk_with_ink_limit(photo, tmp_path, capsys):
     src, rgb = photo
     out = tmp_path / "sep.tif"
-    assert run(["convert", src, out, "--to", "cmyk", "--gcr", "0", "--ink-limit", "2.2"], capsys)[0] == 0
+    assert run(["convert", src, out, "--to", "cmyk", "--gcr", "0", "--ink-limit", "220"], capsys)[0] == 0
     data = read_image(out)
     assert data.layout == "cmyk" and data.pixels.shape == (24, 32, 4)
     assert data.pixels.astype(np.float64).sum(axis=-1).max() <= 2.2 + 4 * 0.5 / 65535

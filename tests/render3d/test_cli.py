@@ -164,3 +164,22 @@ def test_auto_wants_rays_for_mirrors_and_glass():
     assert c.method == "raytrace" and "reflective" in c.reason and "transparent" in c.reason
     c = auto.choose(flat, 64, 48, ["zbuffer"])
     assert c.method == "zbuffer" and "no ray tracer" in c.reason
+
+
+@pytest.mark.parametrize("size, match", [
+    ((32.5, 32), "width must be a positive integer"),
+    (("32", 32), "width must be a positive integer"),
+    ((32, True), "height must be a positive integer"),
+    ((0, 32), "width must be a positive integer"),
+    ((10**6, 10**6), "over the limit of 64"),
+])
+def test_render_refuses_sizes_that_are_not_pixel_counts(size, match):
+    scene = render3d.scenes.load("cornell-box")
+    with pytest.raises(ValueError, match=match):
+        render3d.render(scene, *size)
+
+
+def test_render_refuses_a_camera_that_is_not_one():
+    scene = render3d.scenes.load("cornell-box")
+    with pytest.raises(TypeError, match="camera: expected a render3d Camera or None"):
+        render3d.render(scene, 8, 8, camera="x")

@@ -1,0 +1,109 @@
+"""What the command-line tools of the toolkit share (``colorproc``, ``python -m halftone``,
+``python -m render3d``, ``print-preview``).
+
+- :class:`Parser`: argparse with its errors as one line, ``PROG: error: MESSAGE (see PROG --help)``,
+  exit status 2, instead of the usage block followed by the message.
+- :func:`run`: runs a command's body and maps what it raises to one line on stderr and an exit
+  status: 2 for bad input or options, 130 for Ctrl-C, 143 for SIGTERM, 1 for an internal error (a
+  bug of ours; ``--debug`` shows every traceback, the exit status stays the same).
+- SIGTERM is raised in the main thread as :class:`Terminated` (a ``KeyboardInterrupt``) while a
+  command runs, so the clean-up that Ctrl-C gets (temporary files, staging folders) runs for it too.
+- :func:`ink_limit_percent`: the one unit of ``--ink-limit`` in every command (percent).
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import math
+import signal
+import sys
+import threading
+import traceback
+
+__all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line"]
+
+
+class UsageError(ValueError):
+    """Bad options or input found by a command itself (exit status 2)."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that clean-up code runs as it does for Ctrl-C."""
+
+
+class Parser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose errors raise :class:`UsageError` (one line, exit status 2)."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+def one_line(exc: BaseException) -> str:
+    """The message of ``exc`` on one line (its type's name when it has none)."""
+    return " ".join(str(exc).split()) or type(exc).__name__
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    except (ValueError, OSError):  # pragma: no cover - no signals here (embedded interpreter)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_input=()) -> int:
+    """Parse ``argv`` with ``parser`` and return the exit status of ``body(args)``.
+
+    Exceptions of the types in ``bad_input`` (besides :class:`UsageError`, ``ValueError``,
+    ``TypeError`` and ``OSError``) are bad input: one line ``PROG: error: ...`` and status 2.
+    """
+    bad = (UsageError, ValueError, TypeError, OSError) + tuple(bad_input)
+    args = None
+    with _sigterm_as_interrupt():
+        try:
+            args = parser.parse_args(argv)
+            return int(body(args) or 0)
+        except bad as exc:
+            if getattr(args, "debug", False):
+                traceback.print_exc()
+            print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt as exc:
+            term = isinstance(exc, Terminated)
+            print(f"{prog}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+            return 143 if term else 130
+        except Exception as exc:  # a bug of ours: one line unless --debug
+            if getattr(args, "debug", False):
+                traceback.print_exc()
+            print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)} "
+                  "(run with --debug for the traceback)", file=sys.stderr)
+            return 1
+
+
+#: The range of ``--ink-limit`` (percent of total ink): below 100 % not even a solid of one ink
+#: prints, and four solid inks make 400 %.
+INK_LIMIT_RANGE = (100.0, 400.0)
+
+
+def ink_limit_percent(value, flag: str = "--ink-limit") -> float:
+    """``--ink-limit`` in percent, checked, as the fraction the library takes (300 -> 3.0)."""
+    lo, hi = INK_LIMIT_RANGE
+    v = float(value)
+    if not math.isfinite(v) or not lo <= v <= hi:
+        hint = f" (did you mean {v * 100:g}?)" if math.isfinite(v) and 0 < v <= 4 else ""
+        raise UsageError(f"{flag}: the total ink limit is in percent, from {lo:g} to {hi:g} "
+                         f"(e.g. 300); got {value:g}{hint}")
+    return v / 100.0

@@ -1,0 +1,321 @@
+"""What every command-line tool promises: one line and status 2 for bad input (argparse's errors
+included), nothing written when one of several outputs cannot be, the ink limit in percent everywhere,
+sizes checked before memory is taken, and SIGTERM cleaned up like Ctrl-C (status 143)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import stat
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from colorproc import _cli
+from colorproc.cli import main as colorproc_main
+from colorproc.io import check_output, read_image, write_image
+from colorproc.errors import ImageFileError
+from halftone.cli import main as halftone_main
+from halftone.preview_cli import main as preview_main
+from render3d.cli import main as render3d_main
+
+
+def _photo(tmp_path, h=24, w=32):
+    rng = np.random.default_rng(7)
+    rgb = rng.integers(0, 256, size=(h, w, 3), dtype=np.uint8)
+    path = tmp_path / "photo.png"
+    Image.fromarray(rgb).save(path)
+    return path, rgb.astype(np.float64) / 255.0
+
+
+def _call(main, argv, capsys):
+    rc = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def _one_line_error(err: str, prog: str) -> str:
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"{prog}: error: "), err
+    return lines[0]
+
+
+# --- argparse errors: one line, status 2, no usage block --------------------------------------------
+
+
+@pytest.mark.parametrize("main, prog, argv", [
+    (colorproc_main, "colorproc", ["convert", "a.png", "b.png"]),            # --to missing
+    (colorproc_main, "colorproc", ["convert", "a.png", "b.png", "--to", "lab", "--bogus"]),
+    (colorproc_main, "colorproc", ["frobnicate"]),
+    (halftone_main, "halftone", ["a.png", "b.png", "--levels", "two"]),
+    (render3d_main, "render3d", ["cornell-box", "-o", "x.png", "--spp", "many"]),
+    (preview_main, "print-preview", ["photo.png", "--dpi", "lots"]),
+])
+def test_option_errors_are_one_line_with_status_2(main, prog, argv, capsys):
+    rc, _, err = _call(main, argv, capsys)
+    assert rc == 2
+    line = _one_line_error(err, prog)
+    assert "usage:" not in err and "--help" in line
+
+
+def test_debug_shows_the_traceback_and_keeps_status_2(tmp_path, capsys):
+    rc, _, err = _call(colorproc_main, ["--debug", "convert", tmp_path / "nope.png", tmp_path / "o.png",
+                                        "--to", "lab"], capsys)
+    assert rc == 2
+    assert "Traceback" in err and err.rstrip().splitlines()[-1].startswith("colorproc: error: ")
+
+
+def test_epilog_has_no_doubled_percent_signs(capsys):
+    with pytest.raises(SystemExit):
+        colorproc_main(["--help"])
+    out = capsys.readouterr().out
+    assert "300 % total ink" in out and "%%" not in out
+
+
+# --- colorproc convert --from undoes the encoding that --to wrote ------------------------------------
+
+
+@pytest.mark.parametrize("space", ["lab", "yiq", "xyz", "hsi"])
+def test_from_space_reads_back_what_to_space_wrote(space, tmp_path, capsys):
+    src, rgb = _photo(tmp_path)
+    mid, back = tmp_path / f"mid-{space}.png", tmp_path / "back.png"
+    assert _call(colorproc_main, ["convert", src, mid, "--to", space, "--quiet"], capsys)[0] == 0
+    rc, _, err = _call(colorproc_main, ["convert", mid, back, "--from", space, "--to", "rgb", "--quiet"], capsys)
+    assert rc == 0, err
+    got = read_image(back).pixels.astype(np.float64)
+    # two 16-bit quantisations (of the space's encoded range, then of RGB): well under one 8-bit step.
+    # Reading the encoded values as if they were the space's own gives errors near 1 instead.
+    assert np.abs(got - rgb).max() < 2e-3
+
+
+def test_from_space_needs_its_channel_count(tmp_path, capsys):
+    grey = tmp_path / "grey.png"
+    Image.fromarray(np.full((8, 8), 128, np.uint8)).save(grey)
+    rc, _, err = _call(colorproc_main, ["convert", grey, tmp_path / "o.png", "--from", "lab", "--to", "rgb"],
+                       capsys)
+    assert rc == 2
+    assert "needs 3 channels" in _one_line_error(err, "colorproc")
+
+
+def test_cmyk_to_a_png_names_the_file_and_the_formats(tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    rc, _, err = _call(colorproc_main, ["convert", src, tmp_path / "o.png", "--to", "cmyk"], capsys)
+    assert rc == 2
+    line = _one_line_error(err, "colorproc")
+    assert "o.png" in line and ".tif" in line and "mode:" not in line
+
+
+def test_clipping_warning_names_the_file_once(tmp_path, capsys):
+    f = tmp_path / "hot.tif"
+    write_image(f, np.full((4, 4, 3), 1.5, np.float32), bit_depth=32)
+    rc, _, err = _call(colorproc_main, ["convert", f, tmp_path / "o.png", "--to", "rgb", "--quiet"], capsys)
+    assert rc == 0 and "clipped" in err
+    assert err.count("o.png") == 1, err
+
+
+# --- the ink limit is in percent in every command -----------------------------------------------------
+
+
+def test_ink_limit_percent_helper():
+    assert _cli.ink_limit_percent(300) == 3.0
+    assert _cli.ink_limit_percent("100") == 1.0
+    for bad in (3, 99.9, 400.5, float("nan"), float("inf"), -300):
+        with pytest.raises(_cli.UsageError, match="in percent"):
+            _cli.ink_limit_percent(bad)
+    with pytest.raises(_cli.UsageError, match="did you mean 300"):
+        _cli.ink_limit_percent(3.0)
+
+
+@pytest.mark.parametrize("main, prog, argv", [
+    (colorproc_main, "colorproc", ["convert", "{src}", "{tmp}/o.tif", "--to", "cmyk", "--ink-limit", "3"]),
+    (halftone_main, "halftone", ["{src}", "{tmp}/p.tif", "--method", "cmyk-am", "--ink-limit", "3"]),
+    (preview_main, "print-preview", ["{src}", "-o", "{tmp}/pv", "--ink-limit", "3", "--quiet"]),
+])
+def test_a_fraction_given_as_ink_limit_is_refused_in_every_command(main, prog, argv, tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    argv = [a.format(src=src, tmp=tmp_path) for a in argv]
+    rc, _, err = _call(main, argv, capsys)
+    assert rc == 2
+    assert "did you mean 300" in _one_line_error(err, prog)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.png"]
+
+
+# --- several outputs: all of them or none --------------------------------------------------------------
+
+
+def test_check_output_refuses_what_write_image_refuses(tmp_path):
+    src, _ = _photo(tmp_path)
+    (tmp_path / "d.png").mkdir()
+    assert check_output(tmp_path / "new.png") == str(tmp_path / "new.png")
+    for path, kw, msg in [(src, {"protect": [src]}, "protected"), (tmp_path / "d.png", {}, "directory"),
+                          (src, {"overwrite": False}, "already exists"),
+                          (tmp_path / "no" / "x.png", {}, "does not exist")]:
+        with pytest.raises(ImageFileError, match=msg):
+            check_output(path, **kw)
+
+
+def test_planes_are_written_all_or_none(tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    (tmp_path / "q-b.png").mkdir()
+    rc, _, err = _call(colorproc_main, ["convert", src, tmp_path / "q.png", "--to", "lab", "--planes"], capsys)
+    assert rc == 2 and "q-b.png" in _one_line_error(err, "colorproc")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.png", "q-b.png"]
+
+
+def test_cmyk_plates_are_written_all_or_none(tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    (tmp_path / "p-K.tif").mkdir()
+    rc, _, err = _call(halftone_main, [src, tmp_path / "p.tif", "--method", "cmyk-am", "--dpi", "300",
+                                       "--ppi", "150"], capsys)
+    assert rc == 2 and "p-K.tif" in _one_line_error(err, "halftone")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p-K.tif", "photo.png"]
+
+
+def test_render_buffers_are_checked_before_the_image_is_written(tmp_path, capsys):
+    (tmp_path / "b.npz").mkdir()
+    rc, _, err = _call(render3d_main, ["cornell-box", "-o", tmp_path / "o.png", "--size", "16",
+                                       "--buffers", tmp_path / "b.npz", "--quiet"], capsys)
+    line = _one_line_error(err, "render3d")
+    assert rc == 2 and "b.npz" in line and ".tmp" not in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b.npz"]
+
+
+def test_render_buffers_get_the_permissions_of_a_new_file(tmp_path, capsys):
+    old = os.umask(0o022)
+    try:
+        rc, _, err = _call(render3d_main, ["cornell-box", "-o", tmp_path / "o.png", "--size", "16",
+                                           "--buffers", tmp_path / "b.npz", "--quiet"], capsys)
+    finally:
+        os.umask(old)
+    assert rc == 0, err
+    modes = {p.name: stat.S_IMODE(p.stat().st_mode) for p in tmp_path.iterdir()}
+    assert modes == {"o.png": 0o644, "b.npz": 0o644}
+    with np.load(tmp_path / "b.npz") as z:
+        assert z["primitive_id"].shape == (16, 16)
+
+
+def test_render_size_error_names_what_was_given(capsys):
+    rc, _, err = _call(render3d_main, ["cornell-box", "-o", "x.png", "--size", "0"], capsys)
+    line = _one_line_error(err, "render3d")
+    assert rc == 2 and "'0'" in line and "0x1" not in line
+
+
+# --- sizes checked before any memory is taken ----------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv, limit", [
+    (["--dpi", "100000"], "268,435,456"),   # a fractional dpi / ppi: plates held whole
+    (["--ppi", "0.5"], "4,294,967,296"),    # screened in bands, but 8.8 G device pixels a plate
+])
+def test_print_preview_refuses_absurd_plates_at_once(argv, limit, tmp_path, capsys):
+    src, _ = _photo(tmp_path, 64, 96)
+    rc, _, err = _call(preview_main, [src, "-o", tmp_path / "pv", "--quiet", *argv], capsys)
+    line = _one_line_error(err, "print-preview")
+    assert rc == 2 and "device pixels per plate" in line and limit in line
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.png"]
+
+
+def test_print_preview_device_pixel_limit_can_be_raised(tmp_path):
+    src, _ = _photo(tmp_path, 8, 8)
+    with pytest.raises(ValueError, match="16 x 16 device pixels per plate.*limit of 255"):
+        cp_preview(src, tmp_path / "a", max_device_pixels=255)
+    report = cp_preview(src, tmp_path / "b", max_device_pixels=256)
+    assert report["sizes"]["device"] == [16, 16]
+    with pytest.raises(ValueError, match="max_device_pixels"):
+        cp_preview(src, tmp_path / "c", max_device_pixels=0)
+
+
+def cp_preview(src, outdir, **kw):
+    from halftone.pipeline import print_preview
+
+    return print_preview(src, outdir, dpi=300, ppi=150, lpi=60, linearize_tone=False, **kw)
+
+
+@pytest.mark.parametrize("dpi", ["1000000", "1e30"])
+def test_halftone_cmyk_refuses_absurd_plates_before_upsampling(dpi, tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    rc, _, err = _call(halftone_main, [src, tmp_path / "p.tif", "--method", "cmyk-am", "--dpi", dpi], capsys)
+    assert rc == 2 and "device pixels per plate" in _one_line_error(err, "halftone")
+
+
+def test_print_preview_says_what_perceptual_needs(tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    rc, _, err = _call(preview_main, [src, "-o", tmp_path / "pv", "--intent", "perceptual", "--quiet"], capsys)
+    assert rc == 2 and "needs --profile" in _one_line_error(err, "print-preview")
+
+
+def test_print_preview_nan_image_names_the_file(tmp_path, capsys):
+    f = tmp_path / "nan.tif"
+    img = np.full((8, 8, 3), 0.5, np.float32)
+    img[2, 3, 1] = np.nan
+    import tifffile
+
+    tifffile.imwrite(f, img, photometric="rgb")
+    rc, _, err = _call(preview_main, [f, "-o", tmp_path / "pv", "--quiet"], capsys)
+    line = _one_line_error(err, "print-preview")
+    assert rc == 2 and "nan.tif" in line and "NaN" in line
+
+
+def test_scene_options_on_a_photo_are_reported_as_ignored(tmp_path, capsys):
+    src, _ = _photo(tmp_path, 8, 8)
+    rc, _, err = _call(preview_main, [src, "-o", tmp_path / "pv", "--quiet", "--dpi", "300", "--ppi", "150",
+                                      "--render-method", "zbuffer"], capsys)
+    assert rc == 0, err
+    assert "print-preview: warning: --render-method apply to scenes only" in err
+
+
+# --- SIGTERM is cleaned up as Ctrl-C is ------------------------------------------------------------------
+
+
+def test_sigterm_runs_the_clean_up_and_exits_143(capsys):
+    cleaned = []
+
+    def body(args):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            for _ in range(1000):  # the handler raises at the next bytecode boundary
+                pass
+            return 0
+        finally:
+            cleaned.append(True)
+
+    before = signal.getsignal(signal.SIGTERM)
+    rc = _cli.run("tool", _cli.Parser(prog="tool"), body, [])
+    assert rc == 143 and cleaned == [True]
+    assert capsys.readouterr().err.strip() == "tool: terminated"
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_sigterm_during_print_preview_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
+    import halftone.pipeline as pipeline
+
+    src, _ = _photo(tmp_path, 8, 8)
+    real = pipeline.screen_simulate_bands
+
+    def terminated_midway(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "screen_simulate_bands", terminated_midway)
+    rc, _, err = _call(preview_main, [src, "-o", tmp_path / "pv", "--quiet", "--dpi", "300", "--ppi", "150"],
+                       capsys)
+    assert rc == 143 and err.strip() == "print-preview: terminated"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.png"]
+
+
+def test_ctrl_c_is_one_line_with_status_130(capsys):
+    def body(args):
+        raise KeyboardInterrupt
+
+    assert _cli.run("tool", _cli.Parser(prog="tool"), body, []) == 130
+    assert capsys.readouterr().err.strip() == "tool: interrupted"
+
+
+def test_internal_errors_say_so_with_status_1(capsys):
+    def body(args):
+        raise ZeroDivisionError("boom")
+
+    assert _cli.run("tool", _cli.Parser(prog="tool"), body, []) == 1
+    assert "tool: internal error: ZeroDivisionError: boom (run with --debug" in capsys.readouterr().err
