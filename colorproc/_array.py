@@ -9,6 +9,7 @@ integers and booleans are scaled from their full range as :func:`skimage.util.im
 
 from __future__ import annotations
 
+import numbers
 import warnings
 
 import numpy as np
@@ -19,8 +20,11 @@ __all__ = ["as_float_image", "float_dtype_of", "check_int", "check_real"]
 
 
 def check_int(value, name: str, lo: int, hi: int) -> int:
-    """``value`` as an int in ``[lo, hi]``: an integer (not a bool, a float or a string), else
-    :class:`ImageTypeError` / :class:`ImageValueError` naming ``name``."""
+    """``value`` as an int in ``[lo, hi]``: an integer, or a float with an integer value (256.0);
+    not a bool, a fraction (2.5) or a string. Else :class:`ImageTypeError` / :class:`ImageValueError`
+    naming ``name``."""
+    if isinstance(value, (float, np.floating)) and np.isfinite(value) and float(value).is_integer():
+        value = int(value)
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         raise ImageTypeError(f"{name}: expected an integer, got {value!r}")
     if not lo <= value <= hi:
@@ -29,9 +33,9 @@ def check_int(value, name: str, lo: int, hi: int) -> int:
 
 
 def check_real(value, name: str) -> float:
-    """``value`` as a finite float: a real number (not a bool, a string or an array), else
-    :class:`ImageTypeError` / :class:`ImageValueError` naming ``name``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    """``value`` as a finite float: a real number (int, float, Fraction, numpy scalar; not a bool, a
+    string or an array), else :class:`ImageTypeError` / :class:`ImageValueError` naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (numbers.Real, np.integer, np.floating)):
         raise ImageTypeError(f"{name}: expected a number, got {value!r}")
     v = float(value)
     if not np.isfinite(v):
@@ -47,7 +51,9 @@ def _warn_if_narrow(arr: np.ndarray, name: str) -> None:
     """Warn when a 32- or 64-bit integer image uses no more than 16 bits of its range: scaled from
     its full range, as documented, it comes out black (the common cause: ``astype(int)`` of 8-bit
     data)."""
-    top = int(np.abs(arr).max()) if arr.dtype.kind == "i" else int(arr.max())
+    top = int(arr.max())
+    if arr.dtype.kind == "i":
+        top = max(top, -int(arr.min()))
     if 0 < top <= 65535:
         info = np.iinfo(arr.dtype)
         warnings.warn(IntegerScaleWarning(

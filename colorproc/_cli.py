@@ -8,6 +8,8 @@
   bug of ours; ``--debug`` shows every traceback, the exit status stays the same).
 - SIGTERM is raised in the main thread as :class:`Terminated` (a ``KeyboardInterrupt``) while a
   command runs, so the clean-up that Ctrl-C gets (temporary files, staging folders) runs for it too.
+  Once: a second SIGTERM ends the process at once. Like Ctrl-C it takes effect when the running
+  compiled kernel returns (between Python steps).
 - :func:`ink_limit_percent`: the one unit of ``--ink-limit`` in every command (percent).
 """
 
@@ -21,7 +23,7 @@ import sys
 import threading
 import traceback
 
-__all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line"]
+__all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line", "INK_LIMIT_FLOOR"]
 
 
 class UsageError(ValueError):
@@ -45,6 +47,8 @@ def one_line(exc: BaseException) -> str:
 
 
 def _raise_terminated(signum, frame):
+    # once only: a second SIGTERM during the clean-up ends the process at once
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     raise Terminated()
 
 
@@ -61,7 +65,8 @@ def _sigterm_as_interrupt():
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        if previous is not None:  # None: a handler installed outside Python, which we cannot restore
+            signal.signal(signal.SIGTERM, previous)
 
 
 def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_input=()) -> int:
@@ -88,22 +93,25 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
         except Exception as exc:  # a bug of ours: one line unless --debug
             if getattr(args, "debug", False):
                 traceback.print_exc()
-            print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)} "
-                  "(run with --debug for the traceback)", file=sys.stderr)
+            has_debug = any("--debug" in a.option_strings for a in parser._actions)
+            hint = " (run with --debug for the traceback)" if has_debug else ""
+            print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)}{hint}", file=sys.stderr)
             return 1
 
 
-#: The range of ``--ink-limit`` (percent of total ink): below 100 % not even a solid of one ink
-#: prints, and four solid inks make 400 %.
-INK_LIMIT_RANGE = (100.0, 400.0)
+#: ``--ink-limit`` (percent of total ink) lies above this and at most 400 (four solid inks); 4 or
+#: less reads as the library's fraction (3.0 = 300 %) given by mistake.
+INK_LIMIT_FLOOR = 4.0
 
 
 def ink_limit_percent(value, flag: str = "--ink-limit") -> float:
     """``--ink-limit`` in percent, checked, as the fraction the library takes (300 -> 3.0)."""
-    lo, hi = INK_LIMIT_RANGE
-    v = float(value)
-    if not math.isfinite(v) or not lo <= v <= hi:
-        hint = f" (did you mean {v * 100:g}?)" if math.isfinite(v) and 0 < v <= 4 else ""
-        raise UsageError(f"{flag}: the total ink limit is in percent, from {lo:g} to {hi:g} "
-                         f"(e.g. 300); got {value:g}{hint}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise UsageError(f"{flag}: expected a percentage of total ink (e.g. 300), got {value!r}") from None
+    if not math.isfinite(v) or not INK_LIMIT_FLOOR < v <= 400.0:
+        hint = f" (did you mean {v * 100:g}?)" if math.isfinite(v) and 0 < v <= INK_LIMIT_FLOOR else ""
+        raise UsageError(f"{flag}: the total ink limit is in percent, above {INK_LIMIT_FLOOR:g} and at most "
+                         f"400 (e.g. 300); got {v:g}{hint}")
     return v / 100.0

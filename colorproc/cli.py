@@ -8,7 +8,6 @@ output is written atomically.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import os
 import sys
 import time
@@ -59,7 +58,8 @@ channel encoding for integer files (value -> file, 0..1 of the file's range):
   lab : L* / 100; (a* + 128) / 255; (b* + 128) / 255
   cmyk is written as a separated (CMYK) TIFF or JPEG; use --float to keep exact, unscaled values.
   --from SPACE reads an 8/16-bit file by the same encoding (a float TIFF as stored values).
-exit status: 0 success, 2 bad input or options (one line on stderr), 1 internal error.
+exit status: 0 success, 2 bad input or options (one line on stderr), 1 internal error, 130 Ctrl-C,
+  143 SIGTERM (what was half written is removed first).
 """
 
 
@@ -86,7 +86,7 @@ def _parser() -> argparse.ArgumentParser:
         epilog=_EPILOG,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    p.add_argument("--debug", action="store_true", help="show tracebacks (bad input still exits with status 2)")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -168,25 +168,30 @@ def _as_rgb(data) -> np.ndarray:
     raise _UsageError(f"{data.path}: a {data.layout.upper()} image cannot be used as RGB input here")
 
 
-def _write(args, out, image, *, mode=None, bit_depth=None, protect=(), dpi=None, icc=None):
+def _write(args, out, image, *, mode=None, bit_depth=None, protect=(), dpi=None, icc=None, label=None):
+    """Write ``out``; warnings name ``label`` (the final name when ``out`` is a staged temporary)."""
     from . import io
+
+    label = out if label is None else label
 
     ext = os.path.splitext(out)[1].lower()
     if bit_depth is None:
         bit_depth = 16 if ext in (".png", ".tif", ".tiff") else 8
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", io.ClippingWarning)
-        io.write_image(out, image, bit_depth=bit_depth, mode=mode, protect=protect,
-                       overwrite=not args.no_overwrite, dpi=dpi, icc_profile=icc)
+        try:
+            io.write_image(out, image, bit_depth=bit_depth, mode=mode, protect=protect,
+                           overwrite=not args.no_overwrite or out != label, dpi=dpi, icc_profile=icc)
+        except io.ImageFileError as exc:
+            if out == label:
+                raise
+            raise io.ImageFileError(label, exc.problem) from None
     for w in caught:
         if issubclass(w.category, io.ClippingWarning):
-            msg = str(w.message)
-            print(f"colorproc: warning: {msg if msg.startswith(str(out)) else f'{out}: {msg}'}", file=sys.stderr)
+            msg = str(w.message).replace(str(out), str(label))
+            print(f"colorproc: warning: {msg if msg.startswith(str(label)) else f'{label}: {msg}'}", file=sys.stderr)
         else:
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-
-
-_CMYK_EXTENSIONS = (".tif", ".tiff", ".jpg", ".jpeg")
 
 
 def _source_pixels(data, source: str) -> np.ndarray:
@@ -200,14 +205,14 @@ def _source_pixels(data, source: str) -> np.ndarray:
     if px.ndim != 3 or px.shape[2] != need:
         raise _UsageError(f"{data.path}: --from {source} needs {need} channels, the file has a "
                           f"{data.layout.upper()} image")
-    if data.bit_depth <= 16:  # an integer file: written by encode_channels
+    if not data.float_samples:  # an integer file: written by encode_channels
         px = decode_channels(px, source).astype(px.dtype, copy=False)
     return px
 
 
 def _cmd_convert(args) -> list[str]:
     from .convert import CHANNELS, _space, convert
-    from .io import check_output
+    from .io import WRITE_FORMATS, check_output, staged_outputs
 
     src, out = _paths(args)
     data = _read(args, src)
@@ -229,7 +234,7 @@ def _cmd_convert(args) -> list[str]:
             raise _UsageError(f"{out}: --float writes a 32-bit float TIFF; name the output .tif or .tiff")
         if args.planes:
             raise _UsageError("--float and --planes cannot be combined")
-    elif target == "cmyk" and not args.planes and ext not in _CMYK_EXTENSIONS:
+    elif target == "cmyk" and not args.planes and WRITE_FORMATS.get(ext) not in ("TIFF", "JPEG"):
         raise _UsageError(f"{out}: a CMYK image is written as TIFF or JPEG; name the output .tif or .jpg")
     protect = [src] if src else []
     if args.planes:
@@ -250,18 +255,12 @@ def _cmd_convert(args) -> list[str]:
                mode="cmyk" if target == "cmyk" else None, dpi=data.dpi)
         return [out]
     encoded = encode_channels(values, target)
-    if args.planes:
-        written = []
-        try:
+    if args.planes:  # all the planes or none, and no existing file touched unless all are written
+        with staged_outputs(paths, protect=protect, overwrite=not args.no_overwrite) as tmp:
             for i, path in enumerate(paths):
-                _write(args, path, encoded[..., i], bit_depth=args.bit_depth, protect=protect, dpi=data.dpi)
-                written.append(path)
-        except BaseException:  # all the planes or none
-            for path in written:
-                with contextlib.suppress(OSError):
-                    os.unlink(path)
-            raise
-        return written
+                _write(args, tmp[path], encoded[..., i], bit_depth=args.bit_depth, protect=protect, dpi=data.dpi,
+                       label=path)
+        return paths
     if target == "cmyk":
         _write(args, out, encoded, mode="cmyk", bit_depth=args.bit_depth, protect=protect, dpi=data.dpi)
     else:

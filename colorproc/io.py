@@ -71,6 +71,7 @@ import io as _io
 import os
 import secrets
 import struct
+import tempfile
 import warnings
 import zlib
 from dataclasses import dataclass, field
@@ -93,6 +94,7 @@ __all__ = [
     "read_image",
     "read_raw_mosaic",
     "check_output",
+    "staged_outputs",
     "write_image",
 ]
 
@@ -177,9 +179,13 @@ class ImageData:
         The embedded ICC profile, unparsed.
     dpi : tuple of float or None
         Horizontal and vertical resolution in pixels per inch, when the file states one. PNG and BMP
-        store pixels per metre, so 300 dpi reads back as about 299.9994.
+        store whole pixels per metre (300 dpi is stored as 11811, 299.9994 dpi); a value within half
+        a pixel per metre of a whole number of dpi is given as that number.
     had_alpha : bool
         Whether the file had an alpha channel (whatever the alpha policy did with it).
+    float_samples : bool
+        The file stores floating-point samples (a float TIFF, any bit depth): :attr:`pixels` are the
+        stored values, not scaled from an integer range.
     """
 
     pixels: np.ndarray = field(repr=False)
@@ -192,6 +198,7 @@ class ImageData:
     icc_profile: bytes | None = field(default=None, repr=False)
     dpi: tuple[float, float] | None = None
     had_alpha: bool = False
+    float_samples: bool = False
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -444,6 +451,7 @@ class _Decoded:
     icc_profile: bytes | None = None
     dpi: tuple[float, float] | None = None
     orientation: int | None = None
+    float_samples: bool = False
 
 
 def _finish(path: str, d: _Decoded, alpha: str, background, orient: bool) -> ImageData:
@@ -497,6 +505,7 @@ def _finish(path: str, d: _Decoded, alpha: str, background, orient: bool) -> Ima
         icc_profile=d.icc_profile,
         dpi=d.dpi,
         had_alpha=had_alpha,
+        float_samples=d.float_samples,
     )
 
 
@@ -565,6 +574,13 @@ def _exif_orientation(im) -> int | None:
         return None
 
 
+def _whole_dpi(dpi: float) -> float:
+    """PNG and BMP store whole pixels per metre: 300 dpi comes back as 299.9994. A value within half
+    a pixel per metre of a whole dpi is that whole dpi."""
+    r = round(dpi)
+    return float(r) if r > 0 and abs(dpi - r) <= 0.0254 / 2 else dpi
+
+
 def _read_pillow(path: str, fmt: str, header: bytes, max_pixels) -> _Decoded:
     Image, classes = _pil()
     png_depth = png_type = None
@@ -578,6 +594,8 @@ def _read_pillow(path: str, fmt: str, header: bytes, max_pixels) -> _Decoded:
             icc = im.info.get("icc_profile") or None
             dpi = im.info.get("dpi")
             dpi = (float(dpi[0]), float(dpi[1])) if dpi and dpi[0] and dpi[1] else None
+            if dpi is not None and fmt in ("PNG", "BMP"):
+                dpi = (_whole_dpi(dpi[0]), _whole_dpi(dpi[1]))
             if png_depth == 16:
                 return _read_png16(path, im, png_type, icc, dpi)
             with _library_errors(path, f"cannot decode the {fmt} data"):
@@ -746,7 +764,8 @@ def _tiff_array(path, page, arr, photometric, bits, sampleformat) -> _Decoded:
     layout = {1: "grey", 3: "rgb", 4: "cmyk"}[base]
     if layout == "grey":
         color = color[..., 0]
-    return _Decoded(np.ascontiguousarray(color), alpha, layout, bits, "TIFF", associated)
+    return _Decoded(np.ascontiguousarray(color), alpha, layout, bits, "TIFF", associated,
+                    float_samples=sampleformat == 3)
 
 
 def _read_tiff_pillow(path: str, bits: int) -> _Decoded:
@@ -1120,10 +1139,14 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
         if dpi is not None:
             kw["resolution"] = (float(dpi[0]), float(dpi[1]))
             kw["resolutionunit"] = "INCH"
+        row_bytes = max(1, data[0].nbytes if data.ndim and data.shape[0] else 1)
+        if mode == "1bit":
+            row_bytes = max(1, (row_bytes + 7) // 8)  # stored 8 pixels a byte
         if compression == "deflate":
-            row_bytes = max(1, data[0].nbytes if data.ndim and data.shape[0] else 1)
             kw.update(compression="zlib", compressionargs={"level": int(level)},
                       rowsperstrip=max(1, (256 << 10) // row_bytes), maxworkers=os.cpu_count() or 1)
+        else:  # uncompressed: strips of at most 64 KiB, not one strip of the whole image
+            kw.update(rowsperstrip=max(1, (64 << 10) // row_bytes))
         tifffile.imwrite(fh, data, photometric=photometric, iccprofile=icc, metadata=None, **kw)
         return
     im = _pil_image(data, mode)
@@ -1197,6 +1220,58 @@ def check_output(path, *, protect=(), overwrite: bool = True) -> str:
     if not os.path.isdir(parent):
         raise ImageFileError(p, f"the directory {parent} does not exist")
     return p
+
+
+@contextlib.contextmanager
+def staged_outputs(paths, *, protect=(), overwrite: bool = True):
+    """Write several files as one: all of them, or none and nothing touched.
+
+    Every path is checked first (:func:`check_output`). The block gets ``{path: temporary path}``:
+    each temporary is an empty file beside its target whose name ends with the target's extension,
+    so :func:`write_image` (or anything else) can write it as it would the target. When the block
+    ends without an exception every temporary is renamed over its target; otherwise they are all
+    removed and the existing files of those names are left as they were.
+
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     names = [os.path.join(d, f"p-{c}.png") for c in "LAB"]
+    ...     with staged_outputs(names) as tmp:
+    ...         for i, name in enumerate(names):
+    ...             _ = write_image(tmp[name], np.full((2, 2), i / 2))
+    ...     sorted(os.listdir(d))
+    ['p-A.png', 'p-B.png', 'p-L.png']
+    """
+    finals = [check_output(p, protect=protect, overwrite=overwrite) for p in paths]
+    if len({os.path.realpath(p) for p in finals}) != len(finals):
+        raise ImageFileError(finals[0], "two of the outputs are the same file")
+    umask = os.umask(0)
+    os.umask(umask)
+    staged: dict[str, str] = {}
+    try:
+        for p in finals:
+            base = os.path.basename(p)
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=f".{base[:180]}.", suffix=f".tmp{os.path.splitext(base)[1]}",
+                                           dir=os.path.dirname(os.path.abspath(p)))
+            except OSError as exc:
+                raise ImageFileError(p, f"cannot create a file beside it ({exc.strerror or exc})") from None
+            staged[p] = tmp
+            try:
+                os.chmod(tmp, 0o666 & ~umask)  # the mode a new file gets, not mkstemp's 0600
+            finally:
+                os.close(fd)
+        yield dict(staged)
+        for p in finals:
+            try:
+                os.replace(staged[p], p)
+            except OSError as exc:
+                raise ImageFileError(p, f"could not be written ({exc.strerror or exc})") from None
+            del staged[p]
+    finally:
+        for tmp in staged.values():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def _atomic_write(path: str, write) -> None:

@@ -70,8 +70,14 @@ def output_names(files) -> list[str]:
     return names
 
 
+#: Options that change no output (a safety limit), left out of the fingerprint so that changing them
+#: does not redo finished inputs.
+_NOT_FINGERPRINTED = ("max_device_pixels",)
+
+
 def _fingerprint(options: dict) -> str:
-    text = json.dumps(options, sort_keys=True, default=str)
+    kept = {k: v for k, v in options.items() if k not in _NOT_FINGERPRINTED}
+    text = json.dumps(kept, sort_keys=True, default=str)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -97,6 +103,13 @@ def _write_manifest(path: Path, data: dict) -> None:
 
 
 def _worker_init(threads: int) -> None:  # pragma: no cover - runs in the workers
+    # SIGTERM (sent by the parent when the batch is stopped) raises in the worker, so that the
+    # input it is on cleans up its staging folder as Ctrl-C does
+    import signal
+
+    from colorproc._cli import _raise_terminated
+
+    signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         import numba
 
@@ -176,8 +189,9 @@ def run_batch(inputs, out_dir, *, jobs: int = 1, overwrite: bool = True, schedul
         import multiprocessing as mp
 
         threads = max(1, (os.cpu_count() or 1) // jobs)
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
-                                 initializer=_worker_init, initargs=(threads,)) as pool:
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
+                                   initializer=_worker_init, initargs=(threads,))
+        try:
             futures = {pool.submit(_one, f, target, options): (f, src, target) for f, src, target in todo}
             for fut in as_completed(futures):
                 f, src, target = futures[fut]
@@ -186,7 +200,26 @@ def run_batch(inputs, out_dir, *, jobs: int = 1, overwrite: bool = True, schedul
                 except Exception as exc:  # noqa: BLE001 - a crashed worker fails its input only
                     status, seconds, message = "failed", 0.0, f"worker failed: {type(exc).__name__}: {exc}"
                 record(f, src, target, status, seconds, message)
+        except BaseException:  # Ctrl-C, SIGTERM: stop now, not after the queue
+            _stop_pool(pool)
+            raise
+        pool.shutdown(wait=True)
     return result
+
+
+def _stop_pool(pool, grace_s: float = 10.0) -> None:
+    """Cancel what has not started and stop the workers: each gets SIGTERM, which its input's clean-up
+    handles (see :func:`_worker_init`), and is killed if still there after ``grace_s``."""
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+        if p.is_alive():
+            p.kill()
 
 
 def _run_dask(todo, options, jobs, scheduler, record):

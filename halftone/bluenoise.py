@@ -74,16 +74,17 @@ def default_cache_dir() -> Path:
     return Path.home() / ".cache" / "printkit"
 
 
-#: The largest mask :func:`blue_noise_mask` makes (void-and-cluster is quadratic in the pixel count).
-MAX_SIZE = 1024
+#: The largest mask :func:`blue_noise_mask` makes: void-and-cluster's time grows with the square of
+#: the pixel count (here 0.04 s at 64, 0.7 s at 128, about 11 s at 256, 3 minutes at 512).
+MAX_SIZE = 512
 
 
 def _check_params(size, sigma, seed):
     if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 2:
         raise ValueError(f"blue_noise_mask: size must be an integer >= 2, got {size!r}")
     if size > MAX_SIZE:
-        raise ValueError(f"blue_noise_mask: size {size} is over the limit of {MAX_SIZE} (the mask tiles; "
-                         f"{MAX_SIZE} x {MAX_SIZE} already holds more than 16-bit levels)")
+        raise ValueError(f"blue_noise_mask: size {size} is over the limit of {MAX_SIZE} (the mask tiles, and "
+                         "256 x 256 already holds every 16-bit level)")
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise ValueError(f"blue_noise_mask: seed must be a non-negative integer, got {seed!r}")
     try:

@@ -15,8 +15,6 @@ and exits with status 2; the input file is never overwritten and the output is w
 from __future__ import annotations
 
 import argparse
-import contextlib
-import os
 
 import numpy as np
 
@@ -57,9 +55,8 @@ MAX_PLATE_PIXELS = 400_000_000
 def _run_cmyk(args, method: str) -> str:
     from pathlib import Path
 
-    from colorproc import write_image
-
     from .fm import screen_cmyk_fm
+    from .fused import write_plate
     from .pipeline import PLATE_NAMES, device_shape, load, separate, upsample
     from .screens import screen_cmyk
 
@@ -76,7 +73,7 @@ def _run_cmyk(args, method: str) -> str:
         raise _UsageError(f"--gcr: must lie in [0, 1], got {args.gcr}")
     ink_limit = ink_limit_percent(args.ink_limit)
     from colorproc import read_image
-    from colorproc.io import check_output
+    from colorproc.io import check_output, staged_outputs
 
     targets = [out.with_name(f"{out.stem}-{name}{out.suffix}") for name in PLATE_NAMES]
     for target in targets:  # every plate's name checked before anything is computed or written
@@ -95,17 +92,10 @@ def _run_cmyk(args, method: str) -> str:
         plates = screen_cmyk(device, args.dpi, args.lpi, angles, args.spot)
     else:
         plates = screen_cmyk_fm(device, "blue-noise" if method == "cmyk-fm" else "error-diffusion")
-    written = []
-    try:
+    with staged_outputs(targets, protect=[args.input]) as tmp:  # the four plates or none
         for k, target in enumerate(targets):
-            written.append(write_image(target, ~plates[..., k], mode="1bit", dpi=float(args.dpi),
-                                       protect=[args.input]))
-    except BaseException:  # the four plates or none
-        for path in written:
-            with contextlib.suppress(OSError):
-                os.unlink(path)
-        raise
-    return ", ".join(written)
+            write_plate(tmp[str(target)], plates[..., k], float(args.dpi), "group4", PLATE_NAMES[k])
+    return ", ".join(map(str, targets))
 
 
 def _run(args) -> str:

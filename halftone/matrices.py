@@ -76,6 +76,10 @@ def _recur(d: np.ndarray, d2: np.ndarray) -> np.ndarray:
     return np.block([[q + d2[0, 0], q + d2[0, 1]], [q + d2[1, 0], q + d2[1, 1]]])
 
 
+#: The largest order :func:`bayer_matrix` makes (16.7 M entries).
+MAX_ORDER = 4096
+
+
 def bayer_matrix(n: int, base: str = "bayer") -> np.ndarray:
     """Dispersed-dot (Bayer) dither matrix of order ``n`` by the syllabus' recurrence.
 
@@ -158,8 +162,6 @@ def _distance_order(n: int, black: bool) -> np.ndarray:
     return _rank(keys).reshape(n, n)
 
 
-#: The largest order :func:`bayer_matrix` makes (16.7 M entries).
-MAX_ORDER = 4096
 #: The largest order :func:`clustered_matrix` makes: 65,536 levels (its ranking is a sort in Python).
 MAX_CLUSTERED_ORDER = 256
 

@@ -39,7 +39,14 @@ def pattern_table(n: int = 3) -> np.ndarray:
     return (d[None, :, :] < np.arange(n * n + 1)[:, None, None]).astype(np.int64)
 
 
+#: The largest pattern block (``n x n`` device pixels per image pixel): 256 levels.
+MAX_PATTERN = 16
+
+
 def _mask(n: int) -> np.ndarray:
+    if isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n > MAX_PATTERN:
+        raise ValueError(f"pattern_halftone: n = {n} is over the limit of {MAX_PATTERN} (each pixel becomes an "
+                         f"n x n block; {MAX_PATTERN} x {MAX_PATTERN} already gives 257 levels)")
     if n == 2:
         return SYLLABUS_D2.copy()
     if n == 3:
@@ -79,7 +86,7 @@ def pattern_halftone(image, n: int = 3) -> np.ndarray:
     """
     d = _mask(n)
     # NaN and clipping are reported for the input's pixels (once), not the enlarged image's
-    arr = np.clip(as_light_image(image, "image", stacklevel=3), 0.0, 1.0)
+    arr = np.clip(as_light_image(image, "image", stacklevel=4), 0.0, 1.0)
     big = np.repeat(np.repeat(arr, n, axis=0), n, axis=1)
     # the block of pixel (i, j) is rows n i .. n i + n - 1: ordered dithering with the mask as matrix
     # lights rank r where I > (r + 1/2) / n**2, i.e. exactly pattern round(n**2 I)

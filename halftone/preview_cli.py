@@ -39,7 +39,7 @@ report.json shows every tone curve, the ruling, angles and tone levels used, and
 between original and preview.
 
 INPUT is an image (PNG, JPEG, TIFF, BMP, WebP), a camera RAW file, a scene (a JSON or OBJ file, a
-bundled scene name) or 'demo'. An image is taken to be at --ppi: the preview has its size, the
+bundled scene name) or 'demo' (always the bundled demo: a folder named demo is given as demo/). An image is taken to be at --ppi: the preview has its size, the
 plates are dpi/ppi times larger; a scene is rendered at --print-width millimetres (default: its
 camera's resolution) at --ppi. Outputs in OUTDIR: preview.png, loupe.png, plate-C/M/Y/K.tif (1-bit,
 at --dpi), separation.tif (CMYK contone), report.json (and soft-proof.png with --profile). Nothing is
@@ -88,6 +88,7 @@ def _parser():
     p.add_argument("--max-device-pixels", type=int, metavar="N", help="largest plate in device pixels (default "
                    "4294967296 when screened in bands, 268435456 when held whole)")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+    p.add_argument("--debug", action="store_true", help="show tracebacks (bad input still exits with status 2)")
     return p
 
 
@@ -135,7 +136,8 @@ def _scene_options_unused(args, name) -> None:
     given = [flag for flag, v in (("--render-method", args.render_method != "auto"),
                                   ("--print-width", args.print_width is not None)) if v]
     if given:
-        print(f"print-preview: warning: {' and '.join(given)} apply to scenes only; ignored for {name}",
+        verb = "applies" if len(given) == 1 else "apply"
+        print(f"print-preview: warning: {' and '.join(given)} {verb} to scenes only; ignored for {name}",
               file=sys.stderr)
 
 
@@ -161,6 +163,8 @@ def _single(args, angles) -> int:
     finally:
         if bar is not None:
             bar.close()
+    for w in report.get("warnings", ()):
+        print(f"print-preview: warning: {w}", file=sys.stderr)
     if not args.quiet:
         ce = report["color_error"]
         rendered = f"rendered by {report['render']['method']}; " if report.get("render") else ""
@@ -213,7 +217,8 @@ def main(argv=None) -> int:
         angles = _angles(args.angles)
         if args.jobs < 1:
             raise _Usage(f"--jobs: must be at least 1, got {args.jobs}")
-        many = len(args.inputs) > 1 or args.out_dir is not None or os.path.isdir(args.inputs[0])
+        many = len(args.inputs) > 1 or args.out_dir is not None or (
+            args.inputs[0] != "demo" and os.path.isdir(args.inputs[0]))
         return _batch(args, angles) if many else _single(args, angles)
 
     return run("print-preview", _parser(), body, argv)

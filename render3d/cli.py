@@ -102,7 +102,7 @@ def _run(args) -> tuple[str, str]:
     from pathlib import Path
 
     from colorproc import write_image
-    from colorproc.io import check_output
+    from colorproc.io import check_output, staged_outputs
 
     from . import render
     from .loaders import open_scene
@@ -130,16 +130,16 @@ def _run(args) -> tuple[str, str]:
                     shadow_samples=args.shadow_samples, **options)
     seconds = time.perf_counter() - t0
     if args.bit_depth == 32:
-        written = write_image(out, result.image.astype(np.float32), bit_depth=32, protect=protect)
+        image, depth = result.image.astype(np.float32), 32
     else:
-        k = _exposure(args.exposure, result.image, result.primitive_id)
-        written = write_image(out, encode(result.image, k), bit_depth=args.bit_depth, protect=protect)
-    if args.buffers:
-        try:
-            _write_npz(args.buffers, primitive_id=result.primitive_id, depth=result.depth)
-        except BaseException:  # the image and its buffers, or neither
-            Path(written).unlink(missing_ok=True)
-            raise
+        image, depth = encode(result.image, _exposure(args.exposure, result.image, result.primitive_id)), args.bit_depth
+    outputs = [str(out)] + ([str(args.buffers)] if args.buffers else [])
+    with staged_outputs(outputs, protect=protect) as tmp:  # the image and its buffers, or neither
+        write_image(tmp[str(out)], image, bit_depth=depth)
+        if args.buffers:
+            with open(tmp[str(args.buffers)], "wb") as f:
+                np.savez_compressed(f, primitive_id=result.primitive_id, depth=result.depth)
+    written = str(out)
     why = f" ({result.reason})" if result.reason else ""
     summary = f"wrote {written}: {w}x{h}, {result.method}{why}, {result.shading} shading, {seconds:.2f} s"
     return written, summary
@@ -154,31 +154,6 @@ def _check_npz(path, protect):
     if Path(path).suffix.lower() != ".npz":
         raise _UsageError(f"--buffers: expected a .npz file, got {str(path)!r}")
     check_output(path, protect=protect)
-
-
-def _write_npz(path, **arrays):
-    """Write ``arrays`` to ``path`` atomically (a temporary file in the same folder, then a rename),
-    with the permissions a new file gets (the umask's)."""
-    import os
-    import tempfile
-    from pathlib import Path
-
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(suffix=".npz", prefix=f".{target.name}.", dir=target.parent if str(target.parent) else ".")
-    try:
-        umask = os.umask(0)
-        os.umask(umask)
-        os.fchmod(fd, 0o666 & ~umask)
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **arrays)
-        try:
-            os.replace(tmp, target)
-        except OSError as exc:
-            raise OSError(f"{path}: could not be written ({exc.strerror or exc})") from None
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 @with_small_pages

@@ -121,10 +121,16 @@ MAX_PIXELS = 64 * 1024 * 1024
 
 
 def _image_size(width, height) -> tuple[int, int]:
+    size = []
     for name, v in (("width", width), ("height", height)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 1:
-            raise ValueError(f"render: {name} must be a positive integer number of pixels, got {v!r}")
-    w, h = int(width), int(height)
+        if isinstance(v, (float, np.floating)) and np.isfinite(v) and float(v).is_integer():
+            v = int(v)  # 512.0 is 512 pixels; 32.5 is not a pixel count
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise TypeError(f"render: {name} must be a whole number of pixels, got {v!r}")
+        if v < 1:
+            raise ValueError(f"render: {name} must be a positive number of pixels, got {v!r}")
+        size.append(int(v))
+    w, h = size
     if w * h > MAX_PIXELS:
         raise ValueError(f"render: {w} x {h} is {w * h / 2**20:.0f} megapixels, over the limit of "
                          f"{MAX_PIXELS // 2**20}")

@@ -121,11 +121,14 @@ def test_clipping_warning_names_the_file_once(tmp_path, capsys):
 def test_ink_limit_percent_helper():
     assert _cli.ink_limit_percent(300) == 3.0
     assert _cli.ink_limit_percent("100") == 1.0
-    for bad in (3, 99.9, 400.5, float("nan"), float("inf"), -300):
+    assert _cli.ink_limit_percent(80) == 0.8
+    for bad in (3, "4", 400.5, float("nan"), float("inf"), -300):
         with pytest.raises(_cli.UsageError, match="in percent"):
             _cli.ink_limit_percent(bad)
     with pytest.raises(_cli.UsageError, match="did you mean 300"):
-        _cli.ink_limit_percent(3.0)
+        _cli.ink_limit_percent("3")
+    with pytest.raises(_cli.UsageError, match="expected a percentage"):
+        _cli.ink_limit_percent("lots")
 
 
 @pytest.mark.parametrize("main, prog, argv", [
@@ -263,7 +266,7 @@ def test_scene_options_on_a_photo_are_reported_as_ignored(tmp_path, capsys):
     rc, _, err = _call(preview_main, [src, "-o", tmp_path / "pv", "--quiet", "--dpi", "300", "--ppi", "150",
                                       "--render-method", "zbuffer"], capsys)
     assert rc == 0, err
-    assert "print-preview: warning: --render-method apply to scenes only" in err
+    assert "print-preview: warning: --render-method applies to scenes only" in err
 
 
 # --- SIGTERM is cleaned up as Ctrl-C is ------------------------------------------------------------------
@@ -318,4 +321,135 @@ def test_internal_errors_say_so_with_status_1(capsys):
         raise ZeroDivisionError("boom")
 
     assert _cli.run("tool", _cli.Parser(prog="tool"), body, []) == 1
-    assert "tool: internal error: ZeroDivisionError: boom (run with --debug" in capsys.readouterr().err
+    assert capsys.readouterr().err == "tool: internal error: ZeroDivisionError: boom\n"
+    parser = _cli.Parser(prog="tool")
+    parser.add_argument("--debug", action="store_true")
+    assert _cli.run("tool", parser, body, []) == 1
+    assert "boom (run with --debug for the traceback)" in capsys.readouterr().err
+    assert _cli.run("tool", parser, body, ["--debug"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err and "ZeroDivisionError: boom" in err
+
+
+# --- staged outputs: a failure part-way leaves the earlier files as they were ------------------------
+
+
+def test_staged_outputs_commit_all_or_leave_everything_as_it_was(tmp_path):
+    from colorproc.io import staged_outputs
+
+    names = [tmp_path / f"p-{c}.png" for c in "CMY"]
+    for n in names:  # a previous run's files
+        write_image(n, np.zeros((2, 2)))
+    old = {n: n.read_bytes() for n in names}
+    with pytest.raises(OSError, match="disk full"):
+        with staged_outputs(names) as tmp:
+            write_image(tmp[str(names[0])], np.ones((2, 2)))
+            write_image(tmp[str(names[1])], np.ones((2, 2)))
+            raise OSError("disk full")
+    assert {n: n.read_bytes() for n in names} == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p-C.png", "p-M.png", "p-Y.png"]
+    with staged_outputs(names) as tmp:
+        for n in names:
+            write_image(tmp[str(n)], np.ones((2, 2)))
+    assert all(read_image(n).pixels.min() == 1 for n in names)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p-C.png", "p-M.png", "p-Y.png"]
+    with pytest.raises(ImageFileError, match="the same file"):
+        with staged_outputs([names[0], tmp_path / "." / "p-C.png"]):
+            pass
+
+
+def test_planes_failing_part_way_keep_the_previous_planes(tmp_path, capsys, monkeypatch):
+    import colorproc.io as cio
+
+    src, _ = _photo(tmp_path)
+    for c in "Lab":
+        write_image(tmp_path / f"q-{c}.png", np.zeros((2, 2)))
+    old = {p.name: p.read_bytes() for p in tmp_path.glob("q-*.png")}
+    real, calls = cio.write_image, []
+
+    def fail_third(path, *args, **kwargs):
+        calls.append(path)
+        if len(calls) == 3:
+            raise ImageFileError(path, "could not be written (No space left on device)")
+        return real(path, *args, **kwargs)
+
+    monkeypatch.setattr(cio, "write_image", fail_third)
+    rc, _, err = _call(colorproc_main, ["convert", src, tmp_path / "q.png", "--to", "lab", "--planes"], capsys)
+    line = _one_line_error(err, "colorproc")
+    assert rc == 2 and "q-b.png" in line and ".tmp" not in line
+    assert {p.name: p.read_bytes() for p in tmp_path.glob("q-*.png")} == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.png", "q-L.png", "q-a.png", "q-b.png"]
+
+
+def test_from_space_takes_float_tiffs_as_stored_values(tmp_path, capsys):
+    import tifffile
+
+    lab = np.array([[[50.0, 10.0, -10.0]]] * 2)
+    want = cp_convert(lab, "lab", "rgb")
+    for dtype in (np.float16, np.float32):
+        f = tmp_path / f"lab-{np.dtype(dtype).name}.tif"
+        tifffile.imwrite(f, lab.astype(dtype), photometric="rgb")
+        out = tmp_path / f"rgb-{np.dtype(dtype).name}.tif"
+        rc, _, err = _call(colorproc_main, ["convert", f, out, "--from", "lab", "--to", "rgb", "--float",
+                                            "--quiet"], capsys)
+        assert rc == 0, err
+        assert np.abs(tifffile.imread(out) - want).max() < 2e-3  # float16 storage of L*, a*, b*
+
+
+def cp_convert(*args):
+    import colorproc
+
+    return colorproc.convert(*args)
+
+
+# --- stopping: the batch's pool, and a second SIGTERM -----------------------------------------------------
+
+
+def _nap(seconds):
+    import time
+
+    time.sleep(seconds)
+    return seconds
+
+
+def test_stop_pool_cancels_the_queue_instead_of_running_it():
+    import multiprocessing as mp
+    import time
+    from concurrent.futures import ProcessPoolExecutor
+
+    from halftone.batch import _stop_pool
+
+    pool = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"))
+    futures = [pool.submit(_nap, 1.0) for _ in range(8)]
+    futures[0].result()  # the workers are up and busy
+    t0 = time.monotonic()
+    _stop_pool(pool, grace_s=5.0)
+    assert time.monotonic() - t0 < 4.0  # the queue held 6 more seconds of work on 2 workers
+    ran = [f for f in futures if f.done() and not f.cancelled() and f.exception() is None]
+    assert len(ran) <= 3  # the first, and at most the two running when the pool was stopped
+
+
+def test_a_second_sigterm_ends_the_process_at_once(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+
+    script = textwrap.dedent("""
+        import os, signal, time
+        from colorproc import _cli
+
+        def body(args):
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                for _ in range(1000):
+                    pass
+            finally:
+                os.kill(os.getpid(), signal.SIGTERM)  # during the clean-up
+                time.sleep(5)
+                print("clean-up finished")
+
+        raise SystemExit(_cli.run("tool", _cli.Parser(prog="tool"), body, []))
+    """)
+    res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
+    assert res.returncode == -signal.SIGTERM, (res.returncode, res.stdout, res.stderr)
+    assert "clean-up finished" not in res.stdout

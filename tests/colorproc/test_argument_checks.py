@@ -68,6 +68,14 @@ def test_bad_arguments_raise_the_library_errors(call, cls, match):
     assert isinstance(info.value, ColorprocError)
 
 
+def test_whole_floats_and_fractions_are_taken_where_numbers_are_expected():
+    from fractions import Fraction
+
+    img = np.random.default_rng(3).random((6, 6, 3))
+    assert np.array_equal(cp.equalize(img, bins=256.0), cp.equalize(img, bins=256))
+    assert np.array_equal(cp.rgb_to_cmyk(img, gcr=Fraction(1, 2)), cp.rgb_to_cmyk(img, gcr=0.5))
+
+
 @pytest.mark.parametrize("shape", [(1, 1, 3), (4, 4, 3), (3, 20, 3)])
 def test_clahe_default_tiles_work_on_images_smaller_than_the_tile_count(shape):
     img = np.random.default_rng(2).random(shape)

@@ -206,6 +206,11 @@ def test_uint16_input_defaults_to_sixteen_bits_and_uint8_is_written_as_is(tmp_pa
 # Metadata
 
 
+def test_png_dpi_that_is_not_whole_is_kept(tmp_path):
+    write_image(tmp_path / "t.png", np.zeros((2, 2)), dpi=72.27)  # 2845 pixels per metre
+    assert read_image(tmp_path / "t.png").dpi == pytest.approx((72.2630, 72.2630), abs=1e-4)
+
+
 @pytest.mark.parametrize(
     "name,bits", [("m.png", 8), ("m.png", 16), ("m.tif", 8), ("m.tif", 16), ("m.jpg", 8)]
 )
@@ -214,7 +219,7 @@ def test_dpi_and_icc_preserved(tmp_path, rng, srgb_icc, name, bits):
     write_image(tmp_path / name, a, dpi=(300, 600), icc_profile=srgb_icc)
     img = read_image(tmp_path / name)
     assert img.icc_profile == srgb_icc
-    assert img.dpi == pytest.approx((300, 600), abs=0.01)  # PNG stores pixels per metre
+    assert img.dpi == (300.0, 600.0)  # PNG's whole pixels per metre (11811 /m) read as the whole dpi
     # an independent reader sees the same metadata
     with Image.open(tmp_path / name) as im:
         assert im.info["icc_profile"] == srgb_icc

@@ -19,7 +19,9 @@ G = np.full((8, 8), 0.5)
     (lambda: ht.bayer_matrix(8192), "over the limit of 4096"),
     (lambda: ht.dither(G, "fs", levels=2**40), "over the limit of 65536"),
     (lambda: ht.ordered_dither(G, "o8x8", levels=65537), "over the limit of 65536"),
-    (lambda: ht.dither(G, "blue-noise", size=10**6), "over the limit of 1024"),
+    (lambda: ht.dither(G, "blue-noise", size=10**6), "over the limit of 512"),
+    (lambda: ht.dither(G, "pattern4096"), "over the limit of 16"),
+    (lambda: ht.pattern_table(256), "over the limit of 16"),
     (lambda: ht.dither(G, "dbs", sigma=1e6), "over the limit of 32"),
 ])
 def test_absurd_sizes_are_refused_at_once(call, match):

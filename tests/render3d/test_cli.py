@@ -166,17 +166,22 @@ def test_auto_wants_rays_for_mirrors_and_glass():
     assert c.method == "zbuffer" and "no ray tracer" in c.reason
 
 
-@pytest.mark.parametrize("size, match", [
-    ((32.5, 32), "width must be a positive integer"),
-    (("32", 32), "width must be a positive integer"),
-    ((32, True), "height must be a positive integer"),
-    ((0, 32), "width must be a positive integer"),
-    ((10**6, 10**6), "over the limit of 64"),
+@pytest.mark.parametrize("size, cls, match", [
+    ((32.5, 32), TypeError, "width must be a whole number of pixels"),
+    (("32", 32), TypeError, "width must be a whole number of pixels"),
+    ((32, True), TypeError, "height must be a whole number of pixels"),
+    ((0, 32), ValueError, "width must be a positive number"),
+    ((10**6, 10**6), ValueError, "over the limit of 64"),
 ])
-def test_render_refuses_sizes_that_are_not_pixel_counts(size, match):
+def test_render_refuses_sizes_that_are_not_pixel_counts(size, cls, match):
     scene = render3d.scenes.load("cornell-box")
-    with pytest.raises(ValueError, match=match):
+    with pytest.raises(cls, match=match):
         render3d.render(scene, *size)
+
+
+def test_render_takes_whole_floats_as_pixel_counts():
+    res = render3d.render(render3d.scenes.load("cornell-box"), 8.0, np.float64(6))
+    assert res.image.shape[:2] == (6, 8)
 
 
 def test_render_refuses_a_camera_that_is_not_one():
