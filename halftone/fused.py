@@ -33,7 +33,8 @@ from .screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _ro
 from .separation import _interp_one
 from .simulate import Simulation, _check_n, check_primaries
 
-__all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "delta_e_2000", "PLATE_COMPRESSIONS"]
+__all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "write_plate",
+           "delta_e_2000", "PLATE_COMPRESSIONS", "INK_NAMES"]
 
 #: 1-bit TIFF compressions for :func:`write_packed_plate` (Pillow/libtiff names in parentheses):
 #: ``deflate`` (Adobe Deflate: on rotated AM screens about 4x smaller and 20x faster to write than
@@ -331,22 +332,35 @@ def unpack_plates(packed, width: int, rows=slice(None), cols=slice(None)) -> np.
     return np.moveaxis(bits == 0, 0, -1)
 
 
-def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "deflate") -> str:
-    """Write one packed plate ((H, ceil(W / 8)) uint8, bit 1 = paper) as a 1-bit TIFF at ``dpi``
-    (MinIsWhite: black = ink, as printers and RIPs read plates)."""
+#: The PageName of each plate's TIFF.
+INK_NAMES = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "K": "Black"}
+
+
+def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "deflate", ink=None) -> str:
+    """Write one packed plate ((H, ceil(W / 8)) uint8, bit 1 = paper) as a 1-bit TIFF at ``dpi``,
+    WhiteIsZero with bit 1 = ink (the bilevel convention; every plate of the package is stored so,
+    whatever the compression or the path that made it), strips of at most 64 KiB (libtiff's), and
+    ``ink`` (``"C"``.., or a name) as its PageName."""
     from PIL import Image
 
     if compression not in PLATE_COMPRESSIONS:
         raise ValueError(f"plate compression must be one of {', '.join(PLATE_COMPRESSIONS)}, got {compression!r}")
     plate = np.ascontiguousarray(plate, dtype=np.uint8)
     im = Image.frombytes("1", (int(width), plate.shape[0]), plate.tobytes())
-    params = {"dpi": (float(dpi), float(dpi))}
+    info = {262: 0}  # Pillow inverts the bits for WhiteIsZero: paper (white) is stored as 0
+    if ink is not None:
+        info[285] = INK_NAMES.get(ink, str(ink))
+    params = {"dpi": (float(dpi), float(dpi)), "tiffinfo": info}
     if PLATE_COMPRESSIONS[compression]:
         params["compression"] = PLATE_COMPRESSIONS[compression]
-    if compression == "group4":
-        params["tiffinfo"] = {262: 0}
     im.save(path, format="TIFF", **params)
     return str(path)
+
+
+def write_plate(path, ink, dpi: float, compression: str = "deflate", name=None) -> str:
+    """:func:`write_packed_plate` of an unpacked plate: ``ink`` (H, W) bool, True = ink."""
+    ink = np.asarray(ink, dtype=bool)
+    return write_packed_plate(path, np.packbits(~ink, axis=1), ink.shape[1], dpi, compression, name)
 
 
 @njit(cache=True, nogil=True, parallel=True)

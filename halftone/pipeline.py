@@ -38,6 +38,7 @@ Notes
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -48,11 +49,13 @@ from pathlib import Path
 import numpy as np
 
 import colorproc
+from colorproc._array import _warn_if_narrow
 from colorproc._memory import with_small_pages
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import read_image, write_image
 
-from .fused import PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates, write_packed_plate
+from .fused import (INK_NAMES, PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates,
+                    write_packed_plate, write_plate)
 from .overlap import check_overlap_name, overlap_model
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, linearize, media_relative_xyz, separate_model, tone_curves
@@ -85,6 +88,22 @@ SEPARATIONS = ("model", "naive")
 PLATE_NAMES = ("C", "M", "Y", "K")
 OUTPUT_FILES = ("preview.png", "loupe.png", "plate-C.tif", "plate-M.tif", "plate-Y.tif", "plate-K.tif",
                 "separation.tif", "report.json")
+
+
+@functools.lru_cache(maxsize=1)
+def srgb_icc() -> bytes:
+    """An sRGB ICC profile (LittleCMS's built-in, through Pillow's ImageCms; 588 bytes) to embed in
+    the sRGB outputs."""
+    import struct
+
+    from PIL import ImageCms
+
+    data = bytearray(ImageCms.ImageCmsProfile(ImageCms.createProfile("sRGB")).tobytes())
+    # a fixed creation date (header bytes 24-35), so that the same image gives the same file bytes
+    data[24:36] = struct.pack(">6H", 2000, 1, 1, 0, 0, 0)
+    if any(data[84:100]):  # a profile ID (an MD5 of the header and tags) would have to be redone
+        data[84:100] = bytes(16)
+    return bytes(data)
 
 
 def _is_render_result(obj) -> bool:
@@ -123,6 +142,8 @@ def load(image) -> np.ndarray:
             raise ImageTypeError(f"image: expected an image file's path, a numeric array, a render3d Scene or "
                                  f"RenderResult, got {type(image).__name__}")
         if arr.dtype.kind in "ui":
+            if arr.dtype.itemsize > 2 and arr.size:
+                _warn_if_narrow(arr, "image")
             arr = arr.astype(np.float32) / np.float32(np.iinfo(arr.dtype).max)
     arr = np.asarray(arr, dtype=np.float32)
     if arr.ndim == 2:
@@ -192,6 +213,10 @@ def device_shape(shape, dpi, ppi) -> tuple[int, int]:
     H, W = int(shape[0]), int(shape[1])
     return max(1, int(round(H * f))), max(1, int(round(W * f)))
 
+
+#: How each ``plate_compression`` is stored (TIFF Compression tag).
+PLATE_TIFF_COMPRESSION = {"deflate": "Adobe Deflate (8)", "group4": "CCITT Group 4 (4)",
+                          "packbits": "PackBits (32773)", "none": "uncompressed (1)"}
 
 #: The largest plate :func:`print_preview` makes (device pixels per plate) when it screens in bands
 #: (AM with a whole-number dpi / ppi): 4.3 G, an A0 page at 1200 dpi is 2.2 G. Override with
@@ -281,6 +306,21 @@ def screen_plates(device_cmyk, screening: str) -> np.ndarray:
     return out
 
 
+#: Below this many tone levels in one AM cell (``(dpi / lpi)**2 + 1``) the report warns.
+MIN_CELL_LEVELS = 33
+
+
+def _screen_warnings(dpi: float, lpi: float) -> list[str]:
+    p = dpi / lpi
+    levels = int(p * p) + 1
+    if levels >= MIN_CELL_LEVELS:
+        return []
+    need = int(np.ceil(lpi * np.sqrt(MIN_CELL_LEVELS - 1)))
+    return [f"the screen cell is {p:.2g} device pixels ({dpi:g} dpi / {lpi:g} lpi): one cell shows only "
+            f"{levels} tone levels, so smooth tones band; raise the dpi (at least {need} for {lpi:g} lpi) "
+            "or lower the lpi"]
+
+
 def screening_info(dpi, lpi, angles=DEFAULT_ANGLES, spot="round") -> dict:
     """What the AM screens actually use: ruling, cell period, angle and number of tone levels per plate.
 
@@ -327,20 +367,48 @@ def _ink_fraction(packed_plate, width: int) -> float:
     return 1.0 - white / float(rows * width)
 
 
-def write_separation(path, cmyk, ppi: float, rows: int = 64) -> str:
+def write_separation(path, cmyk, ppi: float, rows: int = 64, ink_limit: float | None = None) -> str:
     """Write a CMYK separation (H, W, 4) coverages in [0, 1] as a 16-bit CMYK TIFF (Separated, InkSet
     CMYK, deflate) at ``ppi``: quantised and compressed in bands of ``rows`` rows
-    (:class:`halftone.tiffstrip.StripTiffWriter`), so no 16-bit copy of the page is made."""
+    (:class:`halftone.tiffstrip.StripTiffWriter`), so no 16-bit copy of the page is made.
+
+    ``ink_limit`` (total ink, 3.0 = 300 %): the stored codes of every pixel sum to at most
+    ``floor(ink_limit * 65535)``, which rounding each channel on its own can exceed by up to 2 codes
+    (a preflight with no tolerance would flag 300.002 %); the excess is taken off the pixel's
+    largest channel."""
     arr = np.asarray(cmyk)
     if arr.ndim != 3 or arr.shape[2] != 4 or arr.shape[0] == 0 or arr.shape[1] == 0:
         raise ValueError(f"write_separation: expected (H, W, 4) coverages, got shape {arr.shape}")
+    cap = None if ink_limit is None or ink_limit >= 4.0 else int(np.floor(float(ink_limit) * 65535.0 + 1e-6))
     H, W = arr.shape[:2]
     with StripTiffWriter(path, W, H, ppi, samples=4, bits=16, photometric=5, rows_per_strip=rows) as w:
         for a in range(0, H, rows):
             q = np.clip(arr[a:a + rows], 0.0, 1.0) * np.float32(65535.0)
             np.rint(q, out=q)
-            w.write_rows(q.astype(np.uint16))
+            codes = q.astype(np.uint16)
+            if cap is not None:
+                _cap_total(codes, cap)
+            w.write_rows(codes)
     return str(path)
+
+
+def _cap_total(codes: np.ndarray, cap: int) -> None:
+    """Lower, in place, the largest channel of each (..., 4) uint16 pixel whose codes sum above ``cap``."""
+    over = codes.sum(axis=-1, dtype=np.int64) - cap
+    hit = over > 0
+    if not hit.any():
+        return
+    px = codes[hit].astype(np.int64)
+    ov = over[hit]
+    rows = np.arange(px.shape[0])
+    for _ in range(4):  # each pass empties the largest channel's share of the excess
+        j = px.argmax(axis=-1)
+        take = np.minimum(ov, px[rows, j])
+        px[rows, j] -= take
+        ov -= take
+        if not ov.any():
+            break
+    codes[hit] = px.astype(np.uint16)
 
 
 def _ink_stats(cmyk):
@@ -507,7 +575,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         t = time.perf_counter()
         original = load(image)
         times["load"] = time.perf_counter() - t
-    fused = screening == "am" and float(factor).is_integer()
+    am = screening == "am"
+    fused = am and float(factor).is_integer()
     Hd, Wd = device_shape(original.shape, dpi, ppi)
     limit = max_device_pixels if max_device_pixels is not None else (
         MAX_BANDED_PIXELS if fused else MAX_WHOLE_PIXELS)
@@ -570,7 +639,8 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
             if plate_compression in STREAMED_COMPRESSIONS:
                 # plates are compressed and written strip by strip while the next band is screened
                 writers = [BilevelTiffWriter(stage / f"plate-{n}.tif", Wd, Hd, float(dpi),
-                                             compression=plate_compression, rows_per_strip=256, pool=pool)
+                                             compression=plate_compression, rows_per_strip=256, pool=pool,
+                                             ink=INK_NAMES[n])
                            for n in PLATE_NAMES]
                 sinks = [w.write_rows for w in writers]
             else:
@@ -582,7 +652,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                 w.close()
             if plate_compression not in STREAMED_COMPRESSIONS:
                 jobs = [pool.submit(write_packed_plate, stage / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
-                                    float(dpi), plate_compression) for i, n in enumerate(PLATE_NAMES)]
+                                    float(dpi), plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
                 del bands, sinks
                 for job in jobs:
                     job.result()
@@ -616,19 +686,19 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         loupe = np.repeat(np.repeat(loupe, int(loupe_zoom), axis=0), int(loupe_zoom), axis=1)
         times["loupe" if fused else "simulate"] = time.perf_counter() - t
         # the contone outputs are encoded on the pool while the colour error is measured
+        srgb = srgb_icc()  # the previews are sRGB: say so, for viewers that colour-manage
         writes = [pool.submit(write_image, stage / "preview.png", preview, bit_depth=8, dpi=float(ppi),
-                              compress_level=PNG_LEVEL),
-                  pool.submit(write_image, stage / "loupe.png", loupe, bit_depth=8),
-                  pool.submit(write_separation, stage / "separation.tif", cmyk, float(ppi))]
+                              compress_level=PNG_LEVEL, icc_profile=srgb),
+                  pool.submit(write_image, stage / "loupe.png", loupe, bit_depth=8, icc_profile=srgb),
+                  pool.submit(write_separation, stage / "separation.tif", cmyk, float(ppi), ink_limit=ink_limit)]
         if profile is not None:
             proof = icc.soft_proof(cmyk, icc_profile, intent="absolute")
             writes.append(pool.submit(write_image, stage / "soft-proof.png", proof, bit_depth=8, dpi=float(ppi),
-                                      compress_level=PNG_LEVEL))
+                                      compress_level=PNG_LEVEL, icc_profile=srgb))
         if not fused:
             for i, n in enumerate(PLATE_NAMES):
-                writes.append(pool.submit(
-                    write_image, stage / f"plate-{n}.tif", ~plates[..., i], mode="1bit", dpi=float(dpi),
-                    compression=plate_compression if plate_compression != "packbits" else "none"))
+                writes.append(pool.submit(write_plate, stage / f"plate-{n}.tif", plates[..., i], float(dpi),
+                                          plate_compression, n))
         say("compare")
         t = time.perf_counter()
         # colour errors on a jittered subsample of about COMPARE_PIXELS pixels (one per k x k block)
@@ -651,21 +721,29 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         times["compare"] = time.perf_counter() - t
 
         mean_ink, max_total, mean_total = _ink_stats(cmyk)
+        warnings_ = _screen_warnings(float(dpi), lpi) if am else []
         report = {
+            "warnings": warnings_,
             "input": str(image) if isinstance(image, (str, os.PathLike)) else (
                 "<scene>" if scene else "<render>" if _is_render_result(image) else "<array>"),
             "sizes": {"image": list(original.shape[:2]), "device": [Hd, Wd], "preview": list(preview.shape[:2]),
-                      "loupe": list(loupe.shape[:2]), "loupe_origin_device": [y0, x0]},
-            "parameters": {"dpi": float(dpi), "lpi": lpi, "ppi": float(ppi), "device_pixels_per_image_pixel": factor,
+                      "loupe": list(loupe.shape[:2]), "loupe_origin_device": [y0, x0],
+                      "loupe_crop_device": s, "loupe_zoom": int(loupe_zoom)},
+            "parameters": {"dpi": float(dpi), "lpi": lpi if am else None, "ppi": float(ppi),
+                           "device_pixels_per_image_pixel": factor,
                            "gcr": float(gcr), "ink_limit": None if ink_limit is None else float(ink_limit),
-                           "angles": [float(a) for a in angles],
-                           "spot": spot if isinstance(spot, str) else list(spot), "yn_n": float(yn_n),
+                           "ink_limit_percent": None if ink_limit is None else round(100.0 * float(ink_limit), 6),
+                           "angles": [float(a) for a in angles] if am else None,
+                           "spot": (spot if isinstance(spot, str) else list(spot)) if am else None,
+                           "yn_n": float(yn_n),
                            "equalize": equalize, "screening": SCREENINGS.get(screening, f"halftone.dither({screening!r}) per plate"),
                            "screening_pass": "fused (halftone.fused)" if fused else "step by step",
                            "plate_compression": plate_compression,
+                           "plate_format": "1-bit TIFF, WhiteIsZero (bit 1 = ink), PageName = the ink, "
+                                           f"{PLATE_TIFF_COMPRESSION[plate_compression]}",
                            "upsampling": "nearest",
                            "separation": separation, "intent": intent if separation in ("model", "icc") else None,
-                           "tone_linearisation": bool(linearize_tone),
+                           "tone_linearisation": curves is not None,
                            "printer_model": "Neugebauer + Yule-Nielsen, " + (
                                PRIMARY_SOURCE if profile is None else
                                "primaries from the ICC profile (absolute colorimetric, 8-bit Lab through "

@@ -43,6 +43,8 @@ def is_scene_input(spec) -> bool:
         r3d = sys.modules.get("render3d")  # a Scene exists only once render3d is imported
         return r3d is not None and isinstance(spec, r3d.Scene)
     text = os.fspath(spec)
+    if text == "demo":  # always the bundled demo; a file or folder of that name is ./demo or demo/
+        return True
     if Path(text).suffix.lower() in SCENE_SUFFIXES:
         return True
     if Path(text).exists():

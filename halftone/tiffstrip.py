@@ -6,8 +6,10 @@ made band by band, already packed 8 pixels to a byte in the layout of a 1-bit TI
 :class:`BilevelTiffWriter` takes those bands as they are made: each full strip is compressed (a zlib
 stream, TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (the
 compressor releases the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
-at the end, PhotometricInterpretation BlackIsZero with bit 1 = white paper and 0 = ink (the bits of
-:func:`halftone.fused.screen_and_simulate`), resolution in dots per inch. :class:`StripTiffWriter`
+at the end, PhotometricInterpretation WhiteIsZero with bit 1 = ink (the bilevel convention, as every
+plate of the package is written; the rows come in as :func:`halftone.fused.screen_and_simulate`
+makes them, bit 1 = paper, and are inverted on the way), resolution in dots per inch, PageName the
+ink. :class:`StripTiffWriter`
 is the general writer (also 8/16-bit CMYK separations, PhotometricInterpretation Separated with
 InkSet CMYK), used for the pipeline's ``separation.tif``. Deflate is ISA-L's when installed
 (:mod:`colorproc._deflate`: 5-6x zlib's speed at zlib -6's size). A file is written to a temporary
@@ -50,8 +52,9 @@ def _rational(v: float) -> tuple[int, int]:
 class StripTiffWriter:
     """Write a ``width x height`` TIFF from rows, band by band, top to bottom.
 
-    ``samples`` per pixel of ``bits`` each (1 for bilevel, 8 or 16), ``photometric`` (1 BlackIsZero,
-    5 Separated: CMYK with InkSet 1), ``compression`` ``"deflate"`` (level ``level``) or ``"none"``,
+    ``samples`` per pixel of ``bits`` each (1 for bilevel, 8 or 16), ``photometric`` (0 WhiteIsZero
+    or 1 BlackIsZero, 5 Separated: CMYK with InkSet 1), ``invert``: store bilevel rows inverted
+    (bit 1 in, bit 0 stored), ``page_name``: the PageName tag (e.g. the ink of a plate), ``compression`` ``"deflate"`` (level ``level``) or ``"none"``,
     ``rows_per_strip`` rows per strip (bands need not align with strips), ``pool``: an executor to
     compress strips on (default: the calling thread). Rows: ``(r, row_bytes)`` uint8 (packed, as
     stored) or, for 8/16 bits, ``(r, width, samples)`` of uint8/uint16. Use as a context manager or
@@ -59,7 +62,7 @@ class StripTiffWriter:
 
     def __init__(self, path, width: int, height: int, dpi: float, *, samples: int = 1, bits: int = 1,
                  photometric: int = 1, compression: str = "deflate", level: int = DEFLATE_LEVEL,
-                 rows_per_strip: int = 256, pool=None):
+                 rows_per_strip: int = 256, pool=None, invert: bool = False, page_name: str | None = None):
         if compression not in ("deflate", "none"):
             raise ValueError(f"TIFF writer: compression must be 'deflate' or 'none', got {compression!r}")
         width, height, rows_per_strip = int(width), int(height), int(rows_per_strip)
@@ -67,7 +70,7 @@ class StripTiffWriter:
             raise ValueError(f"TIFF writer: bad size {width} x {height} (rows per strip {rows_per_strip})")
         if not 1 <= int(level) <= 9:
             raise ValueError(f"TIFF writer: level must be 1 to 9, got {level!r}")
-        if (bits, samples, photometric) not in ((1, 1, 1), (8, 1, 1), (16, 1, 1), (8, 4, 5), (16, 4, 5)):
+        if (bits, samples, photometric) not in ((1, 1, 0), (1, 1, 1), (8, 1, 1), (16, 1, 1), (8, 4, 5), (16, 4, 5)):
             raise ValueError(f"TIFF writer: {samples} samples of {bits} bits with photometric {photometric} "
                              "is not a layout it writes")
         self.path = os.fspath(path)
@@ -75,6 +78,10 @@ class StripTiffWriter:
         self.samples, self.bits, self.photometric = int(samples), int(bits), int(photometric)
         self.row_bytes = (width * self.samples * self.bits + 7) // 8
         self.compression, self.level, self.pool = compression, int(level), pool
+        if invert and bits != 1:
+            raise ValueError("TIFF writer: invert is for bilevel rows")
+        self.invert = bool(invert)
+        self.page_name = None if page_name is None else str(page_name).encode("ascii") + b"\x00"
         self._res = _rational(dpi)
         self._rows = 0
         self._buffer: list[np.ndarray] = []
@@ -100,7 +107,7 @@ class StripTiffWriter:
         if rows.ndim != 2 or rows.shape[1] != self.row_bytes or rows.dtype != np.uint8:
             raise ValueError(f"TIFF writer: expected (r, {self.row_bytes}) uint8 packed rows, "
                              f"got {rows.shape} {rows.dtype}")
-        return rows
+        return np.invert(rows) if self.invert else rows
 
     # -- rows in -------------------------------------------------------------------------------
     def write_rows(self, rows) -> None:
@@ -204,7 +211,7 @@ class StripTiffWriter:
             (257, _LONG, 1, self.height),
             (258, _SHORT, self.samples, bps),
             (259, _SHORT, 1, 8 if self.compression == "deflate" else 1),
-            (262, _SHORT, 1, self.photometric),  # 1 BlackIsZero (plates: bit 1 = white paper), 5 Separated
+            (262, _SHORT, 1, self.photometric),  # 0 WhiteIsZero (plates: bit 1 = ink), 5 Separated
             (273, _LONG, n, offs),
             (277, _SHORT, 1, self.samples),
             (278, _LONG, 1, self.rows_per_strip),
@@ -217,6 +224,10 @@ class StripTiffWriter:
         ]
         if self.photometric == 5:
             entries.append((332, _SHORT, 1, 1))  # InkSet: CMYK
+        if self.page_name is not None:
+            entries.append((285, _ASCII, len(self.page_name), place(self.page_name) if len(self.page_name) > 4
+                            else int.from_bytes(self.page_name.ljust(4, b"\x00"), "little")))
+        entries.sort()
         fh.write(bytes(extra))
         ifd = fh.tell()
         out = bytearray(struct.pack("<H", len(entries)))
@@ -242,13 +253,14 @@ class StripTiffWriter:
 
 
 class BilevelTiffWriter(StripTiffWriter):
-    """A 1-bit plate (:class:`StripTiffWriter` with one 1-bit sample, BlackIsZero: bit 1 = paper):
-    rows are packed ``(r, ceil(width / 8))`` uint8, most significant bit first."""
+    """A 1-bit plate (:class:`StripTiffWriter` with one 1-bit sample): rows come in packed
+    ``(r, ceil(width / 8))`` uint8, most significant bit first, bit 1 = paper (as the screening
+    kernels make them), and are stored WhiteIsZero with bit 1 = ink, PageName ``ink``."""
 
     def __init__(self, path, width: int, height: int, dpi: float, *, compression: str = "deflate",
-                 level: int = DEFLATE_LEVEL, rows_per_strip: int = 256, pool=None):
-        super().__init__(path, width, height, dpi, samples=1, bits=1, photometric=1, compression=compression,
-                         level=level, rows_per_strip=rows_per_strip, pool=pool)
+                 level: int = DEFLATE_LEVEL, rows_per_strip: int = 256, pool=None, ink: str | None = None):
+        super().__init__(path, width, height, dpi, samples=1, bits=1, photometric=0, compression=compression,
+                         level=level, rows_per_strip=rows_per_strip, pool=pool, invert=True, page_name=ink)
 
 
 def _done(value) -> Future:

@@ -127,7 +127,7 @@ def test_streamed_plate_tiff_reads_back(tmp_path, compression):
     packed = np.packbits(~ink, axis=1)
     path = tmp_path / "plate.tif"
     with ThreadPoolExecutor(2) as pool, BilevelTiffWriter(path, W, H, 1200, compression=compression,
-                                                         rows_per_strip=16, pool=pool) as w:
+                                                         rows_per_strip=16, pool=pool, ink="Cyan") as w:
         for a in range(0, H, 23):
             w.write_rows(packed[a:a + 23])
     assert [p.name for p in tmp_path.iterdir()] == ["plate.tif"]
@@ -138,7 +138,9 @@ def test_streamed_plate_tiff_reads_back(tmp_path, compression):
         page = tf.pages[0]
         assert page.bitspersample == 1 and page.compression == (8 if compression == "deflate" else 1)
         assert len(page.dataoffsets) == -(-H // 16)
-        np.testing.assert_array_equal(~page.asarray().astype(bool), ink)
+        # WhiteIsZero, bit 1 = ink, as every plate of the package is stored
+        assert page.photometric == 0 and page.tags["PageName"].value == "Cyan"
+        np.testing.assert_array_equal(page.asarray().astype(bool), ink)
 
 
 def test_streamed_plate_tiff_errors_leave_nothing(tmp_path):

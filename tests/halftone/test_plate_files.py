@@ -1,0 +1,141 @@
+"""The files a print workflow receives: every plate stored one way (WhiteIsZero, bit 1 = ink, PageName
+the ink) whatever the path that made it, PackBits when asked, bounded strips, the separation's codes
+within the ink limit, and a report that says what was done."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import tifffile
+from PIL import Image
+
+from colorproc import write_image
+from halftone.cli import main as halftone_main
+from halftone.pipeline import _cap_total, print_preview, srgb_icc
+from halftone.scene_input import is_scene_input
+
+NAMES = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "K": "Black"}
+
+
+@pytest.fixture(scope="module")
+def photo(tmp_path_factory):
+    d = tmp_path_factory.mktemp("photo")
+    yy, xx = np.mgrid[:24, :32]
+    rgb = np.stack([xx / 31, yy / 23, 1 - xx / 31], axis=-1) * 0.9
+    rgb[:6, :8] = (0.05, 0.02, 0.08)  # dark, saturated: the ink limit bites
+    path = d / "photo.png"
+    write_image(path, rgb, bit_depth=8)
+    return path
+
+
+def _ink(path):
+    """The ink bits of a 1-bit plate as Pillow decodes it (white = paper), and its TIFF tags."""
+    with Image.open(path) as im:
+        assert im.mode == "1"
+        ink = ~np.asarray(im, dtype=bool)
+    with tifffile.TiffFile(path) as tf:
+        page = tf.pages[0]
+        tags = {t.name: t.value for t in page.tags}
+        raw = page.asarray().astype(bool) if page.compression in (1, 8, 32773) else None
+    return ink, tags, raw
+
+
+def _run(photo, outdir, **kw):
+    args = dict(dpi=300, ppi=150, lpi=60, linearize_tone=False)
+    args.update(kw)
+    return print_preview(photo, outdir, **args)
+
+
+@pytest.mark.parametrize("kw", [
+    dict(plate_compression="deflate"), dict(plate_compression="none"), dict(plate_compression="group4"),
+    dict(plate_compression="packbits"), dict(screening="fm", plate_compression="packbits"),
+    dict(screening="fm"), dict(ppi=127, plate_compression="none"),
+], ids=lambda kw: "-".join(str(v) for v in kw.values()))
+def test_every_plate_is_white_is_zero_with_bit_1_for_ink(photo, tmp_path, kw):
+    args = dict(ppi=150)
+    args.update(kw)
+    ppi = args.pop("ppi")
+    report = print_preview(photo, tmp_path / "o", dpi=300, ppi=ppi, lpi=60, linearize_tone=False, **args)
+    comp = {"deflate": 8, "none": 1, "group4": 4, "packbits": 32773}[args.get("plate_compression", "deflate")]
+    for n in "CMYK":
+        ink, tags, raw = _ink(tmp_path / "o" / f"plate-{n}.tif")
+        assert tags["PhotometricInterpretation"] == 0 and tags["Compression"] == comp
+        assert tags["PageName"] == NAMES[n]
+        assert tags["XResolution"] == tags["YResolution"] and tags["ResolutionUnit"] == 2
+        if raw is not None:  # the stored bits themselves: 1 = ink
+            np.testing.assert_array_equal(raw, ink)
+        if comp == 1:  # uncompressed: strips of at most 64 KiB, not one strip of the plate
+            assert max(tags["StripByteCounts"]) <= 64 << 10
+        assert ink.mean() == pytest.approx(report["ink"]["area_touched"][n], abs=1e-12)
+
+
+def test_the_same_bits_whatever_the_compression(photo, tmp_path):
+    plates = {}
+    for comp in ("deflate", "none", "group4", "packbits"):
+        _run(photo, tmp_path / comp, plate_compression=comp)
+        plates[comp] = [_ink(tmp_path / comp / f"plate-{n}.tif")[0] for n in "CMYK"]
+    for comp in ("none", "group4", "packbits"):
+        for a, b in zip(plates["deflate"], plates[comp]):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_halftone_command_plates_follow_the_same_convention(photo, tmp_path, capsys):
+    assert halftone_main([str(photo), str(tmp_path / "p.tif"), "--method", "cmyk-am", "--dpi", "300",
+                          "--ppi", "150"]) == 0
+    for n in "CMYK":
+        _, tags, _ = _ink(tmp_path / f"p-{n}.tif")
+        assert tags["PhotometricInterpretation"] == 0 and tags["PageName"] == NAMES[n]
+
+
+def test_separation_codes_never_sum_above_the_ink_limit(photo, tmp_path):
+    report = _run(photo, tmp_path / "o", ink_limit=1.8)
+    codes = tifffile.imread(tmp_path / "o" / "separation.tif").astype(np.int64)
+    assert report["separation"]["pixels_at_limit"] > 0  # the limit was reached on some pixels
+    assert codes.sum(axis=-1).max() <= int(np.floor(1.8 * 65535))
+
+
+def test_cap_total_takes_the_rounding_excess_off_the_largest_channel():
+    codes = np.array([[[49152, 49152, 49152, 49152], [65535, 65535, 0, 0], [1, 2, 3, 4]]], np.uint16)
+    before = codes.copy()
+    _cap_total(codes, 196605)  # 3.0 * 65535
+    assert codes[0, 0].sum() == 196605 and (before[0, 0] - codes[0, 0]).max() == 3
+    np.testing.assert_array_equal(codes[0, 1:], before[0, 1:])  # already within the limit
+
+
+def test_report_says_what_fm_used_and_what_it_did_not(photo, tmp_path):
+    rep = _run(photo, tmp_path / "fm", screening="fm", linearize_tone=True)  # asked for, but AM only
+    p = rep["parameters"]
+    assert p["lpi"] is None and p["angles"] is None and p["spot"] is None
+    assert p["tone_linearisation"] is False and rep["tone_curves"] is None  # AM only
+    assert p["ink_limit_percent"] == 300.0 and "WhiteIsZero" in p["plate_format"]
+    assert rep["sizes"]["loupe_crop_device"] == 48 and rep["sizes"]["loupe_zoom"] == 4
+    assert json.loads((tmp_path / "fm" / "report.json").read_text())["parameters"]["lpi"] is None
+
+
+def test_report_warns_when_a_screen_cell_holds_few_levels(photo, tmp_path):
+    low = _run(photo, tmp_path / "low", lpi=100)   # 3 device pixels a cell: 10 levels
+    assert len(low["warnings"]) == 1 and "only 10 tone levels" in low["warnings"][0]
+    assert "at least 566" in low["warnings"][0]
+    assert _run(photo, tmp_path / "ok", lpi=50)["warnings"] == []  # 6 px: 37 levels
+
+
+def test_previews_carry_a_fixed_srgb_profile(photo, tmp_path):
+    _run(photo, tmp_path / "a")
+    _run(photo, tmp_path / "b")
+    for name in ("preview.png", "loupe.png"):
+        with Image.open(tmp_path / "a" / name) as im:
+            assert im.info["icc_profile"] == srgb_icc()
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
+    from PIL import ImageCms
+    import io
+
+    assert "sRGB" in ImageCms.getProfileDescription(ImageCms.ImageCmsProfile(io.BytesIO(srgb_icc())))
+
+
+def test_demo_is_the_bundled_demo_even_beside_a_folder_named_demo(tmp_path, monkeypatch):
+    (tmp_path / "demo").mkdir()
+    monkeypatch.chdir(tmp_path)
+    assert is_scene_input("demo")
+    assert not is_scene_input("demo/") and not is_scene_input("./demo")
