@@ -39,7 +39,7 @@ examples:
   colorproc convert photo.jpg photo-hsi.png --to hsi
       H, S, I as the R, G, B of a 16-bit PNG (each in [0, 1])
   colorproc convert photo.jpg photo-lab.tif --to lab --float
-      L*, a*, b* as stored values in a 32-bit float TIFF
+      L*, a*, b* as stored values in a 32-bit float CIELab TIFF (read back as Lab without --from)
   colorproc convert photo.jpg sep.tif --to cmyk --gcr 0.8 --ink-limit 300
       a CMYK TIFF with 80 % grey-component replacement and 300 % total ink
   colorproc convert photo-lab.png back.png --from lab --to rgb
@@ -218,8 +218,8 @@ def _cmd_convert(args) -> list[str]:
     data = _read(args, src)
     source = _space(args.source, "--from") if args.source else ("linear_rgb" if data.encoding == "linear" else "rgb")
     target = _space(args.to, "--to")
-    if data.layout == "cmyk" and args.source is None:
-        source = "cmyk"
+    if args.source is None and data.layout in ("cmyk", "lab"):
+        source = data.layout  # a CMYK file, or a float CIELab TIFF (as --to lab --float writes)
     px = _source_pixels(data, source)
     options = {}
     if args.gcr is not None:
@@ -252,7 +252,7 @@ def _cmd_convert(args) -> list[str]:
     values = convert(px, source, target, **options)
     if args.float_out:
         _write(args, out, values.astype(np.float32), bit_depth=32, protect=protect,
-               mode="cmyk" if target == "cmyk" else None, dpi=data.dpi)
+               mode={"cmyk": "cmyk", "lab": "lab"}.get(target), dpi=data.dpi)
         return [out]
     encoded = encode_channels(values, target)
     if args.planes:  # all the planes or none, and no existing file touched unless all are written

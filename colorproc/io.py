@@ -130,13 +130,14 @@ WRITE_FORMATS = {
 # format -> layout -> allowed bit depths
 _WRITE_SUPPORT = {
     "PNG": {"grey": (8, 16), "rgb": (8, 16), "rgba": (8, 16), "1bit": (1,)},
-    "TIFF": {"grey": (8, 16, 32), "rgb": (8, 16, 32), "rgba": (8, 16, 32), "cmyk": (8, 16), "1bit": (1,)},
+    "TIFF": {"grey": (8, 16, 32), "rgb": (8, 16, 32), "rgba": (8, 16, 32), "cmyk": (8, 16), "1bit": (1,),
+             "lab": (32,)},
     "JPEG": {"grey": (8,), "rgb": (8,), "cmyk": (8,)},
     "BMP": {"grey": (8,), "rgb": (8,), "1bit": (1,)},
     "WEBP": {"grey": (8,), "rgb": (8,), "rgba": (8,)},
 }
-_MODES = ("grey", "rgb", "rgba", "cmyk", "1bit")
-_MODE_CHANNELS = {"grey": 1, "1bit": 1, "rgb": 3, "rgba": 4, "cmyk": 4}
+_MODES = ("grey", "rgb", "rgba", "cmyk", "1bit", "lab")
+_MODE_CHANNELS = {"grey": 1, "1bit": 1, "rgb": 3, "rgba": 4, "cmyk": 4, "lab": 3}
 _TIFF_COMPRESSIONS = ("deflate", "none", "group4")
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -169,10 +170,11 @@ class ImageData:
         Bits per sample in the file: 1 (bilevel), 2, 4, 8, 16, 32 (float or integer), 64. Palette
         images give the depth of the palette entries; RAW files give 16 (LibRaw's output).
     layout : str
-        ``"grey"``, ``"rgb"``, ``"rgba"`` or ``"cmyk"``.
+        ``"grey"``, ``"rgb"``, ``"rgba"``, ``"cmyk"`` or ``"lab"`` (a float CIELab TIFF).
     encoding : str
         ``"srgb"`` (gamma-encoded values, as ordinary files hold; see ``icc_profile``), ``"linear"``
-        (linear light in sRGB primaries: camera RAW) or ``"coverage"`` (CMYK ink, 1 = full ink).
+        (linear light in sRGB primaries: camera RAW), ``"coverage"`` (CMYK ink, 1 = full ink) or
+        ``"cielab"`` (L*, a*, b* as stored, D65, as :func:`colorproc.rgb_to_lab` gives them).
     is_raw : bool
         True for camera RAW files decoded by LibRaw.
     icc_profile : bytes or None
@@ -444,7 +446,7 @@ class _Decoded:
 
     color: np.ndarray  # float (H, W), (H, W, 3) or (H, W, 4) CMYK
     alpha: np.ndarray | None  # float (H, W) or None
-    layout: str  # "grey", "rgb", "cmyk"
+    layout: str  # "grey", "rgb", "cmyk", "lab"
     bit_depth: int
     format: str
     associated: bool = False  # premultiplied alpha
@@ -493,7 +495,7 @@ def _finish(path: str, d: _Decoded, alpha: str, background, orient: bool) -> Ima
                 color = np.repeat(color[..., None], 3, axis=2)
             color = np.concatenate([color, a[..., None].astype(color.dtype)], axis=2)
             layout = "rgba"
-    encoding = "coverage" if layout == "cmyk" else "srgb"
+    encoding = {"cmyk": "coverage", "lab": "cielab"}.get(layout, "srgb")
     return ImageData(
         pixels=np.ascontiguousarray(color),
         path=path,
@@ -706,10 +708,12 @@ def _read_tiff(path: str, max_pixels):
         bits = int(page.bitspersample)
         sampleformat = int(page.sampleformat)
         name = _PHOTOMETRIC_NAMES.get(photometric, "unknown")
-        if photometric not in (0, 1, 2, 3, 5, 6):
+        if photometric not in (0, 1, 2, 3, 5, 6, 8):
             raise ImageFileError(
                 path, f"unsupported TIFF photometric interpretation {name} ({photometric})"
             )
+        if photometric == 8 and sampleformat != 3:
+            raise ImageFileError(path, "unsupported TIFF: CIELab with integer samples (float CIELab is read)")
         if photometric == 5 and int(_tag(page, 332, 1)) != 1:
             raise ImageFileError(path, "unsupported TIFF ink set (only CMYK separations are read)")
         if sampleformat not in (1, 3):
@@ -737,12 +741,12 @@ def _tiff_array(path, page, arr, photometric, bits, sampleformat) -> _Decoded:
     if arr.ndim == 2:
         arr = arr[..., None]
     nsamples = arr.shape[2]
-    base = {0: 1, 1: 1, 2: 3, 3: 1, 5: 4}[photometric]
+    base = {0: 1, 1: 1, 2: 3, 3: 1, 5: 4, 8: 3}[photometric]
     if nsamples < base:
         raise ImageFileError(path, f"TIFF has {nsamples} samples per pixel, too few for its photometric")
     extras = tuple(int(e) for e in (page.extrasamples or ()))
     alpha_raw, associated = None, False
-    if nsamples > base and extras and extras[0] in (1, 2):
+    if nsamples > base and extras and extras[0] in (1, 2) and photometric != 8:
         alpha_raw, associated = arr[..., base], extras[0] == 1
     color_raw = arr[..., :base]
     if photometric == 3:
@@ -761,7 +765,7 @@ def _tiff_array(path, page, arr, photometric, bits, sampleformat) -> _Decoded:
         alpha = None if alpha_raw is None else _scale_uint(alpha_raw, bits)
     if photometric == 0:
         color = 1 - color
-    layout = {1: "grey", 3: "rgb", 4: "cmyk"}[base]
+    layout = "lab" if photometric == 8 else {1: "grey", 3: "rgb", 4: "cmyk"}[base]
     if layout == "grey":
         color = color[..., 0]
     return _Decoded(np.ascontiguousarray(color), alpha, layout, bits, "TIFF", associated,
@@ -1132,6 +1136,8 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
         elif mode == "cmyk":
             photometric = "separated"
             kw["extratags"] = [(332, "H", 1, 1, True)]  # InkSet = CMYK
+        elif mode == "lab":
+            photometric = "cielab"  # float L*, a*, b* as they are (ImageMagick reads it as CIELab)
         else:
             photometric = "rgb"
             if mode == "rgba":
@@ -1151,7 +1157,13 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
         return
     im = _pil_image(data, mode)
     params = {}
-    if dpi is not None:
+    if dpi is not None and fmt == "JPEG" and mode == "cmyk":
+        # in EXIF: Pillow would write it in a JFIF APP0 marker, and JFIF allows 1 or 3 components only
+        # (a CMYK JPEG is Adobe's: APP14, inverted CMYK)
+        exif = _pil()[0].Exif()
+        exif[282], exif[283], exif[296] = float(dpi[0]), float(dpi[1]), 2  # X/YResolution, inches
+        params["exif"] = exif.tobytes()
+    elif dpi is not None:
         params["dpi"] = (float(dpi[0]), float(dpi[1]))
     if icc is not None:
         params["icc_profile"] = icc
@@ -1345,10 +1357,12 @@ def write_image(
     bit_depth : {1, 8, 16, 32}, optional
         Bits per sample. Default: 1 for bilevel, 16 for uint16 input where the format allows, else 8.
         32 writes float32 TIFF, unclipped.
-    mode : {"grey", "rgb", "rgba", "cmyk", "1bit"}, optional
+    mode : {"grey", "rgb", "rgba", "cmyk", "1bit", "lab"}, optional
         Default from the channel count (and bool input means ``"1bit"`` for PNG, TIFF and BMP).
         ``"cmyk"``: separated TIFF (InkSet CMYK) or Adobe CMYK JPEG. ``"1bit"``: bilevel PNG, BMP or
-        TIFF (MinIsWhite, CCITT Group 4 unless ``compression`` says otherwise).
+        TIFF (MinIsWhite, CCITT Group 4 unless ``compression`` says otherwise). ``"lab"``: CIE L*, a*,
+        b* values as a float TIFF (``bit_depth=32``, PhotometricInterpretation CIELab), read back by
+        :func:`read_image` with ``layout == "lab"``.
     format : {"PNG", "TIFF", "JPEG", "BMP", "WEBP"}, optional
         Overrides the extension.
     dpi : float or (float, float), optional

@@ -129,6 +129,8 @@ def load(image) -> np.ndarray:
             arr = colorproc.linear_to_srgb(np.clip(arr, 0.0, 1.0))
         elif enc == "coverage":
             arr = colorproc.cmyk_to_rgb(arr)
+        elif enc == "cielab":
+            arr = colorproc.convert(arr, "lab", "rgb")
     elif _is_render_result(image):
         from .scene_input import encode_render
 

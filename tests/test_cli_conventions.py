@@ -453,3 +453,21 @@ def test_a_second_sigterm_ends_the_process_at_once(tmp_path):
     res = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60)
     assert res.returncode == -signal.SIGTERM, (res.returncode, res.stdout, res.stderr)
     assert "clean-up finished" not in res.stdout
+
+
+def test_float_lab_is_a_cielab_tiff_and_reads_back_as_lab(tmp_path, capsys):
+    import tifffile
+
+    src, rgb = _photo(tmp_path)
+    lab = tmp_path / "lab.tif"
+    assert _call(colorproc_main, ["convert", src, lab, "--to", "lab", "--float", "--quiet"], capsys)[0] == 0
+    with tifffile.TiffFile(lab) as tf:
+        assert tf.pages[0].photometric == 8 and tf.pages[0].sampleformat == 3  # CIELab, float
+    data = read_image(lab)
+    assert data.layout == "lab" and data.encoding == "cielab" and data.float_samples
+    back = tmp_path / "back.tif"
+    rc, _, err = _call(colorproc_main, ["convert", lab, back, "--to", "rgb", "--float", "--quiet"], capsys)
+    assert rc == 0, err
+    assert np.abs(tifffile.imread(back) - rgb).max() < 1e-5  # float32 storage
+    rc, _, err = _call(colorproc_main, ["equalize", lab, tmp_path / "eq.png"], capsys)
+    assert rc == 2 and "LAB" in _one_line_error(err, "colorproc")

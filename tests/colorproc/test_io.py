@@ -305,6 +305,17 @@ def test_cmyk_jpeg_round_trip(tmp_path):
     assert np.abs(img.pixels - coverage).max() <= 4 / 255
 
 
+def test_cmyk_jpeg_keeps_its_dpi_without_a_jfif_marker(tmp_path):
+    # JFIF allows 1 or 3 components: a CMYK JPEG carries Adobe's APP14, and its resolution in EXIF
+    coverage = np.full((8, 8, 4), 0.25)
+    write_image(tmp_path / "c.jpg", coverage, mode="cmyk", dpi=300)
+    data = (tmp_path / "c.jpg").read_bytes()
+    assert b"JFIF\x00" not in data[:64] and b"Adobe" in data
+    assert read_image(tmp_path / "c.jpg").dpi == (300.0, 300.0)
+    with Image.open(tmp_path / "c.jpg") as im:
+        assert im.info["dpi"] == (300.0, 300.0) and im.mode == "CMYK"
+
+
 @pytest.mark.parametrize("compression,tag", [(None, 4), ("deflate", 8)])
 def test_one_bit_tiff_bit_exact_with_dpi(tmp_path, rng, compression, tag):
     white = rng.random((61, 83)) < 0.3  # True = white paper, False = black (ink)
