@@ -215,9 +215,16 @@ def _build(lo, hi, leaf_size, n_bins):
 
 
 # --------------------------------------------------------------------------- intersection
+#
+# numba-level inlining (inline="always") copies the callee's IR into every call site of every
+# compiled signature, and that copying was 36 % of the ray tracer's compile time. It is kept where it
+# pays: the box test (_box_pack), the triangle test (_tri_hit_k) and the traversal (_closest); the
+# other helpers are left to LLVM. Measured against inlining everything: the first ray-traced render
+# compiles in 38 s instead of 58, the render and the BVH's primary and incoherent rays run at the
+# same speed (within 2 %); leaving the box test out too made the render 15 % slower.
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _owns(dx, dy):
     return dy > 0.0 or (dy == 0.0 and dx > 0.0)
 
@@ -329,7 +336,7 @@ def _backfacing(tv, i, dx, dy, dz):
     return not (dx * nx + dy * ny + dz * nz < 0.0)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _slab(lo, hi, o, d, inv, t0, t1, far_scale):
     """One axis of the slab test: the narrowed (t0, t1); t0 > t1 (or NaN) when the ray misses."""
     if d == 0.0:

@@ -191,7 +191,7 @@ _MIN_DEN = 1e-9
 # --------------------------------------------------------------------------- random numbers
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _mix64(x):
     """SplitMix64's finaliser (a bijection of uint64 with good avalanche)."""
     x = (x ^ (x >> np.uint64(30))) * _M1
@@ -199,12 +199,12 @@ def _mix64(x):
     return x ^ (x >> np.uint64(31))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _child(key, code):
     return _mix64(key ^ (np.uint64(code) * _GOLD))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _rand(key, dim):
     """A uniform float64 in [0, 1) from a key and a dimension."""
     return float(_mix64(key + np.uint64(dim + 1) * _GOLD) >> np.uint64(11)) * _INV_2_53
@@ -445,7 +445,7 @@ def _surface_maps(tex, tex_mode, hid, m, uu, vv, cos_g, width, sx, sy, sz, gx, g
 # --------------------------------------------------------------------------- shading
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _brdf(kd, ks, shin, m, c, tc, nx, ny, nz, lx, ly, lz, vx, vy, vz, nl):
     """The BRDF of material m in channel c, its k_d multiplied by the texture colour tc (1.0 without a
     texture: the product is then exact, so untextured images keep their bits)."""
@@ -824,7 +824,7 @@ def _camera_ray(cam, x, y, width, height):
     return ox, oy, oz, dx, dy, dz, near / cs, far / cs
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _camera_cone(cam, dx, dy, dz, height):
     """(width at the origin, spread per unit distance) of the ray cone of one pixel (square pixels):
     perspective 0 and the pixel's size at unit view depth times the cosine to the viewing axis (so
