@@ -101,8 +101,19 @@ def _apply_luma_shift(rgb, out, w, scale, lut, gamut):
     2 none. Returns the number of pixels that left [0, 1]."""
     n = rgb.shape[0]
     top = lut.shape[0] - 1
-    flags = np.zeros(n, dtype=np.uint8)
-    for i in prange(n):
+    nchunks = 64  # a count per chunk: no per-pixel flag array to write and sum
+    counts = np.zeros(nchunks, dtype=np.int64)
+    step = (n + nchunks - 1) // nchunks
+    for c in prange(nchunks):
+        counts[c] = _shift_range(rgb, out, w, scale, lut, gamut, top, c * step, min(n, (c + 1) * step))
+    return int(counts.sum())
+
+
+@njit(cache=True, nogil=True)
+def _shift_range(rgb, out, w, scale, lut, gamut, top, lo, hi):
+    """Pixels ``lo .. hi - 1`` of :func:`_apply_luma_shift`; returns how many left [0, 1]."""
+    count = 0
+    for i in range(lo, hi):
         r = rgb[i, 0] * scale
         g = rgb[i, 1] * scale
         b = rgb[i, 2] * scale
@@ -123,7 +134,7 @@ def _apply_luma_shift(rgb, out, w, scale, lut, gamut):
         mn = min(r, min(g, b))
         mx = max(r, max(g, b))
         if mn < 0.0 or mx > 1.0:
-            flags[i] = 1
+            count += 1
             if gamut == 0:
                 # towards the grey (yn, yn, yn), which has the same Y, until every channel fits
                 s = 1.0
@@ -142,7 +153,7 @@ def _apply_luma_shift(rgb, out, w, scale, lut, gamut):
         out[i, 0] = r
         out[i, 1] = g
         out[i, 2] = b
-    return int(flags.sum())
+    return count
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -289,24 +300,29 @@ def equalize(
     gamut = _choice(gamut, _GAMUTS, "gamut")
     u8_input = isinstance(image, np.ndarray) and image.dtype == np.uint8
     int_input = isinstance(image, np.ndarray) and image.dtype.kind in "ub" and image.dtype.itemsize <= 2
-    arr = as_float_image(image, "image", allow_nan=False, ndim=(2, 3))
-    if arr.ndim == 3 and arr.shape[-1] != 3:
+    # a contiguous 8-bit RGB image equalised on Y is read as it is by the kernels: its float64 copy
+    # (8 bytes a sample, and a pass to check it) would cost more than the equalisation itself
+    raw_u8 = (u8_input and image.ndim == 3 and image.shape[-1] == 3 and image.size > 0
+              and image.flags.c_contiguous and space == "yiq" and method == "global")
+    arr = None if raw_u8 else as_float_image(image, "image", allow_nan=False, ndim=(2, 3))
+    shape = image.shape if raw_u8 else arr.shape
+    if len(shape) == 3 and shape[-1] != 3:
         raise ImageValueError(
-            f"image: expected (H, W) grey or (H, W, 3) RGB, got shape {arr.shape}"
-            + (" (drop or composite the alpha channel first)" if arr.shape[-1] == 4 else "")
+            f"image: expected (H, W) grey or (H, W, 3) RGB, got shape {shape}"
+            + (" (drop or composite the alpha channel first)" if shape[-1] == 4 else "")
         )
     if dtype is not None:
         out_dtype = np.dtype(dtype)
     else:
         # 8- and 16-bit images come back as float32, which holds their levels exactly (as read_image
         # returns them); float input keeps its dtype
-        out_dtype = np.dtype(np.float32) if int_input else arr.dtype
+        out_dtype = np.dtype(np.float32) if int_input else arr.dtype  # (arr is None only for uint8)
     if out_dtype.kind != "f":
         raise ImageValueError(f"dtype: expected a float dtype, got {out_dtype}")
     kw = dict(bins=bins, method=method, clip_limit=clip_limit, tiles=tiles)
-    n_pixels = int(np.prod(arr.shape[:2]))
+    n_pixels = int(np.prod(shape[:2]))
 
-    if arr.ndim == 2:  # grey: every space reduces to equalising the values
+    if len(shape) == 2:  # grey: every space reduces to equalising the values
         out = equalize_channel(arr, **kw).astype(out_dtype, copy=False)
         return _finish(out, return_report, space, method, gamut, n_pixels, 0)
 
@@ -319,13 +335,12 @@ def equalize(
         if method == "global":
             bins = check_int(bins, "bins", 2, 65536)
             # 8-bit images are read as they are (scaled by 1/255 inside the kernels): no float copy
-            raw_u8 = u8_input and image.flags.c_contiguous
             flat = (image if raw_u8 else np.ascontiguousarray(arr)).reshape(-1, 3)
             scale = 1.0 / 255.0 if raw_u8 else 1.0
             lut = _equalization_lut(_luma_histogram(flat, _YW * scale, int(bins)))
             out = np.empty(flat.shape, dtype=out_dtype)
             n_out = _apply_luma_shift(flat, out, _YW * scale, scale, lut, g)
-            out = out.reshape(arr.shape)
+            out = out.reshape(shape)
         else:
             y = models.rgb_to_yiq(arr)[..., 0]
             y_new = equalize_channel(y, **kw)
