@@ -20,7 +20,8 @@ dtype
     Float TIFF samples are returned as stored, unclipped.
 Layouts
     ``(H, W)`` grey, ``(H, W, 3)`` RGB, ``(H, W, 4)`` RGBA (only with ``alpha="keep"``) or
-    ``(H, W, 4)`` CMYK ink coverage (CMYK TIFF and JPEG; 1 = full ink). Palette images become RGB;
+    ``(H, W, 4)`` CMYK ink coverage (CMYK TIFF and JPEG; 1 = full ink), or ``(H, W, 3)`` L*, a*, b*
+    (``layout == "lab"``: a float CIELab TIFF, as ``write_image(mode="lab")`` writes). Palette images become RGB;
     bilevel images become grey 0.0/1.0 with 1.0 = white, whatever the file's photometric convention.
 Alpha
     ``alpha="composite"`` (default) composites over ``background`` (default 1.0, white paper) on the
@@ -30,8 +31,8 @@ Alpha
     associated (premultiplied) TIFF alpha divided out.
 Encoding
     ``ImageData.encoding`` is ``"srgb"`` for ordinary files (gamma-encoded; the ICC profile, when
-    present, says exactly what), ``"linear"`` for camera RAW (linear light, sRGB primaries) and
-    ``"coverage"`` for CMYK.
+    present, says exactly what), ``"linear"`` for camera RAW (linear light, sRGB primaries),
+    ``"coverage"`` for CMYK and ``"cielab"`` for a float CIELab TIFF.
 Orientation
     With ``orient=True`` (default) the EXIF/TIFF orientation is applied, so the pixels are as a viewer
     shows them (LibRaw does the same for RAW files).
@@ -71,7 +72,6 @@ import io as _io
 import os
 import secrets
 import struct
-import tempfile
 import warnings
 import zlib
 from dataclasses import dataclass, field
@@ -1137,7 +1137,10 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
             photometric = "separated"
             kw["extratags"] = [(332, "H", 1, 1, True)]  # InkSet = CMYK
         elif mode == "lab":
-            photometric = "cielab"  # float L*, a*, b* as they are (ImageMagick reads it as CIELab)
+            # float L*, a*, b* as they are. TIFF defines CIELab for integer samples only: the tag keeps
+            # readers from taking the values for R, G, B, but one that takes float samples as 0..1
+            # (ImageMagick) clips L*; read_image and colorproc read the values back exactly
+            photometric = "cielab"
         else:
             photometric = "rgb"
             if mode == "rgba":
@@ -1242,7 +1245,10 @@ def staged_outputs(paths, *, protect=(), overwrite: bool = True):
     each temporary is an empty file beside its target whose name ends with the target's extension,
     so :func:`write_image` (or anything else) can write it as it would the target. When the block
     ends without an exception every temporary is renamed over its target; otherwise they are all
-    removed and the existing files of those names are left as they were.
+    removed and the existing files of those names are left as they were. If a rename fails part-way
+    (or Ctrl-C comes then), the files already replaced are put back from hard links kept beside
+    them, so the set is never mixed; a folder without hard links makes it an error before anything
+    is replaced.
 
     >>> import os, tempfile
     >>> import numpy as np
@@ -1257,33 +1263,64 @@ def staged_outputs(paths, *, protect=(), overwrite: bool = True):
     finals = [check_output(p, protect=protect, overwrite=overwrite) for p in paths]
     if len({os.path.realpath(p) for p in finals}) != len(finals):
         raise ImageFileError(finals[0], "two of the outputs are the same file")
-    umask = os.umask(0)
-    os.umask(umask)
     staged: dict[str, str] = {}
+    backups: dict[str, str] = {}
+    done: list[str] = []
     try:
         for p in finals:
-            base = os.path.basename(p)
-            try:
-                fd, tmp = tempfile.mkstemp(prefix=f".{base[:180]}.", suffix=f".tmp{os.path.splitext(base)[1]}",
-                                           dir=os.path.dirname(os.path.abspath(p)))
-            except OSError as exc:
-                raise ImageFileError(p, f"cannot create a file beside it ({exc.strerror or exc})") from None
-            staged[p] = tmp
-            try:
-                os.chmod(tmp, 0o666 & ~umask)  # the mode a new file gets, not mkstemp's 0600
-            finally:
-                os.close(fd)
+            staged[p] = _new_file_beside(p, f".tmp{os.path.splitext(p)[1]}")
         yield dict(staged)
+        # hard links to the files about to be replaced, so that a failure part-way puts them back
+        for p in finals:
+            if os.path.lexists(p):
+                backups[p] = _link_beside(p)
         for p in finals:
             try:
                 os.replace(staged[p], p)
             except OSError as exc:
                 raise ImageFileError(p, f"could not be written ({exc.strerror or exc})") from None
             del staged[p]
+            done.append(p)
+    except BaseException:
+        for p in reversed(done):  # undo the renames already made
+            with contextlib.suppress(OSError):
+                if p in backups:
+                    os.replace(backups.pop(p), p)
+                else:
+                    os.unlink(p)
+        raise
     finally:
-        for tmp in staged.values():
+        for tmp in list(staged.values()) + list(backups.values()):
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
+
+
+def _beside(path: str, suffix: str, make, doing: str) -> str:
+    """``make(name)`` for a free name ``.<base>.<random><suffix>`` beside ``path``; returns the name."""
+    directory = os.path.dirname(os.path.abspath(path))
+    base = os.path.basename(path)[:180]
+    for _ in range(100):
+        name = os.path.join(directory, f".{base}.{secrets.token_hex(4)}{suffix}")
+        try:
+            make(name)
+            return name
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise ImageFileError(path, f"cannot {doing} ({exc.strerror or exc})") from None
+    raise ImageFileError(path, "cannot find a free name beside it")  # pragma: no cover
+
+
+def _new_file_beside(path: str, suffix: str) -> str:
+    """An empty new file beside ``path`` (mode 0666 less the umask, as for any new file)."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    return _beside(path, suffix, lambda name: os.close(os.open(name, flags, 0o666)), "create a file beside it")
+
+
+def _link_beside(path: str) -> str:
+    """A hard link beside ``path`` to the file (or symbolic link) it names now."""
+    return _beside(path, ".bak", lambda name: os.link(path, name, follow_symlinks=False),
+                   "keep the file it replaces")
 
 
 def _atomic_write(path: str, write) -> None:

@@ -112,6 +112,10 @@ def _run(args) -> str:
     if data.encoding == "coverage":
         raise _UsageError(f"{args.input}: CMYK input is not supported; give a grey or RGB image")
     img = np.asarray(data.pixels)
+    if data.encoding == "cielab":  # a float CIELab TIFF: its colours, not L*, a*, b* taken as R, G, B
+        from colorproc import convert
+
+        img = convert(img, "lab", "rgb")
     if data.encoding == "linear":
         img = linear_to_srgb(np.clip(img, 0, 1))
     if img.ndim == 3:

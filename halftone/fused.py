@@ -6,7 +6,8 @@ device pixels per contone pixel) and, in the same pass, accumulates the simulate
 (:func:`halftone.simulate.simulate_print` with ``view_ppi = ppi``): each device pixel's ink
 combination picks its Neugebauer primary (XYZ to the power 1/n), summed over the ``f x f`` device
 pixels of each contone pixel. Nothing of device size is kept but the plates themselves, packed 8
-pixels to a byte (the layout of a 1-bit TIFF row, bit 1 = white paper, bit 0 = ink), so an A4 page
+pixels to a byte (most significant bit first as in a 1-bit TIFF row, bit 1 = white paper, bit 0 = ink;
+the plate writers store them inverted, WhiteIsZero with bit 1 = ink), so an A4 page
 at 1200 dpi (four plates of about 9,900 x 14,000 pixels) needs 4 x 17 MB for its plates instead of
 4 x 139 MB as bool arrays (or 4 x 556 MB as the upsampled float32 coverage the step-by-step
 functions make). Rows run in parallel (numba ``prange``); every device pixel is computed from its
@@ -32,6 +33,7 @@ from .screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _ro
                       _table_layout, _u64)
 from .separation import _interp_one
 from .simulate import Simulation, _check_n, check_primaries
+from .tiffstrip import INK_NAMES, BilevelTiffWriter
 
 __all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "write_plate",
            "delta_e_2000", "PLATE_COMPRESSIONS", "INK_NAMES"]
@@ -332,28 +334,27 @@ def unpack_plates(packed, width: int, rows=slice(None), cols=slice(None)) -> np.
     return np.moveaxis(bits == 0, 0, -1)
 
 
-#: The PageName of each plate's TIFF.
-INK_NAMES = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "K": "Black"}
-
-
 def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "deflate", ink=None) -> str:
     """Write one packed plate ((H, ceil(W / 8)) uint8, bit 1 = paper) as a 1-bit TIFF at ``dpi``,
     WhiteIsZero with bit 1 = ink (the bilevel convention; every plate of the package is stored so,
-    whatever the compression or the path that made it), strips of at most 64 KiB (libtiff's), and
-    ``ink`` (``"C"``.., or a name) as its PageName."""
-    from PIL import Image
-
+    whatever the compression or the path that made it), and ``ink`` (``"C"``.., or a name) as its
+    PageName. Deflate, PackBits and uncompressed plates go through
+    :class:`halftone.tiffstrip.BilevelTiffWriter` (uncompressed strips of about 64 KiB); Group 4
+    through Pillow's libtiff (whose WhiteIsZero inversion is a Python loop: about 0.1 us a pixel)."""
     if compression not in PLATE_COMPRESSIONS:
         raise ValueError(f"plate compression must be one of {', '.join(PLATE_COMPRESSIONS)}, got {compression!r}")
     plate = np.ascontiguousarray(plate, dtype=np.uint8)
+    if compression != "group4":
+        with BilevelTiffWriter(path, int(width), plate.shape[0], float(dpi), compression=compression, ink=ink) as w:
+            w.write_rows(plate)
+        return str(path)
+    from PIL import Image
+
     im = Image.frombytes("1", (int(width), plate.shape[0]), plate.tobytes())
     info = {262: 0}  # Pillow inverts the bits for WhiteIsZero: paper (white) is stored as 0
     if ink is not None:
         info[285] = INK_NAMES.get(ink, str(ink))
-    params = {"dpi": (float(dpi), float(dpi)), "tiffinfo": info}
-    if PLATE_COMPRESSIONS[compression]:
-        params["compression"] = PLATE_COMPRESSIONS[compression]
-    im.save(path, format="TIFF", **params)
+    im.save(path, format="TIFF", dpi=(float(dpi), float(dpi)), compression="group4", tiffinfo=info)
     return str(path)
 
 

@@ -54,7 +54,7 @@ from colorproc._memory import with_small_pages
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import read_image, write_image
 
-from .fused import (INK_NAMES, PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates,
+from .fused import (PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates,
                     write_packed_plate, write_plate)
 from .overlap import check_overlap_name, overlap_model
 from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
@@ -75,7 +75,7 @@ COMPARE_PIXELS = 1 << 18
 
 #: Plate compressions written strip by strip while the page is screened (the others are written by
 #: Pillow from the whole packed plate once it is screened).
-STREAMED_COMPRESSIONS = ("deflate", "none")
+STREAMED_COMPRESSIONS = ("deflate", "none", "packbits")
 
 #: zlib-style level of the preview PNG (:func:`colorproc._deflate.compress`; the plates' and the
 #: separation's: :data:`halftone.tiffstrip.DEFLATE_LEVEL`). With ISA-L the A4 preview at 300 ppi
@@ -117,7 +117,8 @@ def load(image) -> np.ndarray:
     """An image file (any format :func:`colorproc.read_image` reads) or array as encoded sRGB.
 
     Grey images are repeated into three channels, alpha is composited over white, camera RAW (linear)
-    is encoded, CMYK files are converted with :func:`colorproc.cmyk_to_rgb`, a
+    is encoded, CMYK files are converted with :func:`colorproc.cmyk_to_rgb`, a float CIELab TIFF
+    with :func:`colorproc.convert`, a
     :class:`render3d.RenderResult` is exposed automatically and encoded
     (:func:`halftone.scene_input.encode_render`). Returns float32
     ``(H, W, 3)`` in [0, 1].
@@ -375,9 +376,9 @@ def write_separation(path, cmyk, ppi: float, rows: int = 64, ink_limit: float | 
     (:class:`halftone.tiffstrip.StripTiffWriter`), so no 16-bit copy of the page is made.
 
     ``ink_limit`` (total ink, 3.0 = 300 %): the stored codes of every pixel sum to at most
-    ``floor(ink_limit * 65535)``, which rounding each channel on its own can exceed by up to 2 codes
-    (a preflight with no tolerance would flag 300.002 %); the excess is taken off the pixel's
-    largest channel."""
+    ``floor(ink_limit * 65535)``, which rounding each channel on its own can exceed by a few codes
+    (a preflight with no tolerance would flag 300.002 %); the excess is taken off the pixel's largest
+    channel."""
     arr = np.asarray(cmyk)
     if arr.ndim != 3 or arr.shape[2] != 4 or arr.shape[0] == 0 or arr.shape[1] == 0:
         raise ValueError(f"write_separation: expected (H, W, 4) coverages, got shape {arr.shape}")
@@ -641,8 +642,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
             if plate_compression in STREAMED_COMPRESSIONS:
                 # plates are compressed and written strip by strip while the next band is screened
                 writers = [BilevelTiffWriter(stage / f"plate-{n}.tif", Wd, Hd, float(dpi),
-                                             compression=plate_compression, rows_per_strip=256, pool=pool,
-                                             ink=INK_NAMES[n])
+                                             compression=plate_compression, pool=pool, ink=n)
                            for n in PLATE_NAMES]
                 sinks = [w.write_rows for w in writers]
             else:

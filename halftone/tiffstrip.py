@@ -2,7 +2,8 @@
 
 Pillow and tifffile both want a whole plate in memory before they write it, and tifffile wants it
 unpacked (one byte per pixel: 139 MB for one plate of an A4 page at 1200 dpi). A screened plate is
-made band by band, already packed 8 pixels to a byte in the layout of a 1-bit TIFF row, so
+made band by band, already packed 8 pixels to a byte, most significant bit first as in a 1-bit TIFF
+row (bit 1 = paper there; the writer inverts the bits), so
 :class:`BilevelTiffWriter` takes those bands as they are made: each full strip is compressed (a zlib
 stream, TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (the
 compressor releases the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
@@ -27,6 +28,7 @@ from concurrent.futures import Future
 from fractions import Fraction
 
 import numpy as np
+from numba import njit
 
 from colorproc._deflate import compress as _deflate
 
@@ -40,6 +42,53 @@ DEFLATE_LEVEL = 1
 
 _SHORT, _LONG, _RATIONAL, _ASCII = 3, 4, 5, 2
 _SOFTWARE = b"printkit halftone\x00"
+#: TIFF Compression tag of each compression the writers take.
+COMPRESSION_TAGS = {"deflate": 8, "none": 1, "packbits": 32773}
+#: The PageName of each plate (the ink), by its letter.
+INK_NAMES = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "K": "Black"}
+
+
+@njit(cache=True, nogil=True)
+def _packbits_rows(data, rows, row_bytes, out):  # pragma: no cover - compiled
+    """PackBits (TIFF compression 32773, Apple's run-length code) of ``rows`` rows of ``row_bytes``
+    bytes each, every row coded on its own as TIFF requires; returns the length written to ``out``.
+    A header byte ``n`` in 0..127 is followed by ``n + 1`` literal bytes, ``257 - r`` (-1..-127 as a
+    signed byte) by one byte repeated ``r`` (2..128) times."""
+    o = 0
+    for row in range(rows):
+        base = row * row_bytes
+        i = 0
+        while i < row_bytes:
+            j = i + 1
+            while j < row_bytes and j - i < 128 and data[base + j] == data[base + i]:
+                j += 1
+            if j - i >= 2:
+                out[o] = np.uint8(257 - (j - i))
+                out[o + 1] = data[base + i]
+                o += 2
+                i = j
+                continue
+            start = i
+            i += 1
+            while i < row_bytes and i - start < 128:
+                if i + 2 < row_bytes and data[base + i] == data[base + i + 1] == data[base + i + 2]:
+                    break  # a run of three or more starts here: code it as a run
+                i += 1
+            n = i - start
+            out[o] = np.uint8(n - 1)
+            for k in range(n):
+                out[o + 1 + k] = data[base + start + k]
+            o += 1 + n
+    return o
+
+
+def packbits(data: bytes, row_bytes: int) -> bytes:
+    """PackBits of whole rows of ``row_bytes`` bytes (see :func:`_packbits_rows`)."""
+    arr = np.frombuffer(data, dtype=np.uint8)
+    rows = arr.size // row_bytes
+    out = np.empty(2 * arr.size + rows + 2, dtype=np.uint8)
+    n = _packbits_rows(arr, rows, row_bytes, out)
+    return out[:n].tobytes()
 
 
 def _rational(v: float) -> tuple[int, int]:
@@ -63,8 +112,9 @@ class StripTiffWriter:
     def __init__(self, path, width: int, height: int, dpi: float, *, samples: int = 1, bits: int = 1,
                  photometric: int = 1, compression: str = "deflate", level: int = DEFLATE_LEVEL,
                  rows_per_strip: int = 256, pool=None, invert: bool = False, page_name: str | None = None):
-        if compression not in ("deflate", "none"):
-            raise ValueError(f"TIFF writer: compression must be 'deflate' or 'none', got {compression!r}")
+        if compression not in COMPRESSION_TAGS:
+            raise ValueError(f"TIFF writer: compression must be one of {', '.join(COMPRESSION_TAGS)}, "
+                             f"got {compression!r}")
         width, height, rows_per_strip = int(width), int(height), int(rows_per_strip)
         if not (0 < width < 1 << 32 and 0 < height < 1 << 32 and rows_per_strip > 0):
             raise ValueError(f"TIFF writer: bad size {width} x {height} (rows per strip {rows_per_strip})")
@@ -81,6 +131,8 @@ class StripTiffWriter:
         if invert and bits != 1:
             raise ValueError("TIFF writer: invert is for bilevel rows")
         self.invert = bool(invert)
+        # the padding bits of a row's last byte stay 0 when the row is inverted
+        self._pad_mask = (0xFF << (8 - width % 8)) & 0xFF if bits == 1 and width % 8 else None
         self.page_name = None if page_name is None else str(page_name).encode("ascii") + b"\x00"
         self._res = _rational(dpi)
         self._rows = 0
@@ -107,7 +159,12 @@ class StripTiffWriter:
         if rows.ndim != 2 or rows.shape[1] != self.row_bytes or rows.dtype != np.uint8:
             raise ValueError(f"TIFF writer: expected (r, {self.row_bytes}) uint8 packed rows, "
                              f"got {rows.shape} {rows.dtype}")
-        return np.invert(rows) if self.invert else rows
+        if not self.invert:
+            return rows
+        rows = np.invert(rows)
+        if self._pad_mask is not None:
+            rows[:, -1] &= np.uint8(self._pad_mask)
+        return rows
 
     # -- rows in -------------------------------------------------------------------------------
     def write_rows(self, rows) -> None:
@@ -135,6 +192,9 @@ class StripTiffWriter:
         if self.compression == "deflate":
             job = (self.pool.submit(_deflate, data, self.level) if self.pool is not None
                    else _done(_deflate(data, self.level)))
+        elif self.compression == "packbits":
+            job = (self.pool.submit(packbits, data, self.row_bytes) if self.pool is not None
+                   else _done(packbits(data, self.row_bytes)))
         else:
             job = _done(data)
         self._pending.append(job)
@@ -210,7 +270,7 @@ class StripTiffWriter:
             (256, _LONG, 1, self.width),
             (257, _LONG, 1, self.height),
             (258, _SHORT, self.samples, bps),
-            (259, _SHORT, 1, 8 if self.compression == "deflate" else 1),
+            (259, _SHORT, 1, COMPRESSION_TAGS[self.compression]),
             (262, _SHORT, 1, self.photometric),  # 0 WhiteIsZero (plates: bit 1 = ink), 5 Separated
             (273, _LONG, n, offs),
             (277, _SHORT, 1, self.samples),
@@ -258,9 +318,12 @@ class BilevelTiffWriter(StripTiffWriter):
     kernels make them), and are stored WhiteIsZero with bit 1 = ink, PageName ``ink``."""
 
     def __init__(self, path, width: int, height: int, dpi: float, *, compression: str = "deflate",
-                 level: int = DEFLATE_LEVEL, rows_per_strip: int = 256, pool=None, ink: str | None = None):
+                 level: int = DEFLATE_LEVEL, rows_per_strip: int | None = None, pool=None, ink: str | None = None):
+        if rows_per_strip is None:  # uncompressed strips of about 64 KiB (TIFF 6.0 suggests 8 KiB)
+            rows_per_strip = 256 if compression == "deflate" else max(1, (64 << 10) // ((int(width) + 7) // 8))
         super().__init__(path, width, height, dpi, samples=1, bits=1, photometric=0, compression=compression,
-                         level=level, rows_per_strip=rows_per_strip, pool=pool, invert=True, page_name=ink)
+                         level=level, rows_per_strip=rows_per_strip, pool=pool, invert=True,
+                         page_name=None if ink is None else INK_NAMES.get(ink, ink))
 
 
 def _done(value) -> Future:

@@ -262,6 +262,8 @@ def _read(path):
     img = read_image(path, alpha="drop")
     if img.layout == "cmyk" or img.encoding == "coverage":
         raise ValueError(f"texture {path!r}: CMYK files cannot be used as textures")
+    if img.layout == "lab" or img.encoding == "cielab":
+        raise ValueError(f"texture {path!r}: a CIELab file cannot be used as a texture; convert it to RGB")
     return img
 
 

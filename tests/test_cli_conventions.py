@@ -471,3 +471,49 @@ def test_float_lab_is_a_cielab_tiff_and_reads_back_as_lab(tmp_path, capsys):
     assert np.abs(tifffile.imread(back) - rgb).max() < 1e-5  # float32 storage
     rc, _, err = _call(colorproc_main, ["equalize", lab, tmp_path / "eq.png"], capsys)
     assert rc == 2 and "LAB" in _one_line_error(err, "colorproc")
+
+
+def test_staged_outputs_put_back_what_a_failed_rename_part_way_replaced(tmp_path, monkeypatch):
+    from colorproc.io import staged_outputs
+
+    a, b = tmp_path / "a.txt", tmp_path / "b.txt"
+    a.write_text("old a")
+    b.write_text("old b")
+    real, renames = os.replace, []
+
+    def failing_second(src, dst):
+        if str(src).endswith(".tmp.txt"):
+            renames.append(dst)
+            if len(renames) == 2:
+                raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", failing_second)
+    with pytest.raises(ImageFileError, match="b.txt: could not be written"):
+        with staged_outputs([a, b]) as tmp:
+            for name in (a, b):
+                with open(tmp[str(name)], "w") as f:
+                    f.write("new")
+    assert len(renames) == 2  # a was replaced, then b failed
+    assert a.read_text() == "old a" and b.read_text() == "old b"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]  # no .tmp, no .bak left
+    # a target that turned into a folder meanwhile: refused before anything is replaced
+    monkeypatch.setattr(os, "replace", real)
+    with pytest.raises(ImageFileError, match="b.txt"):
+        with staged_outputs([a, b]) as tmp:
+            b.unlink()
+            b.mkdir()
+    assert a.read_text() == "old a"
+
+
+def test_staged_outputs_give_new_files_the_umask_mode(tmp_path):
+    from colorproc.io import staged_outputs
+
+    old = os.umask(0o027)
+    try:
+        with staged_outputs([tmp_path / "n.txt"]) as tmp:
+            with open(tmp[str(tmp_path / "n.txt")], "w") as f:
+                f.write("x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "n.txt").stat().st_mode) == 0o640

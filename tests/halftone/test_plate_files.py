@@ -139,3 +139,26 @@ def test_demo_is_the_bundled_demo_even_beside_a_folder_named_demo(tmp_path, monk
     monkeypatch.chdir(tmp_path)
     assert is_scene_input("demo")
     assert not is_scene_input("demo/") and not is_scene_input("./demo")
+
+
+@pytest.mark.parametrize("comp", ["none", "packbits", "deflate", "group4"])
+def test_wide_plates_keep_strips_small_and_padding_zero(comp, tmp_path):
+    from halftone.fused import write_packed_plate
+
+    rng = np.random.default_rng(5)
+    W, H = 8003, 300  # 1001 bytes a row, 3 padding bits in the last byte
+    ink = rng.random((H, W)) < 0.2
+    ink[:, :4000] = False  # long runs for PackBits
+    path = tmp_path / "p.tif"
+    write_packed_plate(path, np.packbits(~ink, axis=1), W, 1200, comp, "C")
+    got, tags, raw = _ink(path)
+    np.testing.assert_array_equal(got, ink)
+    assert tags["PageName"] == "Cyan" and tags["PhotometricInterpretation"] == 0
+    if comp == "none":
+        assert max(tags["StripByteCounts"]) <= 64 << 10 and len(tags["StripByteCounts"]) > 1
+        with open(path, "rb") as f:  # the stored bytes: padding bits 0 (not ink)
+            f.seek(tags["StripOffsets"][0])
+            first = np.frombuffer(f.read(1001), np.uint8)
+        assert first[-1] & 0b111 == 0
+    if comp == "packbits":
+        assert sum(tags["StripByteCounts"]) < 0.55 * H * 1001  # the white half codes as runs
