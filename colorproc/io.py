@@ -1158,6 +1158,9 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
             kw.update(rowsperstrip=max(1, (64 << 10) // row_bytes))
         tifffile.imwrite(fh, data, photometric=photometric, iccprofile=icc, metadata=None, **kw)
         return
+    if fmt == "TIFF" and mode == "1bit":  # Group 4 (the rest went to tifffile above)
+        write_group4(fh, ~data, dpi=dpi, icc=icc)
+        return
     im = _pil_image(data, mode)
     params = {}
     if dpi is not None and fmt == "JPEG" and mode == "cmyk":
@@ -1170,15 +1173,45 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
         params["dpi"] = (float(dpi[0]), float(dpi[1]))
     if icc is not None:
         params["icc_profile"] = icc
-    if fmt == "TIFF":  # 1-bit CCITT Group 4, MinIsWhite (Pillow inverts the bits for it)
-        params.update(compression="group4", tiffinfo={262: 0})
-    elif fmt == "JPEG":
+    if fmt == "JPEG":
         params.update(quality=quality, subsampling=0)  # 4:4:4: keep the colour detail
     elif fmt == "WEBP":
         params.update(lossless=lossless, quality=100 if lossless else quality, exact=True)
     elif fmt == "PNG":
         params.update(compress_level=int(level))
     im.save(fh, format=fmt, **params)
+
+
+def write_group4(fh, black, *, dpi=None, icc=None, tags=None) -> None:
+    """Write a 1-bit CCITT Group 4 TIFF of ``black`` ((H, W) bool, True = black: ink) to the binary
+    file ``fh`` (opened for reading and writing), WhiteIsZero (bit 1 = black), as bilevel files are.
+
+    Pillow's libtiff codes the bits it is given; asked for WhiteIsZero it first inverts the image in a
+    Python loop (about 0.1 us a pixel, 20 s for an A4 plate at 1200 dpi). So it is given the bits to
+    store, tagged BlackIsZero, and the tag is set to WhiteIsZero afterwards: the same coded bits, read
+    the same by Pillow and ImageMagick as Pillow's own WhiteIsZero file. ``tags``: more TIFF tags
+    for Pillow's ``tiffinfo`` (e.g. ``{285: "Cyan"}``, PageName)."""
+    Image = _pil()[0]
+    tifffile = _tifffile()
+    im = Image.fromarray(np.ascontiguousarray(black, dtype=bool))  # mode "1": bit 1 = True
+    params = {"compression": "group4", "tiffinfo": dict(tags or {})}
+    if dpi is not None:
+        params["dpi"] = (float(dpi[0]), float(dpi[1]))
+    if icc is not None:
+        params["icc_profile"] = icc
+    if fh.tell() != 0:
+        raise ValueError("write_group4: the file must be empty (offsets are from its start)")
+    im.save(fh, format="TIFF", **params)
+    fh.flush()
+    fh.seek(0)
+    with tifffile.TiffFile(fh) as tf:
+        tag = tf.pages[0].tags[262]
+        if tag.value != 1 or tag.count != 1:  # pragma: no cover - a Pillow that writes otherwise
+            raise ImageValueError(f"unexpected photometric {tag.value} written for a bilevel image")
+        where = tag.valueoffset
+    fh.seek(where)
+    fh.write(b"\x00\x00")  # PhotometricInterpretation 0, WhiteIsZero (0 as a SHORT in either order)
+    fh.seek(0, os.SEEK_END)
 
 
 def _check_dpi(dpi):

@@ -340,7 +340,7 @@ def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "
     whatever the compression or the path that made it), and ``ink`` (``"C"``.., or a name) as its
     PageName. Deflate, PackBits and uncompressed plates go through
     :class:`halftone.tiffstrip.BilevelTiffWriter` (uncompressed strips of about 64 KiB); Group 4
-    through Pillow's libtiff (whose WhiteIsZero inversion is a Python loop: about 0.1 us a pixel)."""
+    through :func:`colorproc.io.write_group4` (Pillow's libtiff, without its slow inversion)."""
     if compression not in PLATE_COMPRESSIONS:
         raise ValueError(f"plate compression must be one of {', '.join(PLATE_COMPRESSIONS)}, got {compression!r}")
     plate = np.ascontiguousarray(plate, dtype=np.uint8)
@@ -348,13 +348,12 @@ def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "
         with BilevelTiffWriter(path, int(width), plate.shape[0], float(dpi), compression=compression, ink=ink) as w:
             w.write_rows(plate)
         return str(path)
-    from PIL import Image
+    from colorproc.io import write_group4
 
-    im = Image.frombytes("1", (int(width), plate.shape[0]), plate.tobytes())
-    info = {262: 0}  # Pillow inverts the bits for WhiteIsZero: paper (white) is stored as 0
-    if ink is not None:
-        info[285] = INK_NAMES.get(ink, str(ink))
-    im.save(path, format="TIFF", dpi=(float(dpi), float(dpi)), compression="group4", tiffinfo=info)
+    black = np.unpackbits(plate, axis=1, count=int(width)) == 0  # bit 0 = ink
+    with open(path, "w+b") as f:
+        write_group4(f, black, dpi=(float(dpi), float(dpi)),
+                     tags=None if ink is None else {285: INK_NAMES.get(ink, str(ink))})
     return str(path)
 
 

@@ -162,3 +162,23 @@ def test_wide_plates_keep_strips_small_and_padding_zero(comp, tmp_path):
         assert first[-1] & 0b111 == 0
     if comp == "packbits":
         assert sum(tags["StripByteCounts"]) < 0.55 * H * 1001  # the white half codes as runs
+
+
+def test_group4_plates_read_the_same_in_imagemagick(tmp_path):
+    import shutil
+    import subprocess
+
+    from halftone.fused import write_packed_plate
+
+    tool = next((t for t in ("magick", "convert-im6.q16", "convert") if shutil.which(t)), None)
+    if tool is None:
+        pytest.skip("ImageMagick is not installed (an independent Group 4 decoder for this check)")
+    rng = np.random.default_rng(9)
+    ink = rng.random((120, 203)) < 0.3
+    ink[:, :50] = True
+    path = tmp_path / "g4.tif"
+    write_packed_plate(path, np.packbits(~ink, axis=1), 203, 600, "group4", "K")
+    subprocess.run([tool, str(path), str(tmp_path / "g4.pgm")], check=True, capture_output=True, timeout=60)
+    with Image.open(tmp_path / "g4.pgm") as im:
+        np.testing.assert_array_equal(np.asarray(im) < 128, ink)  # dark = ink
+    assert _ink(path)[1]["PhotometricInterpretation"] == 0
