@@ -282,7 +282,7 @@ def equalize(
         Histogram levels for global equalisation (256 matches 8-bit data level for level).
     clip_limit, tiles
         CLAHE parameters (see :func:`equalize_channel`).
-    dtype : numpy float dtype, optional
+    dtype : numpy.float32 or numpy.float64, optional
         Output dtype. By default float input keeps its dtype and 8- or 16-bit unsigned (and bool)
         images give float32, which represents their levels exactly and halves the memory of float64.
     return_report : bool
@@ -317,8 +317,8 @@ def equalize(
         # 8- and 16-bit images come back as float32, which holds their levels exactly (as read_image
         # returns them); float input keeps its dtype
         out_dtype = np.dtype(np.float32) if int_input else arr.dtype  # (arr is None only for uint8)
-    if out_dtype.kind != "f":
-        raise ImageValueError(f"dtype: expected a float dtype, got {out_dtype}")
+    if out_dtype not in (np.float32, np.float64):
+        raise ImageValueError(f"dtype: expected float32 or float64, got {out_dtype}")
     kw = dict(bins=bins, method=method, clip_limit=clip_limit, tiles=tiles)
     n_pixels = int(np.prod(shape[:2]))
 

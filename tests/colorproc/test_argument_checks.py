@@ -55,6 +55,8 @@ def test_ragged_lists_are_a_value_error_of_ours():
     (lambda img: cp.equalize(img, bins=1), ImageValueError, "bins: expected an integer from 2"),
     (lambda img: cp.equalize(img, method="clahe", clip_limit="0.1"), ImageTypeError, "clip_limit"),
     (lambda img: cp.equalize(img, method="clahe", tiles=(2, 2, 2)), ImageValueError, "tiles"),
+    (lambda img: cp.equalize(img, dtype=np.float16), ImageValueError, "dtype: expected float32 or float64"),
+    (lambda img: cp.equalize((img * 255).astype(np.uint8), dtype=np.float16), ImageValueError, "dtype"),
     (lambda img: cp.rgb_to_cmyk(img, gcr="0.5"), ImageTypeError, "gcr: expected a number"),
     (lambda img: cp.rgb_to_cmyk(img, gcr=np.array([0.5, 0.5])), ImageTypeError, "gcr: expected a number"),
     (lambda img: cp.rgb_to_cmyk(img, ink_limit=float("nan")), ImageValueError, "ink_limit"),
