@@ -1182,9 +1182,11 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
     im.save(fh, format=fmt, **params)
 
 
-def write_group4(fh, black, *, dpi=None, icc=None, tags=None) -> None:
+def write_group4(fh, black, *, dpi=None, icc=None, tags=None, packed_width=None) -> None:
     """Write a 1-bit CCITT Group 4 TIFF of ``black`` ((H, W) bool, True = black: ink) to the binary
     file ``fh`` (opened for reading and writing), WhiteIsZero (bit 1 = black), as bilevel files are.
+    With ``packed_width`` (W), ``black`` is already packed: (H, ceil(W / 8)) uint8, most significant
+    bit first, bit 1 = black (no unpacked copy is made).
 
     Pillow's libtiff codes the bits it is given; asked for WhiteIsZero it first inverts the image in a
     Python loop (about 0.1 us a pixel, 20 s for an A4 plate at 1200 dpi). So it is given the bits to
@@ -1193,7 +1195,11 @@ def write_group4(fh, black, *, dpi=None, icc=None, tags=None) -> None:
     for Pillow's ``tiffinfo`` (e.g. ``{285: "Cyan"}``, PageName)."""
     Image = _pil()[0]
     tifffile = _tifffile()
-    im = Image.fromarray(np.ascontiguousarray(black, dtype=bool))  # mode "1": bit 1 = True
+    if packed_width is None:
+        im = Image.fromarray(np.ascontiguousarray(black, dtype=bool))  # mode "1": bit 1 = True
+    else:
+        packed = np.ascontiguousarray(black, dtype=np.uint8)
+        im = Image.frombytes("1", (int(packed_width), packed.shape[0]), packed.tobytes())
     params = {"compression": "group4", "tiffinfo": dict(tags or {})}
     if dpi is not None:
         params["dpi"] = (float(dpi[0]), float(dpi[1]))

@@ -85,7 +85,7 @@ def _run_cmyk(args, method: str) -> str:
         raise _UsageError(f"{Wd}x{Hd} device pixels per plate ({data.pixels.shape[1]}x{data.pixels.shape[0]} at "
                           f"{ppi:g} ppi to {args.dpi:g} dpi) is more than this command holds "
                           f"({MAX_PLATE_PIXELS:,}); print-preview screens in bands")
-    rgb = load(args.input)
+    rgb = load(data)  # the file decoded once
     cmyk, _ = separate(rgb, gcr=args.gcr, ink_limit=ink_limit)
     device = upsample(cmyk, args.dpi, ppi)
     if method == "cmyk-am":

@@ -350,9 +350,8 @@ def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "
         return str(path)
     from colorproc.io import write_group4
 
-    black = np.unpackbits(plate, axis=1, count=int(width)) == 0  # bit 0 = ink
-    with open(path, "w+b") as f:
-        write_group4(f, black, dpi=(float(dpi), float(dpi)),
+    with open(path, "w+b") as f:  # the packed bits inverted: bit 1 = ink
+        write_group4(f, np.invert(plate), packed_width=int(width), dpi=(float(dpi), float(dpi)),
                      tags=None if ink is None else {285: INK_NAMES.get(ink, str(ink))})
     return str(path)
 

@@ -52,7 +52,7 @@ import colorproc
 from colorproc._array import _warn_if_narrow
 from colorproc._memory import with_small_pages
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
-from colorproc.io import read_image, write_image
+from colorproc.io import ImageData, read_image, write_image
 
 from .fused import (PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates,
                     write_packed_plate, write_plate)
@@ -114,7 +114,8 @@ def _is_render_result(obj) -> bool:
 
 
 def load(image) -> np.ndarray:
-    """An image file (any format :func:`colorproc.read_image` reads) or array as encoded sRGB.
+    """An image file (any format :func:`colorproc.read_image` reads; or the
+    :class:`colorproc.io.ImageData` it returned) or array as encoded sRGB.
 
     Grey images are repeated into three channels, alpha is composited over white, camera RAW (linear)
     is encoded, CMYK files are converted with :func:`colorproc.cmyk_to_rgb`, a float CIELab TIFF
@@ -123,8 +124,8 @@ def load(image) -> np.ndarray:
     (:func:`halftone.scene_input.encode_render`). Returns float32
     ``(H, W, 3)`` in [0, 1].
     """
-    if isinstance(image, (str, os.PathLike)):
-        data = read_image(image)
+    if isinstance(image, (str, os.PathLike, ImageData)):
+        data = image if isinstance(image, ImageData) else read_image(image)
         arr, enc = data.pixels, data.encoding
         if enc == "linear":
             arr = colorproc.linear_to_srgb(np.clip(arr, 0.0, 1.0))
@@ -156,7 +157,8 @@ def load(image) -> np.ndarray:
     if arr.shape[2] == 4:  # straight RGBA over white paper
         a = arr[..., 3:]
         arr = arr[..., :3] * a + (1.0 - a)
-    name = os.fspath(image) if isinstance(image, (str, os.PathLike)) else "image"
+    name = (image.path if isinstance(image, ImageData) else os.fspath(image)
+            if isinstance(image, (str, os.PathLike)) else "image")
     if arr.shape[0] < 1 or arr.shape[1] < 1:
         raise ImageValueError(f"{name}: empty image of shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
