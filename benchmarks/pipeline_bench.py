@@ -112,7 +112,7 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
                 log.write(f"  gs: {best[0]:.2f} s, {best[1]:.0f} MiB\n")
         else:
             result["peer_skipped"] = why
-        code = ("import sys, json\nfrom halftone.pipeline import print_preview\n"
+        code = ("import sys, json\nfrom halftone.press.pipeline import print_preview\n"
                 "r = print_preview(sys.argv[1], sys.argv[2], dpi=1200, ppi=300)\n"
                 "print(json.dumps(r.get('time_s', {})))\n")
         best = None

@@ -19,6 +19,7 @@ from .cie import (
     xyz_to_rgb,
     xyz_to_xyy,
 )
+from .difference import delta_e_2000
 from .convert import CHANNELS, SPACES, conversion_path, convert
 from .exposure import EQUALIZE_SPACES, EqualizeReport, equalize, equalize_channel
 from .errors import ColorprocError, ImageFileError, ImageTypeError, ImageValueError, IntegerScaleWarning
@@ -55,6 +56,7 @@ from .transfer import linear_to_srgb, srgb_to_linear
 __version__ = "0.1.0"
 
 __all__ = [
+    "delta_e_2000",
     "ALPHA_POLICIES",
     "DEFAULT_MAX_PIXELS",
     "DEMOSAIC_METHODS",

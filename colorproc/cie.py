@@ -18,7 +18,8 @@ import numpy as np
 
 from . import _fast32 as F
 from . import _kernels as K
-from ._array import apply_pixelwise, as_float_image, transform3
+from ._array import apply_pixelwise, transform3
+from .checks import as_float_image
 from .errors import ImageValueError
 
 __all__ = [
@@ -36,6 +37,13 @@ __all__ = [
     "LINEAR_RGB_FROM_XYZ",
     "D65_WHITE",
     "D65_XY",
+    "D50_XY",
+    "D50_WHITE",
+    "BRADFORD",
+    "XYZ_D65_FROM_D50",
+    "XYZ_D50_FROM_D65",
+    "lab_d50_to_xyz_d65",
+    "xyz_d65_to_lab_d50",
 ]
 
 D65_XY = (0.3127, 0.3290)
@@ -296,3 +304,55 @@ def lab_to_rgb(image) -> np.ndarray:
     if arr.dtype == np.float32:
         return apply_pixelwise(F.lab_to_srgb, arr, 3, LINEAR_RGB_FROM_XYZ, D65_WHITE, *F.POW_ENCODE)
     return apply_pixelwise(K.lab_to_srgb, arr, 3, LINEAR_RGB_FROM_XYZ, D65_WHITE)
+
+
+# ---------------------------------------------------------------------------------------------------
+# D50 (the ICC profile connection space and ISO 13655 print measurement) and chromatic adaptation
+# ---------------------------------------------------------------------------------------------------
+
+#: CIE 1931 chromaticity of D50 (ISO 13655 / ICC PCS illuminant).
+D50_XY = (0.3457, 0.3585)
+#: XYZ of the D50 white (Y = 1), from :data:`D50_XY`.
+D50_WHITE = np.array([D50_XY[0] / D50_XY[1], 1.0, (1.0 - D50_XY[0] - D50_XY[1]) / D50_XY[1]])
+
+#: The Bradford cone-response matrix (Lam 1985, as used by the ICC and CIECAM97s).
+BRADFORD = np.array([[0.8951, 0.2664, -0.1614], [-0.7502, 1.7135, 0.0367], [0.0389, -0.0685, 1.0296]])
+#: Bradford (von Kries in its cone space) adaptation of XYZ from D50 to D65 (:data:`D65_WHITE`), and back.
+XYZ_D65_FROM_D50 = np.linalg.inv(BRADFORD) @ np.diag((BRADFORD @ D65_WHITE) / (BRADFORD @ D50_WHITE)) @ BRADFORD
+XYZ_D50_FROM_D65 = np.linalg.inv(XYZ_D65_FROM_D50)
+
+_EPS = 216.0 / 24389.0
+_KAPPA = 24389.0 / 27.0
+
+
+def lab_d50_to_xyz_d65(lab) -> np.ndarray:
+    """CIELAB of white point D50 (print measurements, ICC's connection space) to XYZ adapted to D65
+    by Bradford (:data:`XYZ_D65_FROM_D50`), Y of the perfect white = 1; float64.
+
+    Examples
+    --------
+    >>> np.allclose(lab_d50_to_xyz_d65([100.0, 0.0, 0.0]), D65_WHITE)
+    True
+    """
+    lab = np.asarray(lab, dtype=np.float64)
+    L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
+    fy = (L + 16.0) / 116.0
+    fx = fy + a / 500.0
+    fz = fy - b / 200.0
+
+    def finv(f):
+        return np.where(f ** 3 > _EPS, f ** 3, (116.0 * f - 16.0) / _KAPPA)
+
+    xyz50 = np.stack([finv(fx), np.where(L > _KAPPA * _EPS, fy ** 3, L / _KAPPA), finv(fz)], axis=-1)
+    xyz50 = xyz50 * D50_WHITE
+    return xyz50 @ XYZ_D65_FROM_D50.T
+
+
+def xyz_d65_to_lab_d50(xyz) -> np.ndarray:
+    """The inverse of :func:`lab_d50_to_xyz_d65`: XYZ (D65, Y = 1) adapted to D50 by Bradford, then
+    CIELAB of white point D50; float64."""
+    xyz50 = np.asarray(xyz, dtype=np.float64) @ XYZ_D50_FROM_D65.T
+    t = xyz50 / D50_WHITE
+    f = np.where(t > _EPS, np.cbrt(t), (_KAPPA * t + 16.0) / 116.0)
+    return np.stack([116.0 * f[..., 1] - 16.0, 500.0 * (f[..., 0] - f[..., 1]),
+                     200.0 * (f[..., 1] - f[..., 2])], axis=-1)

@@ -15,8 +15,8 @@ import warnings
 
 import numpy as np
 
-from ._cli import Parser, UsageError as _UsageError, ink_limit_percent, run
-from ._memory import with_small_pages
+from .commands import Parser, UsageError as _UsageError, ink_limit_percent, run
+from .memory import with_small_pages
 
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
 

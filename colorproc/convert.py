@@ -14,7 +14,7 @@ from collections import deque
 import numpy as np
 
 from . import cie, models, transfer
-from ._array import as_float_image
+from .checks import as_float_image
 from .errors import ImageTypeError, ImageValueError
 
 __all__ = ["convert", "SPACES", "CHANNELS", "conversion_path"]

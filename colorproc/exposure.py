@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import cie, models
-from ._array import as_float_image, check_int, check_real
+from .checks import as_float_image, check_int, check_real
 from .errors import ImageValueError
 
 __all__ = ["equalize", "equalize_channel", "EqualizeReport", "EQUALIZE_SPACES"]

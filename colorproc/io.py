@@ -78,7 +78,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._array import as_float_image
+from .checks import as_float_image
 from .errors import ImageFileError, ImageTypeError, ImageValueError
 
 __all__ = [
@@ -1086,9 +1086,9 @@ def _png_chunk(ctype: bytes, data: bytes) -> bytes:
 def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
     """An 8- or 16-bit grey, RGB or RGBA PNG: rows with filter type 0 (none; on photographs and
     previews with halftone texture it compresses as well as adaptive filtering here, at no cost) in
-    one zlib stream (:func:`colorproc._deflate.compress`: ISA-L when installed), then ``pHYs`` and
+    one zlib stream (:func:`colorproc.deflate.compress`: ISA-L when installed), then ``pHYs`` and
     ``iCCP`` chunks after ``IHDR``."""
-    from ._deflate import compress
+    from .deflate import compress
 
     chunk = _png_chunk
 
@@ -1453,7 +1453,7 @@ def write_image(
         TIFF only. Default ``"deflate"`` for contone and ``"group4"`` for 1-bit images.
     compress_level : int, optional
         zlib-style level (1 fastest .. 9 smallest) for PNG and deflate TIFF; default 6. PNG deflate is
-        ISA-L's when installed (:mod:`colorproc._deflate`, levels mapped onto its 1-3). A deflate TIFF
+        ISA-L's when installed (:mod:`colorproc.deflate`, levels mapped onto its 1-3). A deflate TIFF
         is written in strips of about 256 KiB compressed side by side on all cores (any level).
     protect : path or iterable of paths
         Files that must not be overwritten (pass the input file): an output resolving to one of them

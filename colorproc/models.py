@@ -15,7 +15,8 @@ import numpy as np
 
 from . import _fast32 as F
 from . import _kernels as K
-from ._array import apply_pixelwise, as_float_image, check_real, transform3
+from ._array import apply_pixelwise, transform3
+from .checks import as_float_image, check_real
 from .errors import ImageValueError
 
 __all__ = [

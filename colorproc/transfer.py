@@ -12,9 +12,14 @@ import numpy as np
 
 from . import _fast32 as F
 from . import _kernels as K
-from ._array import apply_elementwise, as_float_image
+from ._array import apply_elementwise
+from .checks import as_float_image
 
-__all__ = ["srgb_to_linear", "linear_to_srgb"]
+__all__ = ["srgb_to_linear", "linear_to_srgb", "SRGB_ENCODE_T"]
+
+#: The linear-light value below which sRGB encoding is linear (``12.92 v``): 0.04045 / 12.92
+#: (IEC 61966-2-1). Compiled kernels elsewhere that encode sRGB use it.
+SRGB_ENCODE_T = K.SRGB_ENCODE_T
 
 
 def _decode_exact(v):

@@ -1,4 +1,4 @@
-"""Input validation for halftone, done once, here (on top of :func:`colorproc._array.as_float_image`).
+"""Input validation for halftone, done once, here (on top of :func:`colorproc.checks.as_float_image`).
 
 Halftone inputs are LIGHT intensities (0 = black, 1 = white): grey ``(H, W)`` or ``(H, W, C)`` with
 channels last, each channel halftoned on its own. Integer input is scaled from its full range, float32
@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from colorproc import ClippingWarning, ImageValueError
-from colorproc._array import as_float_image
+from colorproc.checks import as_float_image
 
 from . import _kernels as K
 

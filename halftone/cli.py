@@ -2,7 +2,7 @@
 
 ``python -m halftone IN OUT --method floyd-steinberg [--serpentine] [--linear] [--levels N]``;
 ``python -m halftone IN OUT --method cmyk-am --lpi 150 --dpi 1200`` (or ``cmyk-fm``, FM blue noise;
-``cmyk-fm-ed``, FM error diffusion) separates the image into CMYK (:func:`halftone.pipeline.separate`,
+``cmyk-fm-ed``, FM error diffusion) separates the image into CMYK (:func:`halftone.press.pipeline.separate`,
 ``--gcr``, ``--ink-limit``), takes it to be at ``--ppi`` (default: the file's resolution, else 150),
 upsamples it to ``--dpi`` and screens the four plates (``--angles``, ``--spot``); they are written as
 four 1-bit TIFF files at the device dpi beside OUT (``OUT`` = ``plates.tif`` gives ``plates-C.tif`` ..
@@ -18,8 +18,8 @@ import argparse
 
 import numpy as np
 
-from colorproc._cli import Parser, UsageError as _UsageError, ink_limit_percent, run
-from colorproc._memory import with_small_pages
+from colorproc.commands import Parser, UsageError as _UsageError, ink_limit_percent, run
+from colorproc.memory import with_small_pages
 
 __all__ = ["main"]
 
@@ -56,8 +56,8 @@ def _run_cmyk(args, method: str) -> str:
     from pathlib import Path
 
     from .fm import screen_cmyk_fm
-    from .fused import write_plate
-    from .pipeline import PLATE_NAMES, device_shape, load, separate, upsample
+    from .press.pipeline import PLATE_NAMES, device_shape, load, separate, upsample
+    from .press.plates import write_plate
     from .screens import screen_cmyk
 
     out = Path(args.output)

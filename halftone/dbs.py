@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from colorproc._array import as_float_image
+from colorproc.checks import as_float_image
 
 __all__ = ["direct_binary_search", "hvs_error", "autocorrelation"]
 

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorproc._array import as_float_image
+from colorproc.checks import as_float_image
 
 from .bluenoise import blue_noise_thresholds
 
@@ -93,7 +93,7 @@ def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int
             t = plate_thresholds(k, size, seed)
             np.greater(arr[:, :, k], t[ys[:, None], xs[None, :]], out=out[:, :, k])
         return out
-    from . import error_diffusion
+    from .diffusion import error_diffusion
 
     name = "ostromoukhov" if key in ("error-diffusion", "ed") else key
     if (y0, x0) != (0, 0):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from colorproc._array import as_float_image
+from colorproc.checks import as_float_image
 
 from ._validate import as_light_image, unknown_name
 from .matrices import SYLLABUS_D2, SYLLABUS_D3, bayer_matrix

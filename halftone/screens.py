@@ -64,7 +64,7 @@ import numpy as np
 from numba import njit
 
 from colorproc import ImageValueError
-from colorproc._array import as_float_image
+from colorproc.checks import as_float_image
 
 from ._validate import unknown_name
 from .matrices import bayer_matrix

@@ -1,8 +1,9 @@
 """render3d: a bundled renderer of the classic visible-surface, shading and global-illumination methods.
 
 - Scenes: the model and its validation (:mod:`render3d.scene`), the JSON/OBJ loader and writer
-  (:mod:`render3d.loaders`: :func:`load_scene`, :func:`open_scene`, :func:`scene_from_obj`), bundled
-  scenes (:mod:`render3d.scenes`: ``cornell-box``, ``still-life``, procedural scaling scenes), the
+  (:mod:`render3d.loaders`: :func:`load_scene`, :func:`scene_from_obj`), bundled scenes
+  (:mod:`render3d.scenes`: ``cornell-box``, ``still-life``, procedural scaling scenes;
+  :func:`open_scene` takes a bundled name or a scene file), the
   structure-of-arrays flattening kernels read (:mod:`render3d.flatten`), cameras (:mod:`render3d.camera`).
 - Visible-surface methods (:mod:`render3d.visibility`), all answering which primitive covers each
   pixel centre: ``zbuffer`` (:mod:`render3d.raster`), ``abuffer``, ``scanline``, ``painter``, ``bsp``,
@@ -26,7 +27,8 @@ from .errors import Render3dError, SceneError, SceneFileError, SceneWarning
 from .flatten import FlatScene, flatten
 from .render import RenderResult, render
 from .render import methods as render_methods
-from .loaders import load_scene, open_scene, save_scene, scene_from_dict, scene_from_obj, scene_to_dict
+from .loaders import load_scene, save_scene, scene_from_dict, scene_from_obj, scene_to_dict
+from .scenes import open_scene
 from .scene import AreaLight, Camera, DirectionalLight, Fog, Material, Mesh, PointLight, Scene, Sphere
 
 __all__ = [

@@ -24,8 +24,8 @@ import time
 
 import numpy as np
 
-from colorproc._cli import Parser, UsageError as _UsageError, run
-from colorproc._memory import with_small_pages
+from colorproc.commands import Parser, UsageError as _UsageError, run
+from colorproc.memory import with_small_pages
 
 from .render import MAX_PIXELS  # the largest image the command renders (width x height), 64 megapixels
 
@@ -105,7 +105,7 @@ def _run(args) -> tuple[str, str]:
     from colorproc.io import check_output, staged_outputs
 
     from . import render
-    from .loaders import open_scene
+    from .scenes import open_scene
     from .tonemap import encode
 
     if not args.scene or not args.output:

@@ -69,7 +69,7 @@ from .errors import SceneError, SceneFileError
 from .flatten import UNIT_SQUARE_FACES, UNIT_SQUARE_UVS, UNIT_SQUARE_VERTICES
 from .scene import (AreaLight, Camera, DirectionalLight, Fog, Material, Mesh, PointLight, Scene, Sphere)
 
-__all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "scene_from_obj", "open_scene", "load_obj", "transform_matrix",
+__all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "scene_from_obj", "load_obj", "transform_matrix",
            "cube_mesh_arrays", "FORMAT", "VERSION"]
 
 FORMAT = "render3d-scene"
@@ -700,26 +700,3 @@ def scene_from_obj(path, *, degenerate: str = "drop") -> Scene:
         return scene_from_dict(data, path.parent, degenerate=degenerate)
     except SceneError as e:
         raise e.in_file(path.name) from None
-
-
-def open_scene(spec, **kwargs) -> Scene:
-    """Any scene input: a :class:`Scene` (returned as is), a bundled scene name
-    (:func:`render3d.scenes.load`, keyword arguments passed on), a JSON scene file (``.json``) or a
-    Wavefront OBJ file (``.obj``, framed by :func:`scene_from_obj`). An unknown name that is not a
-    file raises :class:`render3d.errors.SceneFileError` listing the bundled scenes."""
-    if isinstance(spec, Scene):
-        return spec
-    from . import scenes
-
-    text = os.fspath(spec)
-    path = Path(text)
-    if path.suffix.lower() == ".obj":
-        return scene_from_obj(path, **kwargs)
-    if path.suffix.lower() == ".json" or path.exists():
-        return load_scene(path, **kwargs)
-    key = text.strip().lower().replace("_", "-")
-    try:
-        return scenes.load(key, **kwargs)
-    except ValueError:
-        raise SceneFileError("", f"no such scene file, and not a bundled scene (bundled: {', '.join(scenes.names())})",
-                             text) from None

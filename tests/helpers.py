@@ -23,3 +23,23 @@ def assert_max_abs(actual, expected, tol: float, what: str = "") -> float:
     err = float(np.max(np.abs(actual[ok] - expected[ok]))) if ok.any() else 0.0
     assert err <= tol, f"{what}: max abs error {err:.3g} > {tol:.3g}"
     return err
+
+
+def imagemagick() -> list[str] | None:
+    """The command that runs ImageMagick's converter here (``["magick"]`` for version 7, else the
+    version-6 ``convert``), or None. A tool is taken only when its ``-version`` output names
+    ImageMagick: a ``convert`` on PATH may be something else (a stand-in, or Windows' disk tool)."""
+    import shutil
+    import subprocess
+
+    for name in ("magick", "convert-im6.q16", "convert"):
+        path = shutil.which(name)
+        if path is None:
+            continue
+        try:
+            out = subprocess.run([path, "-version"], capture_output=True, text=True, timeout=30)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if out.returncode == 0 and out.stdout.lstrip().startswith("Version: ImageMagick"):
+            return [path]
+    return None

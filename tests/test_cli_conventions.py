@@ -12,12 +12,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from colorproc import _cli
+from colorproc import commands as _cli
 from colorproc.cli import main as colorproc_main
 from colorproc.io import check_output, read_image, write_image
 from colorproc.errors import ImageFileError
 from halftone.cli import main as halftone_main
-from halftone.preview_cli import main as preview_main
+from halftone.press.cli import main as preview_main
 from render3d.cli import main as render3d_main
 
 
@@ -231,7 +231,7 @@ def test_print_preview_device_pixel_limit_can_be_raised(tmp_path):
 
 
 def cp_preview(src, outdir, **kw):
-    from halftone.pipeline import print_preview
+    from halftone.press.pipeline import print_preview
 
     return print_preview(src, outdir, dpi=300, ppi=150, lpi=60, linearize_tone=False, **kw)
 
@@ -292,7 +292,7 @@ def test_sigterm_runs_the_clean_up_and_exits_143(capsys):
 
 
 def test_sigterm_during_print_preview_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
-    import halftone.pipeline as pipeline
+    import halftone.press.pipeline as pipeline
 
     src, _ = _photo(tmp_path, 8, 8)
     real = pipeline.screen_simulate_bands
@@ -417,7 +417,7 @@ def test_stop_pool_cancels_the_queue_instead_of_running_it():
     import time
     from concurrent.futures import ProcessPoolExecutor
 
-    from halftone.batch import _stop_pool
+    from halftone.press.batch import _stop_pool
 
     pool = ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork"))
     futures = [pool.submit(_nap, 1.0) for _ in range(8)]
@@ -436,7 +436,7 @@ def test_a_second_sigterm_ends_the_process_at_once(tmp_path):
 
     script = textwrap.dedent("""
         import os, signal, time
-        from colorproc import _cli
+        from colorproc import commands as _cli
 
         def body(args):
             try:

@@ -1,4 +1,5 @@
-"""Bundled scenes, by name: ``load("cornell-box")``; ``names()`` lists them.
+"""Bundled scenes, by name: ``load("cornell-box")``; ``names()`` lists them; ``open_scene`` takes a name
+or a scene file.
 
 - ``cornell-box``: Mitsuba 3's ``cornell_box()`` (see :mod:`render3d.scenes.cornell_box`);
 - ``still-life``: the table-top demo showing every feature (:mod:`render3d.scenes.still_life`;
@@ -10,12 +11,17 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
+from ..errors import SceneFileError
+from ..loaders import load_scene, scene_from_obj
 from ..scene import Scene
 from .cornell_box import CORNELL_BOX, cornell_box
 from .procedural import dense_mesh, random_spheres, random_triangles
 from .still_life import still_life
 
-__all__ = ["load", "names", "cornell_box", "still_life", "random_triangles", "random_spheres", "dense_mesh", "CORNELL_BOX"]
+__all__ = ["load", "names", "open_scene", "cornell_box", "still_life", "random_triangles", "random_spheres", "dense_mesh", "CORNELL_BOX"]
 
 _REGISTRY = {
     "cornell-box": (cornell_box, {}),
@@ -49,3 +55,24 @@ def load(name: str, **kwargs) -> Scene:
         allowed = ", ".join(defaults) or "none"
         raise TypeError(f"scene {key!r} takes no argument {', '.join(sorted(unknown))} (takes: {allowed})")
     return fn(**{**defaults, **kwargs})
+
+
+def open_scene(spec, **kwargs) -> Scene:
+    """Any scene input: a :class:`Scene` (returned as is), a bundled scene name
+    (:func:`load`, keyword arguments passed on), a JSON scene file (``.json``) or a
+    Wavefront OBJ file (``.obj``, framed by :func:`render3d.loaders.scene_from_obj`). An unknown name that is not a
+    file raises :class:`render3d.errors.SceneFileError` listing the bundled scenes."""
+    if isinstance(spec, Scene):
+        return spec
+    text = os.fspath(spec)
+    path = Path(text)
+    if path.suffix.lower() == ".obj":
+        return scene_from_obj(path, **kwargs)
+    if path.suffix.lower() == ".json" or path.exists():
+        return load_scene(path, **kwargs)
+    key = text.strip().lower().replace("_", "-")
+    try:
+        return load(key, **kwargs)
+    except ValueError:
+        raise SceneFileError("", f"no such scene file, and not a bundled scene (bundled: {', '.join(names())})",
+                             text) from None

@@ -808,12 +808,12 @@ def test_failed_encoder_leaves_target_untouched(tmp_path, rng, monkeypatch):
     monkeypatch.setattr(tifffile, "imwrite", disk_full)
     with pytest.raises(ImageFileError, match="new.tif.*disk full"):
         write_image(tmp_path / "new.tif", _random(rng, 16, 3))
-    import colorproc._deflate
+    import colorproc.deflate
 
     def no_deflate(*args, **kwargs):
         raise RuntimeError("deflate failed")
 
-    monkeypatch.setattr(colorproc._deflate, "compress", no_deflate)
+    monkeypatch.setattr(colorproc.deflate, "compress", no_deflate)
     with pytest.raises(ImageFileError, match="new16.png"):
         write_image(tmp_path / "new16.png", _random(rng, 16, 3))
     with pytest.raises(ImageFileError, match="new8.png"):

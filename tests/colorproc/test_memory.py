@@ -1,9 +1,9 @@
-"""colorproc._memory: NumPy's huge-page advice is off inside small_pages() and restored after."""
+"""colorproc.memory: NumPy's huge-page advice is off inside small_pages() and restored after."""
 
 import numpy as np
 import pytest
 
-from colorproc._memory import _setter, small_pages, with_small_pages
+from colorproc.memory import _setter, small_pages, with_small_pages
 
 setter = _setter()
 pytestmark = pytest.mark.skipif(setter is None, reason="this NumPy has no huge-page switch")
@@ -38,7 +38,7 @@ def test_small_pages_turns_the_advice_off_and_restores_it(monkeypatch):
 
 
 def test_print_preview_runs_with_small_pages(tmp_path, monkeypatch):
-    from halftone.pipeline import print_preview
+    from halftone.press.pipeline import print_preview
 
     monkeypatch.delenv("PRINTKIT_HUGEPAGES", raising=False)
     seen = []

@@ -82,7 +82,7 @@ def _colour(tmp_path):
 
 
 def test_cmyk_am_writes_four_plates_equal_to_the_library(tmp_path, capsys):
-    from halftone.pipeline import load, separate, upsample
+    from halftone.press.pipeline import load, separate, upsample
     from halftone.screens import screen_cmyk
 
     src = _colour(tmp_path)

@@ -8,7 +8,7 @@ import pytest
 
 import halftone as ht
 from colorproc import ImageTypeError, ImageValueError
-from halftone.pipeline import print_preview
+from halftone.press.pipeline import print_preview
 
 G = np.full((8, 8), 0.5)
 
@@ -48,7 +48,7 @@ def test_print_preview_takes_a_render_result(tmp_path):
     res = r3.render(r3.scenes.load("cornell-box"), 16, 16, method="zbuffer")
     report = print_preview(res, tmp_path / "out", dpi=300, ppi=150, lpi=60, linearize_tone=False)
     assert report["input"] == "<render>" and report["sizes"]["image"] == [16, 16]
-    from halftone.scene_input import encode_render
+    from halftone.press.scene_input import encode_render
 
     rgb, k = encode_render(res)
     assert rgb.min() >= 0 and rgb.max() <= 1 and k > 0

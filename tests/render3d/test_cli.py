@@ -15,7 +15,8 @@ from colorproc.io import read_image
 from render3d import auto
 from render3d.cli import main, parse_size
 from render3d.errors import SceneFileError
-from render3d.loaders import open_scene, scene_from_obj
+from render3d.loaders import scene_from_obj
+from render3d.scenes import open_scene
 
 OBJ = """# a unit tetrahedron
 v 0 0 0

@@ -26,9 +26,10 @@ C+M+Y from the blue overprint and the yellow solid (``CM * Y / paper``). Every c
 K-dominated: black is treated as opaque, so K over anything is the standard's K solid (a plain
 multiplicative rule made K+M about L* 4, far darker than real presses print it).
 
-Conversion: Lab (D50) to XYZ (D50), Bradford chromatic adaptation D50 -> D65, then the sRGB matrix
-of :mod:`colorproc.cie` (linear sRGB; the print's colours are absolute: paper is a little darker and
-bluer than the display's white, and the cyan solid lies outside sRGB, so its linear red is negative).
+Conversion: Lab (D50) to XYZ (D50), Bradford chromatic adaptation D50 -> D65
+(:func:`colorproc.cie.lab_d50_to_xyz_d65`), then the sRGB matrix of :mod:`colorproc.cie` (linear
+sRGB; the print's colours are absolute: paper is a little darker and bluer than the display's white,
+and the cyan solid lies outside sRGB, so its linear red is negative).
 
 Simulation
 ----------
@@ -38,7 +39,7 @@ the Yule-Nielsen model over the area each output pixel covers (a box filter from
 linear RGB is taken afterwards). :func:`contone_prediction` is the model's expectation for a flat
 patch of contone coverages: the Demichel-weighted Neugebauer model with the same exponent,
 ``XYZ = (sum_i w_i XYZ_i ** (1 / n)) ** n`` with ``w_i`` the products of ``c`` or ``1 - c`` per ink;
-given the screens' measured overlap (``overlap=``, :mod:`halftone.overlap`), ``w_i`` are the areas the
+given the screens' measured overlap (``overlap=``, :mod:`halftone.press.overlap`), ``w_i`` are the areas the
 screens really give each combination (rotated AM rosettes depart from Demichel's products by up to
 1.6 CIEDE2000 on four-ink patches at 600 dpi).
 """
@@ -50,13 +51,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from colorproc.cie import D65_WHITE, LINEAR_RGB_FROM_XYZ, XYZ_FROM_LINEAR_RGB
+from colorproc.cie import LINEAR_RGB_FROM_XYZ, lab_d50_to_xyz_d65, xyz_d65_to_lab_d50
 from colorproc.transfer import linear_to_srgb
 
 from .overlap import add_departure, overlap_args
 
 __all__ = [
-    "D50_XY",
     "STANDARD_PRIMARIES_LAB",
     "PRIMARIES_LAB",
     "PRIMARY_SOURCE",
@@ -67,8 +67,6 @@ __all__ = [
     "contone_prediction",
     "contone_xyz",
     "check_primaries",
-    "lab_d50_to_xyz_d65",
-    "xyz_d65_to_lab_d50",
     "simulate_print",
 ]
 
@@ -77,9 +75,6 @@ PRIMARY_SOURCE = (
     "data set FOGRA39 (FOGRA39L); CIELAB D50, 2 deg, white backing. C+M+Y derived multiplicatively in "
     "linear XYZ (CM * Y / paper) and every overprint with K taken as the K solid (not in the standard)."
 )
-
-#: CIE 1931 chromaticity of D50 (ISO 13655 / ICC PCS illuminant).
-D50_XY = (0.3457, 0.3585)
 
 #: The values the standard tabulates, keyed by the inks present (a string of "CMYK" letters, "" = paper).
 STANDARD_PRIMARIES_LAB = {
@@ -92,47 +87,6 @@ STANDARD_PRIMARIES_LAB = {
     "CY": (50.0, -65.0, 27.0),
     "CM": (24.0, 22.0, -46.0),
 }
-
-_BRADFORD = np.array([[0.8951, 0.2664, -0.1614], [-0.7502, 1.7135, 0.0367], [0.0389, -0.0685, 1.0296]])
-
-
-def _xyz_white(xy):
-    x, y = xy
-    return np.array([x / y, 1.0, (1.0 - x - y) / y])
-
-
-_D50_WHITE = _xyz_white(D50_XY)
-_D50_TO_D65 = np.linalg.inv(_BRADFORD) @ np.diag((_BRADFORD @ D65_WHITE) / (_BRADFORD @ _D50_WHITE)) @ _BRADFORD
-_D65_TO_D50 = np.linalg.inv(_D50_TO_D65)
-
-_EPS = 216.0 / 24389.0
-_KAPPA = 24389.0 / 27.0
-
-
-def lab_d50_to_xyz_d65(lab) -> np.ndarray:
-    """CIELAB (D50) to XYZ adapted to D65 by Bradford (Y of the perfect white = 1)."""
-    lab = np.asarray(lab, dtype=np.float64)
-    L, a, b = lab[..., 0], lab[..., 1], lab[..., 2]
-    fy = (L + 16.0) / 116.0
-    fx = fy + a / 500.0
-    fz = fy - b / 200.0
-
-    def finv(f):
-        return np.where(f ** 3 > _EPS, f ** 3, (116.0 * f - 16.0) / _KAPPA)
-
-    xyz50 = np.stack([finv(fx), np.where(L > _KAPPA * _EPS, fy ** 3, L / _KAPPA), finv(fz)], axis=-1)
-    xyz50 = xyz50 * _D50_WHITE
-    return xyz50 @ _D50_TO_D65.T
-
-
-def xyz_d65_to_lab_d50(xyz) -> np.ndarray:
-    """The inverse of :func:`lab_d50_to_xyz_d65`."""
-    xyz50 = np.asarray(xyz, dtype=np.float64) @ _D65_TO_D50.T
-    t = xyz50 / _D50_WHITE
-    f = np.where(t > _EPS, np.cbrt(t), (_KAPPA * t + 16.0) / 116.0)
-    return np.stack([116.0 * f[..., 1] - 16.0, 500.0 * (f[..., 0] - f[..., 1]),
-                     200.0 * (f[..., 1] - f[..., 2])], axis=-1)
-
 
 def combination_index(c: int, m: int, y: int, k: int) -> int:
     """Index of an ink combination in the primary tables: ``8 c + 4 m + 2 y + k`` (bits)."""
@@ -246,7 +200,7 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=N
         output pixel per device pixel, the primaries themselves).
     primaries : array_like (16, 3), optional
         The printer's Neugebauer primaries (XYZ, D65-adapted; e.g. from an ICC profile,
-        :func:`halftone.icc.profile_primaries`); default :data:`PRIMARIES_XYZ`.
+        :func:`halftone.press.icc.profile_primaries`); default :data:`PRIMARIES_XYZ`.
 
     Returns
     -------
@@ -284,7 +238,7 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=N
 def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None, overlap=None) -> Simulation:
     """The printer model's colour for flat patches of contone coverage (Demichel-weighted
     Yule-Nielsen-modified Neugebauer; with ``overlap``, the combination areas corrected by the
-    screens' measured overlap, :mod:`halftone.overlap`).
+    screens' measured overlap, :mod:`halftone.press.overlap`).
 
     Parameters
     ----------
@@ -294,8 +248,8 @@ def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None, overlap=None) ->
         Yule-Nielsen exponent.
     primaries : array_like, optional
         The 16 primaries' XYZ (default :data:`PRIMARIES_XYZ`).
-    overlap : halftone.overlap.InkOverlap, optional
-        How the screens' dots overlap (:func:`halftone.overlap.screen_overlap`); None: Demichel.
+    overlap : halftone.press.overlap.InkOverlap, optional
+        How the screens' dots overlap (:func:`halftone.press.overlap.screen_overlap`); None: Demichel.
 
     Returns
     -------
@@ -330,7 +284,7 @@ def contone_xyz(cmyk, yn_n: float = 1.7, primaries=None, who: str = "contone_xyz
 @njit(cache=True, nogil=True, parallel=True)
 def _demichel(c, root, table, r, acc):  # pragma: no cover - compiled
     """Sum over the 16 ink combinations of their Demichel weight times the primary's XYZ^(1/n), plus
-    the overlap table's departure (:func:`halftone.overlap.add_departure`; none for a 1-node table)."""
+    the overlap table's departure (:func:`halftone.press.overlap.add_departure`; none for a 1-node table)."""
     measured = table.shape[0] >= 2
     for p in prange(c.shape[0]):
         c0, c1, c2, c3 = c[p, 0], c[p, 1], c[p, 2], c[p, 3]

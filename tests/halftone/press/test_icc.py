@@ -14,8 +14,9 @@ import pytest
 from PIL import Image, ImageCms
 
 from colorproc.errors import ImageFileError
-from halftone import icc
-from halftone.simulate import PRIMARIES_XYZ, combination_index, xyz_d65_to_lab_d50
+from halftone.press import icc
+from colorproc.cie import xyz_d65_to_lab_d50
+from halftone.press.printer import PRIMARIES_XYZ, combination_index
 
 
 def _find_profile():
@@ -84,7 +85,7 @@ def test_primaries_are_the_profiles_solids():
 @needs_profile
 def test_soft_proof_round_trip_of_in_gamut_colours():
     # mid-gamut colours through the profile and back (relative) come back within a few CIEDE2000
-    from halftone.fused import delta_e_2000
+    from colorproc import delta_e_2000
     import colorproc
 
     rng = np.random.default_rng(2)
@@ -100,7 +101,7 @@ def test_soft_proof_round_trip_of_in_gamut_colours():
 
 @needs_profile
 def test_print_preview_with_a_profile(tmp_path):
-    from halftone.pipeline import print_preview
+    from halftone.press.pipeline import print_preview
 
     img = _image()
     rep = print_preview(img, tmp_path / "p", dpi=300, lpi=60, ppi=75, profile=PROFILE)
@@ -141,7 +142,7 @@ def test_bad_profiles(tmp_path):
 
 @needs_profile
 def test_profile_options_are_checked(tmp_path):
-    from halftone.pipeline import print_preview
+    from halftone.press.pipeline import print_preview
 
     with pytest.raises(ValueError, match="intent"):
         print_preview(_image(), tmp_path / "a", profile=PROFILE, intent="saturation")
@@ -156,7 +157,7 @@ def test_profile_options_are_checked(tmp_path):
 
 @needs_profile
 def test_command_line_profile(tmp_path, capsys):
-    from halftone.preview_cli import main
+    from halftone.press.cli import main
 
     src = tmp_path / "in.png"
     from colorproc.io import write_image

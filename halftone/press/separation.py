@@ -1,8 +1,8 @@
-"""Separation through the printer model, and tone linearisation of the AM screens.
+"""Separation through the printer model.
 
-The printer model is :mod:`halftone.simulate`'s: Neugebauer primaries (ISO 12647-2 coated stock)
+The printer model is :mod:`halftone.press.printer`'s: Neugebauer primaries (ISO 12647-2 coated stock)
 weighted by Demichel's equations or by the screens' measured overlap (below), with Yule-Nielsen
-exponent ``n`` (:func:`halftone.simulate.contone_prediction`).
+exponent ``n`` (:func:`halftone.press.printer.contone_prediction`).
 :func:`separate_model` inverts it: for every sRGB pixel it finds the C, M, Y, K coverages whose
 predicted print has the pixel's colour, with black generation and a total ink limit.
 
@@ -10,7 +10,7 @@ Colour and rendering intent
 ---------------------------
 Input pixels are gamma-encoded sRGB (IEC 61966-2-1, D65). They are decoded, converted to XYZ (D65) and
 compared with the print in CIELAB D50 after the Bradford adaptation simulate.py uses
-(:func:`halftone.simulate.xyz_d65_to_lab_d50`); the print itself is absolute colorimetry (paper is
+(:func:`halftone.press.printer.xyz_d65_to_lab_d50`); the print itself is absolute colorimetry (paper is
 L* 95, b* -2).
 
 ``intent="relative"`` (the default; media-relative colorimetric, what users expect of a preview):
@@ -53,25 +53,13 @@ the process and on disk (:func:`lut_cache_path`); :func:`apply_lut` interpolates
 Tetrahedral interpolation keeps the grey axis on its own nodes (greys are interpolated only from
 grey nodes), and is a convex combination, so bounds and the ink limit hold exactly.
 
-Tone linearisation
-------------------
-A screened plate's mean coverage differs from the requested coverage by the screen's quantisation
-(an unrotated 6-pixel cell has 37 levels; rotated screens sample their 64 x 64 threshold table
-unevenly). :func:`tone_curves` measures, per plate, the exact staircase response of a flat patch
-screened as the pipeline screens it (same dpi, lpi, angle, spot, global origin): every patch pixel's
-threshold is found by bisection on the screen itself (:func:`pixel_thresholds`), and the response at
-any level is the fraction of thresholds below it (:func:`tone_response` screens each level and is the
-direct check). The correction curve (:class:`ToneCurve`) is the monotone inverse through the
-plateau centres, applied to the contone plates before screening, so that the printed coverage is the
-printable level nearest the requested one.
-
 Ink overlap
 -----------
 Demichel's weights assume the inks' dots overlap at random; the rotated rosette (C 15, M 75,
 K 45 degrees) correlates the THREE-way overlap of C, M and K (pairwise overlaps match the products
 to 6e-4, but the C+M+K term is off by about 0.018 of the area for a 50/40/30/30 patch), which
 linearisation cannot fix: up to 1.6 CIEDE2000 on four-ink patches. Every model function here takes
-``overlap`` (:class:`halftone.overlap.InkOverlap`, e.g. :func:`halftone.overlap.screen_overlap` of
+``overlap`` (:class:`halftone.press.overlap.InkOverlap`, e.g. :func:`halftone.press.overlap.screen_overlap` of
 the screens that will print): the combination areas are then the ones the screens really give
 (measured on them), the solver inverts that model (its Jacobian includes the overlap term) and the
 lookup table is cached per overlap table. ``None`` is Demichel.
@@ -90,18 +78,17 @@ from pathlib import Path
 import numpy as np
 from numba import njit, prange
 
-from colorproc.cie import XYZ_FROM_LINEAR_RGB
+from colorproc.cie import D50_WHITE, XYZ_D50_FROM_D65, XYZ_FROM_LINEAR_RGB, xyz_d65_to_lab_d50
 from colorproc.transfer import srgb_to_linear
 
 from .overlap import DEMICHEL, InkOverlap, add_departure, check_overlap, overlap_args
-from .simulate import PRIMARIES_XYZ, _D50_WHITE, _D65_TO_D50, _check_n, xyz_d65_to_lab_d50
+from .printer import PRIMARIES_XYZ, _check_n
 
 __all__ = [
     "INTENTS",
     "GAMUT_TOLERANCE",
     "DEFAULT_GRID",
     "SeparationLUT",
-    "ToneCurve",
     "ink_totals",
     "model_lab",
     "target_lab",
@@ -109,12 +96,8 @@ __all__ = [
     "separation_lut",
     "apply_lut",
     "separate_model",
-    "tone_response",
-    "tone_curves",
-    "pixel_thresholds",
     "lut_cache_path",
     "ALGORITHM_VERSION",
-    "linearize",
     "media_relative_xyz",
 ]
 
@@ -128,8 +111,8 @@ DEFAULT_GRID = 17
 _K_GRID = np.linspace(0.0, 1.0, 9)
 _BISECT = 6
 _WHITE_XYZ = np.ones(3) @ XYZ_FROM_LINEAR_RGB.T  # XYZ of sRGB white (D65, Y = 1)
-_M50 = np.ascontiguousarray(_D65_TO_D50)
-_W50 = np.ascontiguousarray(_D50_WHITE, dtype=np.float64)
+_M50 = np.ascontiguousarray(XYZ_D50_FROM_D65)
+_W50 = np.ascontiguousarray(D50_WHITE, dtype=np.float64)
 
 
 def _check_intent(intent) -> str:
@@ -162,7 +145,7 @@ def _check_limit(ink_limit) -> float:
 @njit(cache=True, nogil=True)
 def _model_point(x, root, table, r, n, m50, white, jac, lab, J):  # pragma: no cover - compiled
     """Lab of coverages x (4,) into lab (3,), and d Lab / d x into J (3, 4) when ``jac``; ``table``,
-    ``r``: the overlap departure (:func:`halftone.overlap.add_departure`; a 1-node table: Demichel)."""
+    ``r``: the overlap departure (:func:`halftone.press.overlap.add_departure`; a 1-node table: Demichel)."""
     S = np.zeros(3)
     dS = np.zeros((3, 4))
     fac = np.empty(4)
@@ -363,7 +346,7 @@ def _model(x, n, jac=True, overlap=None):
 
 def model_lab(cmyk, yn_n: float = 1.7, overlap=None) -> np.ndarray:
     """CIELAB (D50) of the printer model for contone coverages ``cmyk`` (..., 4) in [0, 1]
-    (``overlap``: the screens' :class:`halftone.overlap.InkOverlap`; None: Demichel).
+    (``overlap``: the screens' :class:`halftone.press.overlap.InkOverlap`; None: Demichel).
 
     The same colour as ``xyz_d65_to_lab_d50(contone_prediction(cmyk, yn_n, overlap=overlap).xyz)``,
     in float64.
@@ -382,7 +365,7 @@ def target_lab(srgb, intent: str = "relative") -> np.ndarray:
 
     ``relative``: the pixel's XYZ (D65) scaled per component by ``paper / white`` (display white ->
     paper); ``absolute``: the pixel's own colour. Both adapted D65 -> D50 by Bradford as in
-    :mod:`halftone.simulate`.
+    :mod:`halftone.press.printer`.
     """
     intent = _check_intent(intent)
     rgb = np.asarray(srgb, dtype=np.float64)
@@ -570,7 +553,7 @@ class SeparationLUT:
     """A solved separation table over encoded sRGB: ``table[r, g, b]`` = C, M, Y, K at the node
     ``(r, g, b) / (grid - 1)``; ``residual`` the model's Delta E*ab there (gamut-clipped nodes above
     :data:`GAMUT_TOLERANCE`); ``build_s`` the seconds the solve (or the disk read) took; ``source``
-    ``"solved"`` or ``"disk cache"``; ``overlap`` the model's :class:`halftone.overlap.InkOverlap`."""
+    ``"solved"`` or ``"disk cache"``; ``overlap`` the model's :class:`halftone.press.overlap.InkOverlap`."""
 
     gcr: float
     ink_limit: float
@@ -605,7 +588,7 @@ def lut_cache_path(gcr, ink_limit, yn_n, intent, grid, cache_dir=None, overlap=N
     ``cache_dir`` (default :func:`halftone.bluenoise.default_cache_dir`), named by the intent, the
     grid and a hash of the parameters, :data:`ALGORITHM_VERSION`, :data:`GAMUT_TOLERANCE`, the
     printer model's primaries and the overlap table (so a change of any of them solves afresh)."""
-    from .bluenoise import default_cache_dir
+    from ..bluenoise import default_cache_dir
 
     key = repr((float(gcr), float(ink_limit), float(yn_n), str(intent), int(grid), ALGORITHM_VERSION,
                 GAMUT_TOLERANCE)).encode() + PRIMARIES_XYZ.tobytes()
@@ -629,7 +612,7 @@ def _load_lut(path: Path, grid: int, limit: float):
 
 
 def _store_lut(path: Path, table, res) -> None:
-    from .bluenoise import store_cache_file
+    from ..bluenoise import store_cache_file
 
     store_cache_file(path, lambda f: np.savez(f, table=table, residual=res), "separation_lut", stacklevel=4)
 
@@ -764,8 +747,8 @@ def separate_model(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: f
         Rendering intent (media-relative colorimetric by default).
     grid : int
         Lookup-table nodes per axis.
-    overlap : halftone.overlap.InkOverlap, optional
-        The screens' measured dot overlap (:func:`halftone.overlap.screen_overlap`), so that the
+    overlap : halftone.press.overlap.InkOverlap, optional
+        The screens' measured dot overlap (:func:`halftone.press.overlap.screen_overlap`), so that the
         separation inverts the model the print follows; None: Demichel's random overlap.
 
     Returns
@@ -839,241 +822,3 @@ def _totals_kernel(flat, threshold):  # pragma: no cover - compiled
         pmax[ch] = mx
         pcount[ch] = cnt
     return part.sum(axis=0), pmax.max(), pcount.sum()
-
-
-# ---------------------------------------------------------------------------------------------------
-# Tone linearisation
-# ---------------------------------------------------------------------------------------------------
-
-@dataclass(frozen=True, eq=False)
-class ToneCurve:
-    """One plate's measured tone response and its correction.
-
-    The response of a flat patch is a staircase: the patch prints coverage ``levels[i]`` for any
-    (float32) input in ``[steps[i], steps[i + 1])`` (0 below ``steps[0]``; ``levels[-1]`` is 1), the
-    steps being the patch pixels' thresholds (:func:`pixel_thresholds`). ``requested`` /
-    ``measured`` sample it at the reporting levels. The correction maps a wanted coverage ``t`` to the
-    screen input through the CENTRES of the plateaus, with ``(0, 0)`` and ``(1, 1)`` as end points:
-    on a coarse staircase (an unrotated 6-pixel cell has 37 levels) ``t`` gets the nearest printable
-    level, and on a fine one (rotated screens: up to 4096 steps) it is the plain inverse.
-    """
-
-    plate: str
-    angle: float
-    steps: np.ndarray = field(repr=False)
-    levels: np.ndarray = field(repr=False)
-    requested: tuple = field(repr=False)
-
-    def response(self, coverage) -> np.ndarray:
-        """Printed (mean inked) coverage of flat patches of ``coverage`` (as float32, as screened)."""
-        v = np.asarray(coverage, dtype=np.float32).astype(np.float64)
-        i = np.searchsorted(self.steps, v, side="right")
-        return np.concatenate([[0.0], self.levels])[i]
-
-    @property
-    def measured(self) -> tuple:
-        return tuple(float(x) for x in self.response(np.asarray(self.requested)))
-
-    @functools.cached_property
-    def _knots(self):
-        s, lv = self.steps, self.levels
-        centres = np.empty(len(s) + 1)
-        centres[0] = 0.0
-        centres[1:-1] = 0.5 * (s[:-1] + s[1:])
-        centres[-1] = 1.0
-        return centres, np.concatenate([[0.0], lv])
-
-    def correct(self, coverage) -> np.ndarray:
-        """Screen input for the wanted ``coverage`` (array; float32 stays float32)."""
-        cov = np.asarray(coverage)
-        centres, lv = self._knots
-        out = np.interp(cov.astype(np.float64), lv, centres)
-        return out.astype(cov.dtype if cov.dtype.kind == "f" else np.float64)
-
-    def as_dict(self) -> dict:
-        req = np.asarray(self.requested)
-        meas = np.asarray(self.measured)
-        after = self.response(self.correct(req.astype(np.float32)))
-        return {"plate": self.plate, "angle": self.angle, "requested": [float(v) for v in req],
-                "measured": [float(v) for v in meas],
-                "correction": [float(v) for v in self.correct(req)],
-                "printable_levels": int(len(self.levels) + 1),
-                "max_error_before": float(np.max(np.abs(meas - req))),
-                "max_error_after": float(np.max(np.abs(after - req)))}
-
-
-def _patch_size(dpi, lpi, size):
-    if size is None:
-        p = float(dpi) / float(lpi)
-        size = int(min(1024, max(384, math.ceil(48 * p))))
-    if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or not 8 <= size <= 4096:
-        raise ValueError(f"size: expected a patch side of 8..4096 device pixels, got {size!r}")
-    return int(size)
-
-
-def pixel_thresholds(dpi, lpi, angle, spot="round", *, size=None) -> np.ndarray:
-    """The smallest float32 coverage that inks each device pixel of a flat ``size x size`` patch
-    screened by :func:`halftone.am_screen` at the global origin (as the pipeline screens it).
-
-    A pixel inks exactly where ``coverage > T``, with ``T`` its threshold rounded down to float32
-    (:func:`halftone.screens.screen_thresholds`), so the smallest float32 coverage that inks it is
-    the next float32 above ``T``: exact for float32 input (checked against screening in the tests).
-    ``size`` default: at least 48 cells and 384 pixels, at most 1024.
-    """
-    from .screens import screen_thresholds
-
-    size = _patch_size(dpi, lpi, size)
-    t = screen_thresholds((size, size), dpi, lpi, angle, spot, dtype=np.float32)
-    return np.nextafter(t, np.float32(np.inf))
-
-
-@functools.lru_cache(maxsize=16)
-def _patch_thresholds(dpi, lpi, angle, spot, size):
-    t = pixel_thresholds(dpi, lpi, angle, spot, size=size)
-    t.setflags(write=False)
-    return t
-
-
-def patch_thresholds(dpi, lpi, angle, spot="round", size=None) -> np.ndarray:
-    """:func:`pixel_thresholds`, memoised and read-only: the tone curves and the overlap measurement
-    (:func:`halftone.overlap.screen_overlap`) share one patch per plate."""
-    return _patch_thresholds(float(dpi), float(lpi), float(angle), spot, _patch_size(dpi, lpi, size))
-
-
-def tone_response(dpi, lpi, angle, spot="round", levels=None, *, size=None) -> np.ndarray:
-    """Mean inked fraction of flat patches screened with :func:`halftone.am_screen` (global origin),
-    measured by screening each level (the direct reference for :class:`ToneCurve`).
-
-    ``levels``: requested coverages (default 0, 1/256, .., 1). Returns float64 like ``levels``.
-    """
-    from .screens import am_screen
-
-    levels = np.linspace(0.0, 1.0, 257) if levels is None else np.asarray(levels, np.float64)
-    size = _patch_size(dpi, lpi, size)
-    out = np.empty(len(levels))
-    for i, v in enumerate(levels):
-        plate = am_screen(np.full((size, size), v, np.float32), dpi, lpi, angle, spot)
-        out[i] = plate.mean(dtype=np.float64)
-    return out
-
-
-@functools.lru_cache(maxsize=32)
-def _curves(dpi, lpi, angles, spots, steps):
-    requested = tuple(float(v) for v in np.linspace(0.0, 1.0, steps))
-    out = []
-    for i in range(4):
-        t = np.sort(patch_thresholds(dpi, lpi, angles[i], spots[i]).ravel()).astype(np.float64)
-        uniq, first = np.unique(t, return_index=True)
-        ends = np.concatenate([first[1:], [t.size]])
-        levels = ends / t.size  # coverage printed from each distinct threshold up
-        uniq.setflags(write=False)
-        levels.setflags(write=False)
-        out.append(ToneCurve("CMYK"[i], angles[i], uniq, levels, requested))
-    return tuple(out)
-
-
-def tone_curves(dpi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", steps: int = 257):
-    """Measured tone responses and corrections of the four plates (cached per parameters): a tuple
-    of :class:`ToneCurve`; ``steps`` reporting levels (0..1) for ``requested`` / ``measured``."""
-    if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 2 <= steps <= 4097:
-        raise ValueError(f"steps: expected an integer in [2, 4097], got {steps!r}")
-    angles, spots = plate_angles_spots(angles, spot)
-    return _curves(float(dpi), float(lpi), angles, spots, int(steps))
-
-
-def plate_angles_spots(angles, spot) -> tuple[tuple, tuple]:
-    """``(angles, spots)`` as 4-tuples (C, M, Y, K): a ``ValueError`` naming the problem otherwise."""
-    angles = tuple(float(a) for a in angles)
-    if len(angles) != 4:
-        raise ValueError(f"angles: expected 4 angles (C, M, Y, K), got {angles!r}")
-    spots = (spot,) * 4 if isinstance(spot, str) else tuple(spot)
-    if len(spots) != 4:
-        raise ValueError(f"spot: expected a name or 4 names (C, M, Y, K), got {spot!r}")
-    return angles, spots
-
-
-#: Buckets per unit of coverage of :func:`_interp_planes`' knot index (each bucket holds the knots
-#: that can bracket a value in it, so a lookup searches one or two knots, not all of them).
-_BUCKETS = 4096
-
-
-@njit(cache=True, nogil=True, inline="always")
-def _interp_one(x, xp, fp, sl, m, seg, k):  # pragma: no cover - compiled
-    """np.interp of ``x`` on plate ``k``'s knots (same formula, same exact-knot rule).
-    ``seg[k, g]``: the last knot of plate k at or below ``g / G`` (-1 if none), so that a value in
-    bucket ``g`` lies between knots ``seg[k, g]`` and ``seg[k, g + 1] + 1``: the binary search
-    starts from that bracket and finds the same knot as over the whole plate. ``sl``: the segments'
-    slopes, divided as np.interp divides them."""
-    if not x >= xp[k, 0]:
-        return fp[k, 0] if x == x else x
-    if x >= xp[k, m - 1]:
-        return fp[k, m - 1]
-    G = seg.shape[1] - 1
-    g = int(x * G)
-    if g < 0:
-        g = 0
-    elif g > G - 1:
-        g = G - 1
-    lo = seg[k, g]
-    if lo < 0:
-        lo = 0
-    hi = seg[k, g + 1] + 1
-    if hi > m - 1:
-        hi = m - 1
-    if not (xp[k, lo] <= x and x < xp[k, hi]):  # outside the bracket (cannot happen): search all
-        lo, hi = 0, m - 1
-    while hi - lo > 1:
-        mid = (lo + hi) >> 1
-        if xp[k, mid] <= x:
-            lo = mid
-        else:
-            hi = mid
-    if x == xp[k, lo]:
-        return fp[k, lo]
-    return sl[k, lo] * (x - xp[k, lo]) + fp[k, lo]
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _interp_planes(arr, xp, fp, sl, n, seg, out):  # pragma: no cover - compiled
-    """np.interp per plate (:func:`_interp_one`), planes interleaved, in parallel."""
-    rows = arr.shape[0]
-    for r in prange(rows):
-        for k in range(4):
-            out[r, k] = _interp_one(np.float64(arr[r, k]), xp, fp, sl, n[k], seg, k)
-
-
-def curve_tables(curves):
-    """The knots of four :class:`ToneCurve` corrections as arrays for the compiled lookups:
-    ``(xp, fp, sl, n, seg)`` (knot levels, corrected coverages, segment slopes, knots per plate,
-    bucket index)."""
-    knots = [curves[i]._knots for i in range(4)]
-    m = max(len(c) for c, _ in knots)
-    xp = np.full((4, m), np.inf)
-    fp = np.zeros((4, m))
-    n = np.zeros(4, np.int64)
-    for i, (centres, lv) in enumerate(knots):
-        n[i] = len(lv)
-        xp[i, :len(lv)] = lv
-        fp[i, :len(lv)] = centres
-    grid = np.arange(_BUCKETS + 1) / _BUCKETS
-    seg = np.stack([np.searchsorted(xp[i, :n[i]], grid, side="right") - 1 for i in range(4)]).astype(np.int64)
-    sl = np.zeros((4, m))
-    for i in range(4):
-        k = n[i]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            sl[i, :k - 1] = (fp[i, 1:k] - fp[i, :k - 1]) / (xp[i, 1:k] - xp[i, :k - 1])
-    return xp, fp, sl, n, seg
-
-
-def linearize(cmyk, curves) -> np.ndarray:
-    """Apply the four plates' corrections to contone ``cmyk`` (..., 4) before screening (each plate
-    as :meth:`ToneCurve.correct` computes it, in one parallel pass)."""
-    arr = np.asarray(cmyk)
-    dtype = arr.dtype if arr.dtype.kind == "f" else np.float64
-    if arr.shape[-1:] != (4,):
-        raise ValueError(f"linearize: expected (..., 4) coverages, got shape {arr.shape}")
-    xp, fp, sl, n, seg = curve_tables(curves)
-    flat = np.ascontiguousarray(arr.reshape(-1, 4))
-    out = np.empty(flat.shape, dtype=dtype)
-    _interp_planes(flat, xp, fp, sl, n, seg, out)
-    return out.reshape(arr.shape)

@@ -1,7 +1,7 @@
 """Separation and soft proofing through an ICC output profile, with LittleCMS (Pillow's ImageCms).
 
 When the user has a characterised press or printer, its ICC output profile replaces the built-in
-printer model (:mod:`halftone.separation`) in the pipeline:
+printer model (:mod:`halftone.press.separation`) in the pipeline:
 
 * :func:`separate_icc`: encoded sRGB -> the profile's CMYK by LittleCMS (the profile's own black
   generation and ink limit; ours is then enforced on top, see :func:`limit_ink`), with the rendering
@@ -9,7 +9,7 @@ printer model (:mod:`halftone.separation`) in the pipeline:
   ``absolute`` or ``perceptual``, and optionally black-point compensation.
 * :func:`profile_primaries`: the 16 Neugebauer primaries of the profile's printer (paper, the solid
   inks and their overprints), read from its CMYK -> Lab table (absolute colorimetric), so that the
-  halftone simulation of the screened plates (:func:`halftone.simulate.simulate_print`) prints
+  halftone simulation of the screened plates (:func:`halftone.press.printer.simulate_print`) prints
   with that printer's paper and inks. Pillow's ImageCms exchanges Lab in 8 bits (L* in steps of
   100/255, a* and b* in steps of 1): the primaries are known to about 0.2 L* and 0.5 a*/b*.
 * :func:`soft_proof`: CMYK -> sRGB through the profile (LittleCMS's prediction of the print as a
@@ -28,7 +28,7 @@ import numpy as np
 
 from colorproc.errors import ImageFileError
 
-from .simulate import lab_d50_to_xyz_d65
+from colorproc.cie import lab_d50_to_xyz_d65
 
 __all__ = ["ICC_INTENTS", "load_profile", "profile_info", "separate_icc", "profile_primaries", "soft_proof",
            "limit_ink"]
@@ -162,7 +162,7 @@ def separate_icc(rgb, profile, *, intent: str = "relative", ink_limit: float | N
 
 def profile_primaries(profile) -> np.ndarray:
     """The profile printer's 16 Neugebauer primaries as XYZ (D65-adapted, rows in
-    :func:`halftone.simulate.combination_index` order): each ink combination (solid or none, per
+    :func:`halftone.press.printer.combination_index` order): each ink combination (solid or none, per
     plate) converted to Lab by the profile (absolute colorimetric, D50), then to XYZ as the built-in
     primaries are (Bradford to D65)."""
     Image, ImageCms = _cms()

@@ -13,8 +13,9 @@ from PIL import Image
 
 from colorproc import write_image
 from halftone.cli import main as halftone_main
-from halftone.pipeline import _cap_total, print_preview, srgb_icc
-from halftone.scene_input import is_scene_input
+from halftone.press.pipeline import _cap_total, print_preview, srgb_icc
+from halftone.press.scene_input import is_scene_input
+from tests.helpers import imagemagick
 
 NAMES = {"C": "Cyan", "M": "Magenta", "Y": "Yellow", "K": "Black"}
 
@@ -143,7 +144,7 @@ def test_demo_is_the_bundled_demo_even_beside_a_folder_named_demo(tmp_path, monk
 
 @pytest.mark.parametrize("comp", ["none", "packbits", "deflate", "group4"])
 def test_wide_plates_keep_strips_small_and_padding_zero(comp, tmp_path):
-    from halftone.fused import write_packed_plate
+    from halftone.press.plates import write_packed_plate
 
     rng = np.random.default_rng(5)
     W, H = 8003, 300  # 1001 bytes a row, 3 padding bits in the last byte
@@ -165,20 +166,20 @@ def test_wide_plates_keep_strips_small_and_padding_zero(comp, tmp_path):
 
 
 def test_group4_plates_read_the_same_in_imagemagick(tmp_path):
-    import shutil
     import subprocess
 
-    from halftone.fused import write_packed_plate
+    from halftone.press.plates import write_packed_plate
 
-    tool = next((t for t in ("magick", "convert-im6.q16", "convert") if shutil.which(t)), None)
+    tool = imagemagick()
     if tool is None:
-        pytest.skip("ImageMagick is not installed (an independent Group 4 decoder for this check)")
+        pytest.skip("ImageMagick is not installed, or no 'convert'/'magick' here says it is ImageMagick "
+                    "(an independent Group 4 decoder for this check)")
     rng = np.random.default_rng(9)
     ink = rng.random((120, 203)) < 0.3
     ink[:, :50] = True
     path = tmp_path / "g4.tif"
     write_packed_plate(path, np.packbits(~ink, axis=1), 203, 600, "group4", "K")
-    subprocess.run([tool, str(path), str(tmp_path / "g4.pgm")], check=True, capture_output=True, timeout=60)
+    subprocess.run([*tool, str(path), str(tmp_path / "g4.pgm")], check=True, capture_output=True, timeout=60)
     with Image.open(tmp_path / "g4.pgm") as im:
         np.testing.assert_array_equal(np.asarray(im) < 128, ink)  # dark = ink
     assert _ink(path)[1]["PhotometricInterpretation"] == 0

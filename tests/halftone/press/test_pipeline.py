@@ -9,16 +9,10 @@ import pytest
 import tifffile
 
 from halftone import screen_cmyk
-from halftone.pipeline import OUTPUT_FILES, print_preview
-from halftone.preview_cli import main
-from halftone.simulate import (
-    D50_XY,
-    STANDARD_PRIMARIES_LAB,
-    contone_prediction,
-    lab_d50_to_xyz_d65,
-    simulate_print,
-    xyz_d65_to_lab_d50,
-)
+from halftone.press.pipeline import OUTPUT_FILES, print_preview
+from halftone.press.cli import main
+from colorproc.cie import D50_XY, lab_d50_to_xyz_d65, xyz_d65_to_lab_d50
+from halftone.press.printer import STANDARD_PRIMARIES_LAB, contone_prediction, simulate_print
 
 
 def _lab_of_linear(lin):
@@ -54,8 +48,8 @@ def test_screened_patch_averages_to_contone_prediction(cmyk):
     # 1200 dpi, 150 lpi: 8-pixel cells; a 512-pixel patch is 64 cells across, screened far from the
     # patch the overlap is measured on. The four-ink patch is 1.23 dE2000 from Demichel's prediction
     # even at the plates' own coverages (the rosette's C+M+K overlap); the measured overlap fixes it
-    from halftone.overlap import screen_overlap
-    from halftone.separation import linearize, tone_curves
+    from halftone.press.overlap import screen_overlap
+    from halftone.press.tone import linearize, tone_curves
 
     patch = np.full((512, 512, 4), cmyk, np.float32)
     lin = linearize(patch, tone_curves(1200, 150)).astype(np.float32)
@@ -71,7 +65,7 @@ def test_screened_patch_averages_to_contone_prediction(cmyk):
 def _patch_de(cmyk, curves, dpi=600, lpi=100, size=384, overlap=None):
     """dE2000 between a screened + simulated flat patch (pipeline.screen, optionally linearised) and
     the model's contone prediction (``overlap``: None = Demichel); and the plates' mean coverages."""
-    from halftone.pipeline import screen
+    from halftone.press.pipeline import screen
 
     patch = np.broadcast_to(np.array(cmyk, np.float32), (size, size, 4))
     plates = screen(patch, dpi, lpi, curves=curves)
@@ -91,7 +85,7 @@ def test_linearised_single_ink_patches_match_the_prediction(plate):
     # linearisation (30 random levels): C 0.007 / 0.005, M 0.014 / 0.007, Y 0.71 / 0.71, K 0.17 / 0.012.
     # The Y plate at
     # 0 degrees is an exact 6 x 6 supercell with 37 levels: half a level (1/72) is its floor.
-    from halftone.separation import tone_curves
+    from halftone.press.tone import tone_curves
 
     curves = tone_curves(600, 100)
     before, after = [], []
@@ -114,7 +108,7 @@ def test_linearised_single_ink_patches_match_the_prediction(plate):
 def test_linearised_cmy_overprints_match_the_prediction():
     # without K the Demichel model holds for the C 15 / M 75 / Y 0 screens: measured over 30 random
     # CMY patches mean 0.31, max 0.79 dE2000 after linearisation (the Y plate's quantisation)
-    from halftone.separation import tone_curves
+    from halftone.press.tone import tone_curves
 
     curves = tone_curves(600, 100)
     rng = np.random.default_rng(4)
@@ -130,8 +124,8 @@ def test_linearised_four_ink_overprints_match_the_prediction():
     # the pipeline's screens and model (pipeline.screen, overlap measured on the same screens):
     # Demichel's products are up to 1.5 dE2000 off the rosette's four-ink patches (measured over 30
     # random patches: mean 0.63, max 1.49, 20 % above 1); out-of-sample patches: tests/halftone/test_overlap.py
-    from halftone.overlap import screen_overlap
-    from halftone.separation import tone_curves
+    from halftone.press.overlap import screen_overlap
+    from halftone.press.tone import tone_curves
 
     curves = tone_curves(600, 100)
     ov = screen_overlap(600, 100)
@@ -143,7 +137,7 @@ def test_linearised_four_ink_overprints_match_the_prediction():
 
 
 def test_tone_curves_invert_the_measured_response():
-    from halftone.separation import tone_curves, tone_response
+    from halftone.press.tone import tone_curves, tone_response
 
     curves = tone_curves(600, 100)
     for c in curves:
@@ -355,7 +349,7 @@ def test_cli_unwritable_outdir(tmp_path, capsys):
 
 
 def test_cli_failure_midway_leaves_nothing(tmp_path, capsys, monkeypatch):
-    import halftone.pipeline as pl
+    import halftone.press.pipeline as pl
     from colorproc import write_image
 
     good = tmp_path / "in.png"
@@ -391,13 +385,13 @@ def test_cli_failure_midway_leaves_nothing(tmp_path, capsys, monkeypatch):
 def test_fused_plates_equal_the_step_by_step_functions(tmp_path):
     from PIL import Image
 
-    from halftone.overlap import screen_overlap
-    from halftone.pipeline import load, screen, separate
-    from halftone.separation import tone_curves
+    from halftone.press.overlap import screen_overlap
+    from halftone.press.pipeline import load, screen, separate
+    from halftone.press.tone import tone_curves
 
     img = _image()
     rep = print_preview(img, tmp_path / "o", dpi=300, lpi=60, ppi=75)
-    assert rep["parameters"]["screening_pass"].startswith("fused")
+    assert rep["parameters"]["screening_pass"].startswith("banded")
     cmyk, _ = separate(load(img), overlap=screen_overlap(300, 60))
     ref = screen(cmyk, 300, 60, ppi=75, curves=tone_curves(300, 60))
     for i, n in enumerate("CMYK"):
@@ -483,8 +477,8 @@ def test_cli_batch(tmp_path, capsys):
 def test_fm_and_named_screenings(tmp_path, screening, capsys):
     from colorproc import write_image
     from halftone.fm import screen_cmyk_fm
-    from halftone.overlap import DEMICHEL, fm_overlap
-    from halftone.pipeline import load, screen_plates, separate, upsample
+    from halftone.press.overlap import DEMICHEL, fm_overlap
+    from halftone.press.pipeline import load, screen_plates, separate, upsample
 
     img = _image()
     rep = print_preview(img, tmp_path / "o", dpi=300, ppi=75, screening=screening)
@@ -514,7 +508,7 @@ def test_bad_screening(tmp_path, capsys):
 
 
 def test_ink_statistics_equal_numpy():
-    from halftone.pipeline import _ink_stats
+    from halftone.press.pipeline import _ink_stats
 
     cmyk = np.random.default_rng(4).uniform(0, 1, (37, 53, 4)).astype(np.float32)
     means, tmax, tmean = _ink_stats(cmyk)
@@ -526,7 +520,7 @@ def test_ink_statistics_equal_numpy():
 
 def test_colour_error_subsample_is_jittered_not_aliased():
     # a texture of period 3 (as a halftone preview has): every 3rd pixel would see one phase only
-    from halftone.pipeline import _subsample
+    from halftone.press.pipeline import _subsample
 
     H, W = 600, 900
     tex = np.tile(np.array([0.0, 0.0, 3.0]), (H, W // 3))
@@ -549,7 +543,7 @@ def test_preview_of_flat_colours_keeps_the_colour_with_the_measured_overlap(tmp_
     from colorproc.io import read_image
     from colorproc.transfer import srgb_to_linear
 
-    from halftone.separation import media_relative_xyz
+    from halftone.press.separation import media_relative_xyz
 
     def lab_of_srgb(rgb):
         return xyz_d65_to_lab_d50(np.asarray(srgb_to_linear(np.asarray(rgb, np.float64))) @ XYZ_FROM_LINEAR_RGB.T)

@@ -1,4 +1,4 @@
-"""The measured ink-overlap model (halftone.overlap) against screened pixels, analytic copulas and the
+"""The measured ink-overlap model (halftone.press.overlap) against screened pixels, analytic copulas and the
 kernels that use it."""
 
 import colour
@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from halftone import screen_cmyk
-from halftone.overlap import (
+from halftone.press.overlap import (
     DEMICHEL,
     InkOverlap,
     fm_overlap,
@@ -15,8 +15,10 @@ from halftone.overlap import (
     overlap_model,
     screen_overlap,
 )
-from halftone.separation import linearize, lut_cache_path, model_lab, separate_model, target_lab, tone_curves
-from halftone.simulate import PRIMARIES_XYZ, contone_xyz, simulate_print, xyz_d65_to_lab_d50
+from halftone.press.separation import lut_cache_path, model_lab, separate_model, target_lab
+from halftone.press.tone import linearize, tone_curves
+from colorproc.cie import xyz_d65_to_lab_d50
+from halftone.press.printer import PRIMARIES_XYZ, contone_xyz, simulate_print
 
 DPI, LPI = 600, 100
 FAR = (3001, 5003)  # a patch far from the one the overlap is measured on (global origin)
@@ -112,7 +114,7 @@ def test_kernels_agree_with_the_numpy_model():
 
 
 def test_solver_jacobian_with_overlap_matches_finite_differences():
-    from halftone.separation import _model
+    from halftone.press.separation import _model
 
     ov = screen_overlap(DPI, LPI)
     rng = np.random.default_rng(6)
@@ -181,7 +183,7 @@ def test_separation_inverts_the_overlap_model():
     from colorproc.cie import LINEAR_RGB_FROM_XYZ
     from colorproc.transfer import linear_to_srgb
 
-    from halftone.separation import media_relative_xyz
+    from halftone.press.separation import media_relative_xyz
 
     lin = media_relative_xyz(xyz) @ LINEAR_RGB_FROM_XYZ.T
     inside = np.all((lin > 0.002) & (lin < 0.998), axis=1)

@@ -28,7 +28,7 @@ is its departure from independence,
 ``prod_{j in T} v_j + D(v_T, 1, ..)`` (multilinear interpolation of ``D`` with the inks outside ``T``
 at 1, where ``D`` is the departure of ``T``'s own joint coverage). Single inks and the empty set have
 no departure, so tone reproduction stays Demichel's. The 16 combination areas follow by inclusion and
-exclusion; the model stays linear in them, so :mod:`halftone.simulate` and the separation solver add
+exclusion; the model stays linear in them, so :mod:`halftone.press.printer` and the separation solver add
 the departure term ``sum_T D_T(v) r_T`` (``r_T`` the Moebius transform of the primaries'
 ``XYZ ** (1/n)``) to the Demichel sum, with its exact derivative for the solver.
 
@@ -80,7 +80,7 @@ class InkOverlap:
     def describe(self) -> dict:
         if self.is_demichel:
             return {"model": "Demichel (the plates' dots overlap at random)"}
-        return {"model": "measured on the screens (halftone.overlap): Demichel plus the screens' departure "
+        return {"model": "measured on the screens (halftone.press.overlap): Demichel plus the screens' departure "
                          "from random overlap", "grid": self.grid,
                 "max_departure": round(float(np.abs(self.table).max()), 6), **self.source}
 
@@ -172,7 +172,7 @@ def measure_overlap(thresholds, grid: int = OVERLAP_GRID, source: dict | None = 
 
 @functools.lru_cache(maxsize=16)
 def _screen_overlap(dpi, lpi, angles, spots, size, grid):
-    from .separation import patch_thresholds
+    from .tone import patch_thresholds
 
     th = [patch_thresholds(dpi, lpi, angles[j], spots[j], size) for j in range(4)]
     return measure_overlap(th, grid, {"dpi": dpi, "lpi": lpi, "angles": list(angles),
@@ -182,9 +182,9 @@ def _screen_overlap(dpi, lpi, angles, spots, size, grid):
 def screen_overlap(dpi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, size=None,
                    grid: int = OVERLAP_GRID) -> InkOverlap:
     """The :class:`InkOverlap` of the pipeline's AM screens (:func:`halftone.screen_cmyk` at the
-    global origin, thresholds by :func:`halftone.separation.pixel_thresholds` on a ``size``-pixel
+    global origin, thresholds by :func:`halftone.press.tone.pixel_thresholds` on a ``size``-pixel
     square patch, the tone curves' default), memoised per parameters."""
-    from .separation import plate_angles_spots
+    from .tone import plate_angles_spots
 
     angles, spots = plate_angles_spots(angles, spot)
     return _screen_overlap(float(dpi), float(lpi), angles, spots, size, grid)
@@ -196,7 +196,7 @@ def fm_overlap(size: int = 64, seed: int = 0, grid: int = OVERLAP_GRID) -> InkOv
     mask tile of each plate is the whole period). Their four views of one mask overlap close to
     Demichel's products but not exactly (departure up to 0.014 of the area; measured over 20 random
     four-ink patches: Demichel mean 0.32, max 0.77 CIEDE2000; this model mean 0.12, max 0.46)."""
-    from .fm import plate_thresholds
+    from ..fm import plate_thresholds
 
     return measure_overlap([plate_thresholds(k, size, seed) for k in range(4)], grid,
                            {"screening": "fm", "mask_size": int(size), "seed": int(seed)})
@@ -242,7 +242,7 @@ def check_overlap(overlap) -> InkOverlap:
     if overlap is None:
         return DEMICHEL
     if not isinstance(overlap, InkOverlap):
-        raise TypeError(f"overlap: expected a halftone.overlap.InkOverlap or None, got {type(overlap).__name__}")
+        raise TypeError(f"overlap: expected a halftone.press.overlap.InkOverlap or None, got {type(overlap).__name__}")
     return overlap
 
 

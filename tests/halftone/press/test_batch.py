@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from halftone.batch import MANIFEST, expand_inputs, output_names, run_batch
-from halftone.pipeline import print_preview
+from halftone.press.batch import MANIFEST, expand_inputs, output_names, run_batch
+from halftone.press.pipeline import print_preview
 
 OPTS = dict(dpi=300, lpi=60, ppi=75, loupe_size=32)
 
@@ -96,7 +96,7 @@ def test_bad_arguments(tmp_path):
 def test_killed_run_resumes_without_redoing_finished_files(tmp_path):
     imgs = _images(tmp_path / "in", 6, size=(40, 48))
     out = tmp_path / "out"
-    code = ("import sys; from halftone.batch import run_batch; "
+    code = ("import sys; from halftone.press.batch import run_batch; "
             f"run_batch([sys.argv[1]], sys.argv[2], jobs=1, **{OPTS!r})")
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "in"), str(out)])
     deadline = time.time() + 240

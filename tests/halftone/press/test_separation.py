@@ -1,4 +1,4 @@
-"""Printer-model separation (halftone.separation): model, solver, lookup table, gamut, ink limit, GCR."""
+"""Printer-model separation (halftone.press.separation): model, solver, lookup table, gamut, ink limit, GCR."""
 
 import colour
 import numpy as np
@@ -6,7 +6,7 @@ import pytest
 
 from colorproc.cie import LINEAR_RGB_FROM_XYZ, XYZ_FROM_LINEAR_RGB
 from colorproc.transfer import linear_to_srgb
-from halftone.separation import (
+from halftone.press.separation import (
     GAMUT_TOLERANCE,
     INTENTS,
     apply_lut,
@@ -16,14 +16,8 @@ from halftone.separation import (
     solve_separation,
     target_lab,
 )
-from halftone.simulate import (
-    D50_XY,
-    PRIMARIES_XYZ,
-    STANDARD_PRIMARIES_LAB,
-    contone_prediction,
-    lab_d50_to_xyz_d65,
-    xyz_d65_to_lab_d50,
-)
+from colorproc.cie import D50_XY, lab_d50_to_xyz_d65, xyz_d65_to_lab_d50
+from halftone.press.printer import PRIMARIES_XYZ, STANDARD_PRIMARIES_LAB, contone_prediction
 
 
 def _de00(a, b):
@@ -41,7 +35,7 @@ def test_model_lab_is_contone_prediction():
 
 
 def test_model_jacobian_matches_finite_differences():
-    from halftone.separation import _model
+    from halftone.press.separation import _model
 
     rng = np.random.default_rng(1)
     x = rng.uniform(0.05, 0.95, (200, 4))
@@ -284,7 +278,7 @@ def test_bad_images():
 
 
 def test_lut_disk_cache_round_trip(tmp_path, monkeypatch):
-    from halftone import separation as S
+    from halftone.press import separation as S
 
     monkeypatch.setenv("PRINTKIT_CACHE_DIR", str(tmp_path))
     S._cached_lut.cache_clear()
@@ -318,7 +312,7 @@ def test_lut_disk_cache_round_trip(tmp_path, monkeypatch):
 
 
 def test_linearize_equals_each_curve_bit_for_bit():
-    from halftone.separation import linearize, tone_curves
+    from halftone.press.tone import linearize, tone_curves
 
     curves = tone_curves(600, 100)
     rng = np.random.default_rng(3)
@@ -336,7 +330,7 @@ def test_linearize_equals_each_curve_bit_for_bit():
 def test_pixel_thresholds_are_the_smallest_inking_coverages(angle):
     # Each pixel inks at its threshold and not at the float32 just below it (screened directly).
     from halftone.screens import am_screen
-    from halftone.separation import pixel_thresholds
+    from halftone.press.tone import pixel_thresholds
 
     t = pixel_thresholds(1200, 150, angle, "round", size=96)
     assert t.dtype == np.float32 and t.shape == (96, 96)

@@ -1,4 +1,5 @@
-"""Streaming TIFF writers: rows in, compressed strips out as they come (1-bit plates, CMYK contone).
+"""Plate files: streaming TIFF writers (rows in, compressed strips out as they come; 1-bit plates,
+CMYK contone) and the writers of whole plates.
 
 Pillow and tifffile both want a whole plate in memory before they write it, and tifffile wants it
 unpacked (one byte per pixel: 139 MB for one plate of an A4 page at 1200 dpi). A screened plate is
@@ -8,14 +9,18 @@ row (bit 1 = paper there; the writer inverts the bits), so
 stream, TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (the
 compressor releases the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
 at the end, PhotometricInterpretation WhiteIsZero with bit 1 = ink (the bilevel convention, as every
-plate of the package is written; the rows come in as :func:`halftone.fused.screen_and_simulate`
+plate of the package is written; the rows come in as :func:`halftone.press.screening.screen_and_simulate`
 makes them, bit 1 = paper, and are inverted on the way), resolution in dots per inch, PageName the
 ink. :class:`StripTiffWriter`
 is the general writer (also 8/16-bit CMYK separations, PhotometricInterpretation Separated with
 InkSet CMYK), used for the pipeline's ``separation.tif``. Deflate is ISA-L's when installed
-(:mod:`colorproc._deflate`: 5-6x zlib's speed at zlib -6's size). A file is written to a temporary
+(:mod:`colorproc.deflate`: 5-6x zlib's speed at zlib -6's size). A file is written to a temporary
 name beside ``path`` and renamed into place by :meth:`StripTiffWriter.close`; an error (or leaving
 the ``with`` block by an exception) removes it.
+
+:func:`write_packed_plate` writes a whole packed plate (deflate, PackBits and uncompressed through
+:class:`BilevelTiffWriter`, Group 4 through libtiff), :func:`write_plate` an unpacked one, and
+:func:`unpack_plates` unpacks a region of packed plates.
 """
 
 from __future__ import annotations
@@ -30,11 +35,12 @@ from fractions import Fraction
 import numpy as np
 from numba import njit
 
-from colorproc._deflate import compress as _deflate
+from colorproc.deflate import compress as _deflate
 
-__all__ = ["BilevelTiffWriter", "StripTiffWriter", "DEFLATE_LEVEL"]
+__all__ = ["BilevelTiffWriter", "StripTiffWriter", "DEFLATE_LEVEL", "INK_NAMES", "PLATE_COMPRESSIONS",
+           "unpack_plates", "write_packed_plate", "write_plate"]
 
-#: zlib-style level of the strips (:func:`colorproc._deflate.compress`): with ISA-L the cyan plate of
+#: zlib-style level of the strips (:func:`colorproc.deflate.compress`): with ISA-L the cyan plate of
 #: an A4 photo page at 1200 dpi (16.6 MB packed) takes 0.04 s to 5.3 MB (zlib level 2: 0.24 s, 5.4 MB;
 #: zlib's default 6: 1.02 s, 4.3 MB; Group 4 through libtiff: 14 s, 3.5 MB). The four plates stay
 #: smaller than Ghostscript's Group 4 plates of the same page.
@@ -331,3 +337,44 @@ def _done(value) -> Future:
     f = Future()
     f.set_result(value)
     return f
+
+
+#: 1-bit TIFF compressions for :func:`write_packed_plate` (Pillow/libtiff names in parentheses):
+#: ``deflate`` (Adobe Deflate: on rotated AM screens about 4x smaller and 20x faster to write than
+#: Group 4 here), ``group4`` (CCITT T.6), ``packbits``, ``none``.
+PLATE_COMPRESSIONS = {"deflate": "tiff_deflate", "group4": "group4", "packbits": "packbits", "none": None}
+
+
+def unpack_plates(packed, width: int, rows=slice(None), cols=slice(None)) -> np.ndarray:
+    """The ink of a region of packed plates as (h, w, 4) bool, True = ink."""
+    sub = np.asarray(packed)[:, rows]
+    bits = np.unpackbits(sub, axis=2, count=int(width))[:, :, cols]
+    return np.moveaxis(bits == 0, 0, -1)
+
+
+def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "deflate", ink=None) -> str:
+    """Write one packed plate ((H, ceil(W / 8)) uint8, bit 1 = paper) as a 1-bit TIFF at ``dpi``,
+    WhiteIsZero with bit 1 = ink (the bilevel convention; every plate of the package is stored so,
+    whatever the compression or the path that made it), and ``ink`` (``"C"``.., or a name) as its
+    PageName. Deflate, PackBits and uncompressed plates go through
+    :class:`BilevelTiffWriter` (uncompressed strips of about 64 KiB); Group 4
+    through :func:`colorproc.io.write_group4` (Pillow's libtiff, without its slow inversion)."""
+    if compression not in PLATE_COMPRESSIONS:
+        raise ValueError(f"plate compression must be one of {', '.join(PLATE_COMPRESSIONS)}, got {compression!r}")
+    plate = np.ascontiguousarray(plate, dtype=np.uint8)
+    if compression != "group4":
+        with BilevelTiffWriter(path, int(width), plate.shape[0], float(dpi), compression=compression, ink=ink) as w:
+            w.write_rows(plate)
+        return str(path)
+    from colorproc.io import write_group4
+
+    with open(path, "w+b") as f:  # the packed bits inverted: bit 1 = ink
+        write_group4(f, np.invert(plate), packed_width=int(width), dpi=(float(dpi), float(dpi)),
+                     tags=None if ink is None else {285: INK_NAMES.get(ink, str(ink))})
+    return str(path)
+
+
+def write_plate(path, ink, dpi: float, compression: str = "deflate", name=None) -> str:
+    """:func:`write_packed_plate` of an unpacked plate: ``ink`` (H, W) bool, True = ink."""
+    ink = np.asarray(ink, dtype=bool)
+    return write_packed_plate(path, np.packbits(~ink, axis=1), ink.shape[1], dpi, compression, name)

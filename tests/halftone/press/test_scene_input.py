@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import render3d
-from halftone.scene_input import MAX_RENDER_PIXELS, is_scene_input, render_scene
+from halftone.press.scene_input import MAX_RENDER_PIXELS, is_scene_input, render_scene
 from render3d.tonemap import auto_exposure, encode
 
 

@@ -2,7 +2,7 @@
 
 :func:`run_batch` takes files and folders (a folder contributes its image, RAW and scene files, not
 recursing, in name order), gives each input its own output folder ``OUT_DIR/<stem>-preview`` (a
-``-2``, ``-3``... suffix where two inputs share a stem) and runs :func:`halftone.pipeline.print_preview`
+``-2``, ``-3``... suffix where two inputs share a stem) and runs :func:`halftone.press.pipeline.print_preview`
 on each in ``jobs`` worker processes (or on a Dask cluster, see below). Each input's result is the
 same as a one-by-one run: the pipeline is deterministic and a worker is a fresh process.
 
@@ -107,9 +107,9 @@ def _worker_init(threads: int) -> None:  # pragma: no cover - runs in the worker
     # input it is on cleans up its staging folder as Ctrl-C does
     import signal
 
-    from colorproc._cli import _raise_terminated
+    from colorproc.commands import raise_terminated
 
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    signal.signal(signal.SIGTERM, raise_terminated)
     try:
         import numba
 
@@ -138,7 +138,7 @@ def _one(src: str, outdir: str, options: dict) -> tuple[str, float, str]:
 def run_batch(inputs, out_dir, *, jobs: int = 1, overwrite: bool = True, scheduler: str | None = None,
               progress=None, **options) -> BatchResult:
     """Preview every input into ``out_dir`` (see the module docstring). ``options`` are
-    :func:`halftone.pipeline.print_preview`'s keyword arguments; ``progress(done, total, input,
+    :func:`halftone.press.pipeline.print_preview`'s keyword arguments; ``progress(done, total, input,
     status)`` is called as inputs finish. Returns a :class:`BatchResult`."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")

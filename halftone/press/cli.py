@@ -1,7 +1,7 @@
 """print-preview: from a photo, a RAW file or a 3D scene to CMYK plates and a simulated print.
 
-``print-preview INPUT [-o OUTDIR] [options]`` runs :func:`halftone.pipeline.print_preview` on one
-input; ``print-preview A B DIR/ --out-dir D [--jobs N]`` runs many (:mod:`halftone.batch`). Bad input
+``print-preview INPUT [-o OUTDIR] [options]`` runs :func:`halftone.press.pipeline.print_preview` on one
+input; ``print-preview A B DIR/ --out-dir D [--jobs N]`` runs many (:mod:`halftone.press.batch`). Bad input
 prints one line, ``print-preview: error: ...``, and exits with status 2, leaving nothing behind.
 """
 
@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from colorproc._cli import Parser, UsageError as _Usage, ink_limit_percent, run
+from colorproc.commands import Parser, UsageError as _Usage, ink_limit_percent, run
 
 _EPILOG = """\
 examples:

@@ -1,4 +1,4 @@
-"""The fused screen-and-simulate pass equals the step-by-step functions; CIEDE2000 equals colour-science."""
+"""The banded screen-and-simulate pass equals the step-by-step functions."""
 
 from __future__ import annotations
 
@@ -6,10 +6,11 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from halftone.fused import delta_e_2000, screen_and_simulate, unpack_plates, write_packed_plate
-from halftone.pipeline import upsample
+from halftone.press.plates import unpack_plates, write_packed_plate
+from halftone.press.screening import screen_and_simulate
+from halftone.press.pipeline import upsample
 from halftone.screens import screen_cmyk
-from halftone.simulate import simulate_print
+from halftone.press.printer import simulate_print
 
 
 @pytest.mark.parametrize("dpi, ppi, lpi, angles", [
@@ -66,28 +67,12 @@ def test_bad_input():
         screen_and_simulate(bad, 600, 150, 100)
 
 
-def test_delta_e_2000_matches_colour_science():
-    import colour
-
-    rng = np.random.default_rng(0)
-    a = np.c_[rng.uniform(0, 100, 20000), rng.uniform(-128, 128, (20000, 2))]
-    b = a + rng.normal(scale=rng.choice([0.5, 5.0, 40.0], (20000, 1)), size=(20000, 3))
-    b[:, 0] = np.clip(b[:, 0], 0, 100)
-    # greys and hue-angle edge cases (Sharma et al. 2005 discuss them)
-    a[:100, 1:] = 0.0
-    b[100:200, 1:] = [[-1e-3, 0.0]]
-    ref = colour.delta_E(a, b, method="CIE 2000")
-    np.testing.assert_allclose(delta_e_2000(a, b), ref, rtol=1e-9, atol=1e-9)
-    # Sharma, Wu and Dalal's test pair 1: (50, 2.6772, -79.7751) vs (50, 0, -82.7485) = 2.0425
-    assert delta_e_2000([50, 2.6772, -79.7751], [50, 0, -82.7485]) == pytest.approx(2.0425, abs=1e-4)
-
-
 @pytest.mark.parametrize("band_rows", [1, 7, 64])
 def test_banded_pass_equals_the_whole_page(band_rows):
     # Bands of any height give the whole page's bits (through the sinks, in order), simulation,
     # ink counts and kept rows; with tone curves the bands equal linearize-then-screen.
-    from halftone.fused import screen_simulate_bands
-    from halftone.separation import linearize, tone_curves
+    from halftone.press.screening import screen_simulate_bands
+    from halftone.press.tone import linearize, tone_curves
 
     rng = np.random.default_rng(8)
     cmyk = rng.uniform(0, 1, (29, 21, 4)).astype(np.float32)
@@ -119,7 +104,7 @@ def test_streamed_plate_tiff_reads_back(tmp_path, compression):
 
     import tifffile
 
-    from halftone.tiffstrip import BilevelTiffWriter
+    from halftone.press.plates import BilevelTiffWriter
 
     rng = np.random.default_rng(3)
     W, H = 75, 101  # width not a multiple of 8
@@ -144,7 +129,7 @@ def test_streamed_plate_tiff_reads_back(tmp_path, compression):
 
 
 def test_streamed_plate_tiff_errors_leave_nothing(tmp_path):
-    from halftone.tiffstrip import BilevelTiffWriter
+    from halftone.press.plates import BilevelTiffWriter
 
     rows = np.zeros((4, 2), np.uint8)
     with pytest.raises(ValueError, match="3 of 8 rows"):
@@ -169,7 +154,7 @@ def test_separation_tiff_reads_back(tmp_path):
     import tifffile
 
     from colorproc import read_image
-    from halftone.pipeline import write_separation
+    from halftone.press.pipeline import write_separation
 
     rng = np.random.default_rng(9)
     cmyk = rng.random((101, 67, 4)).astype(np.float32)

@@ -23,7 +23,8 @@ import sys
 import threading
 import traceback
 
-__all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line", "INK_LIMIT_FLOOR"]
+__all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line", "raise_terminated",
+           "INK_LIMIT_FLOOR"]
 
 
 class UsageError(ValueError):
@@ -46,7 +47,9 @@ def one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
-def _raise_terminated(signum, frame):
+def raise_terminated(signum, frame):
+    """A SIGTERM handler: raise :class:`Terminated` in the main thread, so that the clean-up Ctrl-C
+    gets runs for SIGTERM too (worker processes of a batch install it themselves)."""
     # once only: a second SIGTERM during the clean-up ends the process at once
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     raise Terminated()
@@ -58,7 +61,7 @@ def _sigterm_as_interrupt():
         yield
         return
     try:
-        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+        previous = signal.signal(signal.SIGTERM, raise_terminated)
     except (ValueError, OSError):  # pragma: no cover - no signals here (embedded interpreter)
         yield
         return

@@ -1,9 +1,9 @@
-"""The print pipeline's heavy steps fused into single passes for large pages.
+"""Screening and simulation in one pass over bands of rows, for pages of any size.
 
 :func:`screen_and_simulate` screens the four plates of a contone CMYK image with the AM screens of
 :func:`halftone.screens.am_screen` at device resolution (an integer number ``f = dpi / ppi`` of
 device pixels per contone pixel) and, in the same pass, accumulates the simulated print
-(:func:`halftone.simulate.simulate_print` with ``view_ppi = ppi``): each device pixel's ink
+(:func:`halftone.press.printer.simulate_print` with ``view_ppi = ppi``): each device pixel's ink
 combination picks its Neugebauer primary (XYZ to the power 1/n), summed over the ``f x f`` device
 pixels of each contone pixel. Nothing of device size is kept but the plates themselves, packed 8
 pixels to a byte (most significant bit first as in a 1-bit TIFF row, bit 1 = white paper, bit 0 = ink;
@@ -12,11 +12,7 @@ at 1200 dpi (four plates of about 9,900 x 14,000 pixels) needs 4 x 17 MB for its
 4 x 139 MB as bool arrays (or 4 x 556 MB as the upsampled float32 coverage the step-by-step
 functions make). Rows run in parallel (numba ``prange``); every device pixel is computed from its
 global position alone, so the bits are those of :func:`halftone.screens.screen_cmyk` exactly, and
-the simulation equals :func:`halftone.simulate.simulate_print` to float rounding (tested).
-
-:func:`delta_e_2000` is CIEDE2000 (Sharma, Wu and Dalal 2005) over arrays of Lab pairs in one
-parallel pass (the pipeline's colour-error report on millions of pixels), checked against
-colour-science. :func:`write_packed_plate` writes a packed plate as a 1-bit TIFF.
+the simulation equals :func:`halftone.press.printer.simulate_print` to float rounding (tested).
 """
 
 from __future__ import annotations
@@ -26,23 +22,15 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from colorproc._kernels import SRGB_ENCODE_T
+from colorproc.transfer import SRGB_ENCODE_T
 from colorproc.cie import LINEAR_RGB_FROM_XYZ
 
-from .screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
+from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
                       _table_layout, _u64)
-from .separation import _interp_one
-from .simulate import Simulation, _check_n, check_primaries
-from .tiffstrip import INK_NAMES, BilevelTiffWriter
+from .tone import _interp_one
+from .printer import Simulation, _check_n, check_primaries
 
-__all__ = ["screen_and_simulate", "screen_simulate_bands", "unpack_plates", "write_packed_plate", "write_plate",
-           "delta_e_2000", "PLATE_COMPRESSIONS", "INK_NAMES"]
-
-#: 1-bit TIFF compressions for :func:`write_packed_plate` (Pillow/libtiff names in parentheses):
-#: ``deflate`` (Adobe Deflate: on rotated AM screens about 4x smaller and 20x faster to write than
-#: Group 4 here), ``group4`` (CCITT T.6), ``packbits``, ``none``.
-PLATE_COMPRESSIONS = {"deflate": "tiff_deflate", "group4": "group4", "packbits": "packbits", "none": None}
-
+__all__ = ["screen_and_simulate", "screen_simulate_bands"]
 
 @njit(cache=True, nogil=True, inline="always")
 def _table_value(r, N):  # pragma: no cover - compiled
@@ -80,13 +68,13 @@ def _encode32(v):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _am_fused(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
+def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
               packed, srgb, xyz, ink):  # pragma: no cover - compiled
     """One contone row per task: its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
     XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
 
     Each contone pixel's coverage is tone-corrected (``curved``: np.interp on the knots, as
-    :func:`halftone.separation.linearize` does it, rounded to float32 as the pipeline screens it)
+    :func:`halftone.press.tone.linearize` does it, rounded to float32 as the pipeline screens it)
     and becomes its level on each plate's threshold table once (:func:`_level`); a device pixel is
     inked where that level exceeds the rank of its table cell, found in the fixed-point geometry of
     :func:`halftone.screens._fixed_geometry` (one integer step per pixel): the bits of
@@ -198,8 +186,8 @@ def _check_cmyk(arr, who):
         raise ImageValueError(f"{who}: coverages must be finite and in [0, 1]")
 
 
-class _Fused:
-    """The screens of one page prepared for :func:`_am_fused`: rank tables and fixed-point geometry."""
+class _BandScreens:
+    """The screens of one page prepared for :func:`_am_band`: rank tables and fixed-point geometry."""
 
     def __init__(self, dpi, ppi, lpi, angles, spot, yn_n, who, primaries=None):
         p = _check_geometry(dpi, lpi, who)
@@ -229,7 +217,7 @@ class _Fused:
     def run(self, arr, row0, who, check=True, curves=None, packed=None):
         """``(packed, srgb, xyz, ink)`` of a band: packed plates, the simulated print (float32) and
         the inked device pixels per contone row and plate (``check=False``: the band is known to be
-        valid; ``curves``: :func:`halftone.separation.curve_tables` of the tone corrections)."""
+        valid; ``curves``: :func:`halftone.press.tone.curve_tables` of the tone corrections)."""
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
             _check_cmyk(arr, who)
@@ -242,7 +230,7 @@ class _Fused:
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
         xp, fp, sl, kn, seg = curves if curves is not None else _NO_CURVES
-        _am_fused(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, _u64(2 * int(row0) + 1),
+        _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, _u64(2 * int(row0) + 1),
                   curves is not None, xp, fp, sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink)
         return packed, srgb, xyz, ink
 
@@ -255,9 +243,9 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
     """Screen ``cmyk`` ((H, W, 4) coverage in [0, 1] at ``ppi``; ``dpi / ppi`` an integer) and simulate
     its print at ``ppi`` in one pass. ``row0``: the global device row of the first row (bands of a
     page). Returns ``(packed, simulation)``: ``packed`` (4, H f, ceil(W f / 8)) uint8 plates C, M, Y,
-    K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.simulate.Simulation`
-    (``primaries``: the printer's, as for :func:`halftone.simulate.simulate_print`)."""
-    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate", primaries)
+    K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.press.printer.Simulation`
+    (``primaries``: the printer's, as for :func:`halftone.press.printer.simulate_print`)."""
+    job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate", primaries)
     packed, srgb, xyz, _ = job.run(cmyk, row0, "screen_and_simulate")
     lin = (xyz.astype(np.float64) @ LINEAR_RGB_FROM_XYZ.T).astype(np.float32)
     return packed, Simulation(lin, srgb, xyz)
@@ -269,24 +257,24 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
     """:func:`screen_and_simulate` over a whole page band by band, keeping no plate in memory.
 
     Each band of contone rows is tone-corrected (``curves``: four
-    :class:`halftone.separation.ToneCurve`, applied by :func:`halftone.separation.linearize`),
+    :class:`halftone.press.tone.ToneCurve`, applied by :func:`halftone.press.tone.linearize`),
     screened and simulated; its packed rows go to ``sinks`` (four callables, C, M, Y, K, each given
     the band's ``(rows, ceil(W f / 8))`` packed rows in page order, e.g.
-    :meth:`halftone.tiffstrip.BilevelTiffWriter.write_rows`; the array is reused for the next
+    :meth:`halftone.press.plates.BilevelTiffWriter.write_rows`; the array is reused for the next
     band, so a sink that keeps rows must copy them). ``keep_rows``:
     an optional device-row range ``(y0, y1)`` whose packed rows are kept and returned (a loupe).
     ``band_rows``: contone rows per band (default: about 256 device rows). ``progress``: optional
     callable given the number of contone rows done after each band. ``primaries``: the printer's
     Neugebauer primaries (default the standard ones).
 
-    Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.simulate.Simulation` of the
+    Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.press.printer.Simulation` of the
     page (its ``linear_rgb`` is None: not kept), inked device pixels per plate (4,) and the kept packed
     rows ``(4, y1 - y0, nb)`` or None. Bits and simulation equal :func:`screen_and_simulate` on the
     whole page (tested)."""
     who = "screen_simulate_bands"
     arr = np.asarray(cmyk)
     _check_cmyk(arr, who)
-    job = _Fused(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
+    job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
     f = job.f
     H, W = arr.shape[:2]
     if band_rows is None:
@@ -305,7 +293,7 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
         kept = np.empty((4, y1 - y0, (W * f + 7) // 8), np.uint8)
     tables = None
     if curves is not None:
-        from .separation import curve_tables
+        from .tone import curve_tables
 
         tables = curve_tables(curves)
     for a in range(0, H, band_rows):
@@ -325,103 +313,3 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
         if progress is not None:
             progress(b)
     return Simulation(None, srgb, xyz), ink, kept
-
-
-def unpack_plates(packed, width: int, rows=slice(None), cols=slice(None)) -> np.ndarray:
-    """The ink of a region of packed plates as (h, w, 4) bool, True = ink."""
-    sub = np.asarray(packed)[:, rows]
-    bits = np.unpackbits(sub, axis=2, count=int(width))[:, :, cols]
-    return np.moveaxis(bits == 0, 0, -1)
-
-
-def write_packed_plate(path, plate, width: int, dpi: float, compression: str = "deflate", ink=None) -> str:
-    """Write one packed plate ((H, ceil(W / 8)) uint8, bit 1 = paper) as a 1-bit TIFF at ``dpi``,
-    WhiteIsZero with bit 1 = ink (the bilevel convention; every plate of the package is stored so,
-    whatever the compression or the path that made it), and ``ink`` (``"C"``.., or a name) as its
-    PageName. Deflate, PackBits and uncompressed plates go through
-    :class:`halftone.tiffstrip.BilevelTiffWriter` (uncompressed strips of about 64 KiB); Group 4
-    through :func:`colorproc.io.write_group4` (Pillow's libtiff, without its slow inversion)."""
-    if compression not in PLATE_COMPRESSIONS:
-        raise ValueError(f"plate compression must be one of {', '.join(PLATE_COMPRESSIONS)}, got {compression!r}")
-    plate = np.ascontiguousarray(plate, dtype=np.uint8)
-    if compression != "group4":
-        with BilevelTiffWriter(path, int(width), plate.shape[0], float(dpi), compression=compression, ink=ink) as w:
-            w.write_rows(plate)
-        return str(path)
-    from colorproc.io import write_group4
-
-    with open(path, "w+b") as f:  # the packed bits inverted: bit 1 = ink
-        write_group4(f, np.invert(plate), packed_width=int(width), dpi=(float(dpi), float(dpi)),
-                     tags=None if ink is None else {285: INK_NAMES.get(ink, str(ink))})
-    return str(path)
-
-
-def write_plate(path, ink, dpi: float, compression: str = "deflate", name=None) -> str:
-    """:func:`write_packed_plate` of an unpacked plate: ``ink`` (H, W) bool, True = ink."""
-    ink = np.asarray(ink, dtype=bool)
-    return write_packed_plate(path, np.packbits(~ink, axis=1), ink.shape[1], dpi, compression, name)
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def _de2000(lab1, lab2, out):  # pragma: no cover - compiled
-    n = lab1.shape[0]
-    deg = math.pi / 180.0
-    for i in prange(n):
-        L1, a1, b1 = lab1[i, 0], lab1[i, 1], lab1[i, 2]
-        L2, a2, b2 = lab2[i, 0], lab2[i, 1], lab2[i, 2]
-        C1 = math.sqrt(a1 * a1 + b1 * b1)
-        C2 = math.sqrt(a2 * a2 + b2 * b2)
-        Cm = 0.5 * (C1 + C2)
-        Cm7 = Cm ** 7
-        G = 0.5 * (1.0 - math.sqrt(Cm7 / (Cm7 + 25.0 ** 7)))
-        a1p = (1.0 + G) * a1
-        a2p = (1.0 + G) * a2
-        C1p = math.sqrt(a1p * a1p + b1 * b1)
-        C2p = math.sqrt(a2p * a2p + b2 * b2)
-        h1p = 0.0 if (a1p == 0.0 and b1 == 0.0) else math.atan2(b1, a1p) % (2 * math.pi)
-        h2p = 0.0 if (a2p == 0.0 and b2 == 0.0) else math.atan2(b2, a2p) % (2 * math.pi)
-        dLp = L2 - L1
-        dCp = C2p - C1p
-        if C1p * C2p == 0.0:
-            dhp = 0.0
-        else:
-            dhp = h2p - h1p
-            if dhp > math.pi:
-                dhp -= 2 * math.pi
-            elif dhp < -math.pi:
-                dhp += 2 * math.pi
-        dHp = 2.0 * math.sqrt(C1p * C2p) * math.sin(dhp / 2.0)
-        Lmp = 0.5 * (L1 + L2)
-        Cmp = 0.5 * (C1p + C2p)
-        if C1p * C2p == 0.0:
-            hmp = h1p + h2p
-        elif abs(h1p - h2p) <= math.pi:
-            hmp = 0.5 * (h1p + h2p)
-        elif h1p + h2p < 2 * math.pi:
-            hmp = 0.5 * (h1p + h2p + 2 * math.pi)
-        else:
-            hmp = 0.5 * (h1p + h2p - 2 * math.pi)
-        T = (1.0 - 0.17 * math.cos(hmp - 30 * deg) + 0.24 * math.cos(2 * hmp) + 0.32 * math.cos(3 * hmp + 6 * deg)
-             - 0.20 * math.cos(4 * hmp - 63 * deg))
-        dtheta = 30 * deg * math.exp(-(((hmp / deg) - 275.0) / 25.0) ** 2)
-        Cmp7 = Cmp ** 7
-        RC = 2.0 * math.sqrt(Cmp7 / (Cmp7 + 25.0 ** 7))
-        SL = 1.0 + 0.015 * (Lmp - 50.0) ** 2 / math.sqrt(20.0 + (Lmp - 50.0) ** 2)
-        SC = 1.0 + 0.045 * Cmp
-        SH = 1.0 + 0.015 * Cmp * T
-        RT = -math.sin(2.0 * dtheta) * RC
-        tl, tc, th = dLp / SL, dCp / SC, dHp / SH
-        out[i] = math.sqrt(tl * tl + tc * tc + th * th + RT * tc * th)
-
-
-def delta_e_2000(lab1, lab2) -> np.ndarray:
-    """CIEDE2000 colour difference of Lab arrays (..., 3) (k_L = k_C = k_H = 1), float64."""
-    a = np.asarray(lab1, dtype=np.float64)
-    b = np.asarray(lab2, dtype=np.float64)
-    a, b = np.broadcast_arrays(a, b)
-    if a.shape[-1] != 3:
-        raise ValueError(f"delta_e_2000: expected Lab arrays (..., 3), got shape {a.shape}")
-    shape = a.shape[:-1]
-    out = np.empty(int(np.prod(shape)), dtype=np.float64)
-    _de2000(np.ascontiguousarray(a.reshape(-1, 3)), np.ascontiguousarray(b.reshape(-1, 3)), out)
-    return out.reshape(shape)

@@ -12,16 +12,16 @@ Each step is a function scripts can call and compose::
 
 Notes
 -----
-- Separation (``method="model"``, the default) inverts the printer model of :mod:`halftone.simulate`
-  (:mod:`halftone.separation`: Levenberg-Marquardt on CIELAB at the nodes of a 17^3 table over sRGB,
+- Separation (``method="model"``, the default) inverts the printer model of :mod:`halftone.press.printer`
+  (:mod:`halftone.press.separation`: Levenberg-Marquardt on CIELAB at the nodes of a 17^3 table over sRGB,
   tetrahedral interpolation, black generation ``K = gcr * K_max``, the ink limit on every pixel,
   minimum-Delta E clipping of unprintable colours), with the rendering intent ``"relative"``
   (display white -> paper) or ``"absolute"``. :func:`print_preview` gives the model the overlap of
-  the plates' dots measured on the screens it prints with (:func:`halftone.overlap.overlap_model`),
+  the plates' dots measured on the screens it prints with (:func:`halftone.press.overlap.overlap_model`),
   so that four-ink colours come out as separated (a flat in-gamut colour through the whole pipeline:
   within 0.3 CIEDE2000 of the original, against up to 1.5 with Demichel's random overlap). ``method="naive"`` is colorproc's GCR model
   (:func:`colorproc.rgb_to_cmyk` on the encoded sRGB), which ignores the printer.
-- Tone linearisation (:func:`halftone.separation.tone_curves`): each plate's screen is measured on a
+- Tone linearisation (:func:`halftone.press.tone.tone_curves`): each plate's screen is measured on a
   flat patch (its exact staircase response: every pixel's threshold, the smallest float32 coverage
   that inks it) and its monotone inverse is applied to the contone plate before screening, so a flat patch
   prints the printable level nearest the wanted coverage; every curve applied is in ``report.json``
@@ -49,18 +49,20 @@ from pathlib import Path
 import numpy as np
 
 import colorproc
-from colorproc._array import _warn_if_narrow
-from colorproc._memory import with_small_pages
+from colorproc.checks import warn_if_narrow
+from colorproc.cie import xyz_d65_to_lab_d50
+from colorproc.memory import with_small_pages
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import ImageData, read_image, write_image
 
-from .fused import (PLATE_COMPRESSIONS, delta_e_2000, screen_simulate_bands, unpack_plates,
-                    write_packed_plate, write_plate)
+from .plates import (PLATE_COMPRESSIONS, BilevelTiffWriter, StripTiffWriter, unpack_plates,
+                     write_packed_plate, write_plate)
+from .screening import screen_simulate_bands
 from .overlap import check_overlap_name, overlap_model
-from .screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
-from .separation import DEFAULT_GRID, INTENTS, ink_totals, linearize, media_relative_xyz, separate_model, tone_curves
-from .simulate import PRIMARY_SOURCE, contone_xyz, simulate_print, xyz_d65_to_lab_d50
-from .tiffstrip import BilevelTiffWriter, StripTiffWriter
+from ..screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
+from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
+from .tone import linearize, tone_curves
+from .printer import PRIMARY_SOURCE, contone_xyz, simulate_print
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "load",
            "separate", "screen", "screen_plates", "screening_method", "simulate", "print_preview",
@@ -78,7 +80,7 @@ COMPARE_PIXELS = 1 << 18
 STREAMED_COMPRESSIONS = ("deflate", "none", "packbits")
 
 #: zlib-style level of the preview PNG (:func:`colorproc._deflate.compress`; the plates' and the
-#: separation's: :data:`halftone.tiffstrip.DEFLATE_LEVEL`). With ISA-L the A4 preview at 300 ppi
+#: separation's: :data:`halftone.press.plates.DEFLATE_LEVEL`). With ISA-L the A4 preview at 300 ppi
 #: (26 MB of RGB) compresses in about 0.1 s to 15 MB.
 PNG_LEVEL = 1
 
@@ -121,7 +123,7 @@ def load(image) -> np.ndarray:
     is encoded, CMYK files are converted with :func:`colorproc.cmyk_to_rgb`, a float CIELab TIFF
     with :func:`colorproc.convert`, a
     :class:`render3d.RenderResult` is exposed automatically and encoded
-    (:func:`halftone.scene_input.encode_render`). Returns float32
+    (:func:`halftone.press.scene_input.encode_render`). Returns float32
     ``(H, W, 3)`` in [0, 1].
     """
     if isinstance(image, (str, os.PathLike, ImageData)):
@@ -147,7 +149,7 @@ def load(image) -> np.ndarray:
                                  f"RenderResult, got {type(image).__name__}")
         if arr.dtype.kind in "ui":
             if arr.dtype.itemsize > 2 and arr.size:
-                _warn_if_narrow(arr, "image")
+                warn_if_narrow(arr, "image")
             arr = arr.astype(np.float32) / np.float32(np.iinfo(arr.dtype).max)
     arr = np.asarray(arr, dtype=np.float32)
     if arr.ndim == 2:
@@ -177,9 +179,9 @@ def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: st
              intent: str = "relative", yn_n: float = 1.7, grid: int = DEFAULT_GRID, overlap=None):
     """CMYK separation of encoded sRGB ``rgb`` (H, W, 3).
 
-    ``method="model"``: through the printer model (:func:`halftone.separation.separate_model`, with
+    ``method="model"``: through the printer model (:func:`halftone.press.separation.separate_model`, with
     ``intent``, ``yn_n``, a ``grid``^3 table and the screens' ``overlap``,
-    :func:`halftone.overlap.overlap_model`; None: Demichel); ``method="naive"``: colorproc's GCR
+    :func:`halftone.press.overlap.overlap_model`; None: Demichel); ``method="naive"``: colorproc's GCR
     model (:func:`colorproc.rgb_to_cmyk`; ``intent``, ``yn_n``, ``grid`` and ``overlap`` unused).
 
     Returns ``(cmyk, report)``: float32 ``(H, W, 4)`` coverages in [0, 1] and a dict with at least
@@ -250,7 +252,7 @@ def screen(cmyk, dpi=600, lpi=100, angles=DEFAULT_ANGLES, spot="round", *, ppi=N
     """Screen a contone CMYK image with AM screens at the device resolution.
 
     ``cmyk`` is at ``ppi`` (None: already at device resolution); ``curves`` (four
-    :class:`halftone.separation.ToneCurve`, e.g. from :func:`halftone.separation.tone_curves` for
+    :class:`halftone.press.tone.ToneCurve`, e.g. from :func:`halftone.press.tone.tone_curves` for
     the same dpi, lpi, angles and spot) linearise the plates first; the result is upsampled by nearest
     neighbour, then :func:`halftone.screen_cmyk` gives ``(H', W', 4)`` bool plates, True = ink.
     """
@@ -275,13 +277,13 @@ SCREENINGS = {"am": "AM (halftone.screen_cmyk)", "fm": "FM blue noise (halftone.
 def screening_method(name) -> str:
     """The canonical screening name: ``am``, ``fm``, ``fm-ed`` or a :func:`halftone.dither` method
     (``ValueError`` listing them for anything else)."""
-    from . import METHODS
+    from .. import METHODS
 
     key = str(name).strip().lower().replace("_", "-")
     key = {"blue-noise-fm": "fm", "stochastic": "fm", "fm-error-diffusion": "fm-ed"}.get(key, key)
     if key in SCREENINGS:
         return key
-    from . import dither
+    from .. import dither
 
     try:
         dither(np.full((2, 2), 0.5), key)
@@ -294,8 +296,8 @@ def screening_method(name) -> str:
 def screen_plates(device_cmyk, screening: str) -> np.ndarray:
     """Plates (H, W, 4) bool (True = ink) of device-resolution coverages by FM screening (``fm``,
     ``fm-ed``) or a :func:`halftone.dither` method applied to each plate's light (1 - coverage)."""
-    from . import dither
-    from .fm import screen_cmyk_fm
+    from .. import dither
+    from ..fm import screen_cmyk_fm
 
     key = screening_method(screening)
     arr = np.asarray(device_cmyk, dtype=np.float32)
@@ -350,8 +352,8 @@ def screening_info(dpi, lpi, angles=DEFAULT_ANGLES, spot="round") -> dict:
 
 
 def simulate(plates, dpi=600, ppi=None, yn_n: float = 1.7, *, primaries=None):
-    """The simulated print of ``plates`` seen at ``ppi`` (see :func:`halftone.simulate.simulate_print`;
-    ``primaries``: the printer's, e.g. :func:`halftone.icc.profile_primaries`)."""
+    """The simulated print of ``plates`` seen at ``ppi`` (see :func:`halftone.press.printer.simulate_print`;
+    ``primaries``: the printer's, e.g. :func:`halftone.press.icc.profile_primaries`)."""
     return simulate_print(plates, dpi, yn_n=yn_n, view_ppi=ppi, primaries=primaries)
 
 
@@ -375,7 +377,7 @@ def _ink_fraction(packed_plate, width: int) -> float:
 def write_separation(path, cmyk, ppi: float, rows: int = 64, ink_limit: float | None = None) -> str:
     """Write a CMYK separation (H, W, 4) coverages in [0, 1] as a 16-bit CMYK TIFF (Separated, InkSet
     CMYK, deflate) at ``ppi``: quantised and compressed in bands of ``rows`` rows
-    (:class:`halftone.tiffstrip.StripTiffWriter`), so no 16-bit copy of the page is made.
+    (:class:`halftone.press.plates.StripTiffWriter`), so no 16-bit copy of the page is made.
 
     ``ink_limit`` (total ink, 3.0 = 300 %): the stored codes of every pixel sum to at most
     ``floor(ink_limit * 65535)``, which rounding each channel on its own can exceed by a few codes
@@ -495,34 +497,34 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
     bands, else :data:`MAX_WHOLE_PIXELS` (they are then held whole).
 
     ``profile``: an ICC output profile (path or bytes) that replaces the printer model
-    (:mod:`halftone.icc`): the separation is LittleCMS's (``intent`` ``relative``, ``absolute`` or
+    (:mod:`halftone.press.icc`): the separation is LittleCMS's (``intent`` ``relative``, ``absolute`` or
     ``perceptual``; ``black_point_compensation``), the simulation of the plates prints with the
-    profile's paper and solid inks (:func:`halftone.icc.profile_primaries`), and ``soft-proof.png``
+    profile's paper and solid inks (:func:`halftone.press.icc.profile_primaries`), and ``soft-proof.png``
     (the profile's own prediction of the separation, absolute colorimetric) is written too, with its
     colour error in the report. ``gcr`` is then the profile's (unused); ``ink_limit`` is enforced.
 
     ``overlap``: how the printer model weights the ink combinations: ``"screen"`` (the default) by
-    the overlap of the plates' dots measured on the screens used (:func:`halftone.overlap.overlap_model`:
+    the overlap of the plates' dots measured on the screens used (:func:`halftone.press.overlap.overlap_model`:
     AM and blue-noise FM; Demichel for screenings without thresholds), ``"demichel"`` by Demichel's
     random-overlap products. The separation inverts that model and the report's contone colour
     error uses it.
 
-    ``image`` may also be a scene (:func:`halftone.scene_input.is_scene_input`: ``"demo"`` = the
+    ``image`` may also be a scene (:func:`halftone.press.scene_input.is_scene_input`: ``"demo"`` = the
     bundled ``still-life``, a bundled scene name, a JSON or OBJ scene file, a
     :class:`render3d.Scene`): it is rendered with ``render_method`` (``"auto"``: the cheapest method
     that draws it right) at ``print_width_mm`` millimetres wide at ``ppi`` (default: the scene
-    camera's resolution), exposed and encoded to sRGB (:func:`halftone.scene_input.render_scene`;
+    camera's resolution), exposed and encoded to sRGB (:func:`halftone.press.scene_input.render_scene`;
     the report's ``render`` says how).
 
     When ``dpi / ppi`` is a whole number the tone curves, screens and simulation run fused in one
-    pass, band by band (:func:`halftone.fused.screen_simulate_bands`: the same bits), and each band's
+    pass, band by band (:func:`halftone.press.screening.screen_simulate_bands`: the same bits), and each band's
     plate rows are compressed and written while the next is screened
-    (:class:`halftone.tiffstrip.BilevelTiffWriter`, deflate or none; Group 4 and PackBits go through
+    (:class:`halftone.press.plates.BilevelTiffWriter`, deflate or none; Group 4 and PackBits go through
     Pillow once a plate is done), so no plate is ever held whole: an A4 page at 1200 dpi runs in
     under 1 GB. The preview, loupe and separation are encoded on a thread pool while the colour
     error is measured. Otherwise (or for FM and named methods) step by step (:func:`screen`,
     :func:`simulate`). NumPy's huge-page advice is off while it runs
-    (:func:`colorproc._memory.small_pages`: on the development VM it halved the A4 page's time).
+    (:func:`colorproc.memory.small_pages`: on the development VM it halved the A4 page's time).
     """
     t_all = time.perf_counter()
     times = {}
@@ -707,21 +709,21 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
         t = time.perf_counter()
         # colour errors on a jittered subsample of about COMPARE_PIXELS pixels (one per k x k block)
         sub, k = _subsample(preview_cmp.shape[:2])
-        # CIEDE2000 (halftone.fused.delta_e_2000) in sRGB's Lab (D65); each image's Lab made once
+        # CIEDE2000 (colorproc.difference.delta_e_2000) in sRGB's Lab (D65); each image's Lab made once
         lab_original = _lab(rgb=original_cmp[sub])
-        de = delta_e_2000(lab_original, _lab(rgb=preview_cmp[sub]))
+        de = colorproc.delta_e_2000(lab_original, _lab(rgb=preview_cmp[sub]))
         xyz_cmp = sim.xyz[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]
         paper = None if primaries is None else primaries[0]
-        de_rel = delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp, paper)))
+        de_rel = colorproc.delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp, paper)))
         # the separation alone (the model's contone colour, no screening): separation + gamut error
         xyz_contone = contone_xyz(cmyk[sub], yn_n, primaries, overlap=ink_overlap)
         rel = separation in ("model", "icc") and intent == "relative"
         lab_separated = lab_original if rgb is original and original_cmp is original else _lab(rgb=rgb[sub])
-        de_contone = delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper) if rel
+        de_contone = colorproc.delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper) if rel
                                                       else xyz_contone))
         de_proof = None
         if profile is not None:  # LittleCMS's own prediction of the separation (absolute, as the preview)
-            de_proof = delta_e_2000(lab_original, _lab(rgb=proof[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]))
+            de_proof = colorproc.delta_e_2000(lab_original, _lab(rgb=proof[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]))
         times["compare"] = time.perf_counter() - t
 
         mean_ink, max_total, mean_total = _ink_stats(cmyk)
@@ -741,7 +743,7 @@ def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limi
                            "spot": (spot if isinstance(spot, str) else list(spot)) if am else None,
                            "yn_n": float(yn_n),
                            "equalize": equalize, "screening": SCREENINGS.get(screening, f"halftone.dither({screening!r}) per plate"),
-                           "screening_pass": "fused (halftone.fused)" if fused else "step by step",
+                           "screening_pass": "banded (halftone.press.screening)" if fused else "step by step",
                            "plate_compression": plate_compression,
                            "plate_format": "1-bit TIFF, WhiteIsZero (bit 1 = ink), PageName = the ink, "
                                            f"{PLATE_TIFF_COMPRESSION[plate_compression]}",
