@@ -212,7 +212,8 @@ def _source_pixels(data, source: str) -> np.ndarray:
 
 def _cmd_convert(args) -> list[str]:
     from .convert import CHANNELS, _space, convert
-    from .io import WRITE_FORMATS, check_output, staged_outputs
+    from .io import WRITE_FORMATS
+    from .outputs import check_output, staged_outputs
 
     src, out = _paths(args)
     data = _read(args, src)

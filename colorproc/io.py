@@ -80,6 +80,7 @@ import numpy as np
 
 from .checks import as_float_image
 from .errors import ImageFileError, ImageTypeError, ImageValueError
+from .outputs import check_output
 
 __all__ = [
     "ALPHA_POLICIES",
@@ -93,8 +94,6 @@ __all__ = [
     "detect_format",
     "read_image",
     "read_raw_mosaic",
-    "check_output",
-    "staged_outputs",
     "write_image",
 ]
 
@@ -1231,135 +1230,6 @@ def _check_dpi(dpi):
     if vals is None or vals.shape not in ((1,), (2,)) or not np.all(np.isfinite(vals) & (vals > 0)):
         raise ImageValueError(f"dpi: expected a positive number or an (x, y) pair, got {dpi!r}")
     return (float(vals[0]), float(vals[-1]))
-
-
-def _protected_match(path: str, protect) -> str | None:
-    if protect is None:
-        return None
-    if isinstance(protect, (str, bytes, os.PathLike)):
-        protect = [protect]
-    real = os.path.realpath(path)
-    exists = os.path.exists(path)
-    for q in protect:
-        q = os.fsdecode(os.fspath(q))
-        if os.path.realpath(q) == real:
-            return q
-        if exists:
-            with contextlib.suppress(OSError):
-                if os.path.samefile(q, path):
-                    return q
-    return None
-
-
-def check_output(path, *, protect=(), overwrite: bool = True) -> str:
-    """Check that ``path`` may be written as an output file, without writing anything.
-
-    The checks :func:`write_image` makes before it encodes: not one of the ``protect`` files (same
-    real path or hard link), not a directory, not existing when ``overwrite`` is False, in an existing
-    directory. Commands that write several files call it on every one first, so that a bad name
-    stops them before the first file is written. Returns the path as a string; raises
-    :class:`ImageFileError`.
-    """
-    p = _path(path)
-    hit = _protected_match(p, protect)
-    if hit is not None:
-        raise ImageFileError(
-            p, f"refusing to overwrite a protected file (it is {hit}, an input); choose another output"
-        )
-    if os.path.isdir(p):
-        raise ImageFileError(p, "is a directory")
-    if not overwrite and os.path.lexists(p):
-        raise ImageFileError(p, "already exists, and overwriting is off")
-    parent = os.path.dirname(os.path.abspath(p))
-    if not os.path.isdir(parent):
-        raise ImageFileError(p, f"the directory {parent} does not exist")
-    return p
-
-
-@contextlib.contextmanager
-def staged_outputs(paths, *, protect=(), overwrite: bool = True):
-    """Write several files as one: all of them, or none and nothing touched.
-
-    Every path is checked first (:func:`check_output`). The block gets ``{path: temporary path}``:
-    each temporary is an empty file beside its target whose name ends with the target's extension,
-    so :func:`write_image` (or anything else) can write it as it would the target. When the block
-    ends without an exception every temporary is renamed over its target; otherwise they are all
-    removed and the existing files of those names are left as they were. If a rename fails part-way
-    (or Ctrl-C comes then), the files already replaced are put back from hard links kept beside
-    them, so the set is never mixed; a folder without hard links makes it an error before anything
-    is replaced.
-
-    >>> import os, tempfile
-    >>> import numpy as np
-    >>> with tempfile.TemporaryDirectory() as d:
-    ...     names = [os.path.join(d, f"p-{c}.png") for c in "LAB"]
-    ...     with staged_outputs(names) as tmp:
-    ...         for i, name in enumerate(names):
-    ...             _ = write_image(tmp[name], np.full((2, 2), i / 2))
-    ...     sorted(os.listdir(d))
-    ['p-A.png', 'p-B.png', 'p-L.png']
-    """
-    finals = [check_output(p, protect=protect, overwrite=overwrite) for p in paths]
-    if len({os.path.realpath(p) for p in finals}) != len(finals):
-        raise ImageFileError(finals[0], "two of the outputs are the same file")
-    staged: dict[str, str] = {}
-    backups: dict[str, str] = {}
-    done: list[str] = []
-    try:
-        for p in finals:
-            staged[p] = _new_file_beside(p, f".tmp{os.path.splitext(p)[1]}")
-        yield dict(staged)
-        # hard links to the files about to be replaced, so that a failure part-way puts them back
-        for p in finals:
-            if os.path.lexists(p):
-                backups[p] = _link_beside(p)
-        for p in finals:
-            try:
-                os.replace(staged[p], p)
-            except OSError as exc:
-                raise ImageFileError(p, f"could not be written ({exc.strerror or exc})") from None
-            del staged[p]
-            done.append(p)
-    except BaseException:
-        for p in reversed(done):  # undo the renames already made
-            with contextlib.suppress(OSError):
-                if p in backups:
-                    os.replace(backups.pop(p), p)
-                else:
-                    os.unlink(p)
-        raise
-    finally:
-        for tmp in list(staged.values()) + list(backups.values()):
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-
-
-def _beside(path: str, suffix: str, make, doing: str) -> str:
-    """``make(name)`` for a free name ``.<base>.<random><suffix>`` beside ``path``; returns the name."""
-    directory = os.path.dirname(os.path.abspath(path))
-    base = os.path.basename(path)[:180]
-    for _ in range(100):
-        name = os.path.join(directory, f".{base}.{secrets.token_hex(4)}{suffix}")
-        try:
-            make(name)
-            return name
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise ImageFileError(path, f"cannot {doing} ({exc.strerror or exc})") from None
-    raise ImageFileError(path, "cannot find a free name beside it")  # pragma: no cover
-
-
-def _new_file_beside(path: str, suffix: str) -> str:
-    """An empty new file beside ``path`` (mode 0666 less the umask, as for any new file)."""
-    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    return _beside(path, suffix, lambda name: os.close(os.open(name, flags, 0o666)), "create a file beside it")
-
-
-def _link_beside(path: str) -> str:
-    """A hard link beside ``path`` to the file (or symbolic link) it names now."""
-    return _beside(path, ".bak", lambda name: os.link(path, name, follow_symlinks=False),
-                   "keep the file it replaces")
 
 
 def _atomic_write(path: str, write) -> None:

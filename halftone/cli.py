@@ -73,7 +73,7 @@ def _run_cmyk(args, method: str) -> str:
         raise _UsageError(f"--gcr: must lie in [0, 1], got {args.gcr}")
     ink_limit = ink_limit_percent(args.ink_limit)
     from colorproc import read_image
-    from colorproc.io import check_output, staged_outputs
+    from colorproc.outputs import check_output, staged_outputs
 
     targets = [out.with_name(f"{out.stem}-{name}{out.suffix}") for name in PLATE_NAMES]
     for target in targets:  # every plate's name checked before anything is computed or written

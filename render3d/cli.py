@@ -102,7 +102,7 @@ def _run(args) -> tuple[str, str]:
     from pathlib import Path
 
     from colorproc import write_image
-    from colorproc.io import check_output, staged_outputs
+    from colorproc.outputs import check_output, staged_outputs
 
     from . import render
     from .scenes import open_scene
@@ -149,7 +149,7 @@ def _check_npz(path, protect):
     """Check ``--buffers`` before anything is rendered or written."""
     from pathlib import Path
 
-    from colorproc.io import check_output
+    from colorproc.outputs import check_output
 
     if Path(path).suffix.lower() != ".npz":
         raise _UsageError(f"--buffers: expected a .npz file, got {str(path)!r}")

@@ -14,7 +14,8 @@ from PIL import Image
 
 from colorproc import commands as _cli
 from colorproc.cli import main as colorproc_main
-from colorproc.io import check_output, read_image, write_image
+from colorproc.io import read_image, write_image
+from colorproc.outputs import check_output
 from colorproc.errors import ImageFileError
 from halftone.cli import main as halftone_main
 from halftone.press.cli import main as preview_main
@@ -335,7 +336,7 @@ def test_internal_errors_say_so_with_status_1(capsys):
 
 
 def test_staged_outputs_commit_all_or_leave_everything_as_it_was(tmp_path):
-    from colorproc.io import staged_outputs
+    from colorproc.outputs import staged_outputs
 
     names = [tmp_path / f"p-{c}.png" for c in "CMY"]
     for n in names:  # a previous run's files
@@ -474,7 +475,7 @@ def test_float_lab_is_a_cielab_tiff_and_reads_back_as_lab(tmp_path, capsys):
 
 
 def test_staged_outputs_put_back_what_a_failed_rename_part_way_replaced(tmp_path, monkeypatch):
-    from colorproc.io import staged_outputs
+    from colorproc.outputs import staged_outputs
 
     a, b = tmp_path / "a.txt", tmp_path / "b.txt"
     a.write_text("old a")
@@ -507,7 +508,7 @@ def test_staged_outputs_put_back_what_a_failed_rename_part_way_replaced(tmp_path
 
 
 def test_staged_outputs_give_new_files_the_umask_mode(tmp_path):
-    from colorproc.io import staged_outputs
+    from colorproc.outputs import staged_outputs
 
     old = os.umask(0o027)
     try:

@@ -142,6 +142,9 @@ def run_batch(inputs, out_dir, *, jobs: int = 1, overwrite: bool = True, schedul
     status)`` is called as inputs finish. Returns a :class:`BatchResult`."""
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be a positive integer, got {jobs!r}")
+    from .options import PressOptions
+
+    PressOptions(**options)  # a bad option stops the batch before any input is read
     files = expand_inputs(inputs)
     if not files:
         raise ValueError("no input files (folders contribute files ending in " + ", ".join(INPUT_SUFFIXES) + ")")

@@ -1,6 +1,7 @@
-"""print-preview pipeline: image -> CMYK separation -> screened plates -> simulated print, as steps.
+"""The print job behind ``print-preview`` as stages: image -> CMYK separation -> screened plates ->
+simulated print -> preview, plates and report.
 
-Each step is a function scripts can call and compose::
+The lower-level steps are functions scripts can call and compose::
 
     rgb = load("photo.jpg")                       # gamma-encoded sRGB float32 (H, W, 3)
     cmyk, ink = separate(rgb, gcr=0.8, ink_limit=3.0)  # printer-model separation (relative intent)
@@ -8,24 +9,31 @@ Each step is a function scripts can call and compose::
     plates = screen(cmyk, dpi=600, lpi=100, ppi=150, curves=curves)   # (H*4, W*4, 4) bool, True = ink
     sim = simulate(plates, dpi=600, ppi=150)            # simulated print at 150 ppi
 
-:func:`print_preview` runs them all and writes the outputs.
+The job's stages take the checked options (:class:`halftone.press.options.PressOptions`) and what
+the stages before them made; :func:`print_preview` composes them and writes the outputs::
+
+    opts = PressOptions(dpi=1200, lpi=150, ppi=300)
+    source = load_source("photo.jpg", opts)            # or a scene, rendered
+    separated = separate_page(equalise(source.original, opts), opts)
+    screened = screen_page(separated.cmyk, opts, tone_stage(opts), separated.primaries, folder, pool)
 
 Notes
 -----
-- Separation (``method="model"``, the default) inverts the printer model of :mod:`halftone.press.printer`
-  (:mod:`halftone.press.separation`: Levenberg-Marquardt on CIELAB at the nodes of a 17^3 table over sRGB,
-  tetrahedral interpolation, black generation ``K = gcr * K_max``, the ink limit on every pixel,
-  minimum-Delta E clipping of unprintable colours), with the rendering intent ``"relative"``
-  (display white -> paper) or ``"absolute"``. :func:`print_preview` gives the model the overlap of
-  the plates' dots measured on the screens it prints with (:func:`halftone.press.overlap.overlap_model`),
-  so that four-ink colours come out as separated (a flat in-gamut colour through the whole pipeline:
-  within 0.3 CIEDE2000 of the original, against up to 1.5 with Demichel's random overlap). ``method="naive"`` is colorproc's GCR model
+- Separation (``separation="model"``, the default) inverts the printer model of
+  :mod:`halftone.press.printer` (:mod:`halftone.press.separation`: Levenberg-Marquardt on CIELAB at
+  the nodes of a 17^3 table over sRGB, tetrahedral interpolation, black generation
+  ``K = gcr * K_max``, the ink limit on every pixel, minimum-Delta E clipping of unprintable
+  colours), with the rendering intent ``"relative"`` (display white -> paper) or ``"absolute"``.
+  The model is given the overlap of the plates' dots measured on the screens it prints with
+  (:func:`halftone.press.overlap.overlap_model`), so that four-ink colours come out as separated (a
+  flat in-gamut colour through the whole pipeline: within 0.3 CIEDE2000 of the original, against up
+  to 1.5 with Demichel's random overlap). ``separation="naive"`` is colorproc's GCR model
   (:func:`colorproc.rgb_to_cmyk` on the encoded sRGB), which ignores the printer.
 - Tone linearisation (:func:`halftone.press.tone.tone_curves`): each plate's screen is measured on a
   flat patch (its exact staircase response: every pixel's threshold, the smallest float32 coverage
-  that inks it) and its monotone inverse is applied to the contone plate before screening, so a flat patch
-  prints the printable level nearest the wanted coverage; every curve applied is in ``report.json``
-  (sampled at 257 levels: requested, measured, correction).
+  that inks it) and its monotone inverse is applied to the contone plate before screening, so a flat
+  patch prints the printable level nearest the wanted coverage; every curve applied is in
+  ``report.json`` (sampled at 257 levels: requested, measured, correction).
 - :func:`screen` upsamples the contone to device resolution by nearest neighbour (each device pixel
   takes the contone pixel whose area contains its centre), which keeps every pixel's ink total.
 - The preview is in absolute colorimetry: the paper is printed as its standard colour (L* 95,
@@ -38,35 +46,40 @@ Notes
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
 import os
-import shutil
-import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 import colorproc
 from colorproc.checks import warn_if_narrow
-from colorproc.cie import xyz_d65_to_lab_d50
-from colorproc.memory import with_small_pages
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import ImageData, read_image, write_image
+from colorproc.memory import with_small_pages
+from colorproc.outputs import staged_folder
 
-from .plates import (PLATE_COMPRESSIONS, BilevelTiffWriter, StripTiffWriter, unpack_plates,
-                     write_packed_plate, write_plate)
+from ..screens import DEFAULT_ANGLES, screen_cmyk
+from .options import (MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, SCREENINGS, SEPARATIONS, PressOptions, check_choice,
+                      device_factor, screening_method)
+from .overlap import overlap_model
+from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
+from .printer import contone_xyz, simulate_print
+from .report import PLATE_NAMES, build_report, screening_info
 from .screening import screen_simulate_bands
-from .overlap import check_overlap_name, overlap_model
-from ..screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout, screen_cmyk
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
-from .printer import PRIMARY_SOURCE, contone_xyz, simulate_print
 
-__all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "load",
-           "separate", "screen", "screen_plates", "screening_method", "simulate", "print_preview",
-           "screening_info", "device_shape", "upsample"]
+__all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "OUTPUT_FILES",
+           "PressOptions", "load", "separate", "screen", "screen_plates", "screening_method", "simulate",
+           "print_preview", "screening_info", "device_shape", "upsample", "write_separation",
+           "Steps", "Source", "Separated", "Screened", "load_source", "check_page", "equalise", "separate_page",
+           "tone_stage", "screen_page", "loupe", "compare", "write_outputs", "output_names"]
 
 #: The colour-error statistics of the report are taken over a jittered subsample of about this many
 #: pixels: one pixel at a seeded random place in each ``k x k`` block (:func:`_subsample`). A regular
@@ -75,21 +88,20 @@ __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX
 #: jittered 262,144 pixels came within 0.004 and 0.009 of the full image's.
 COMPARE_PIXELS = 1 << 18
 
-#: Plate compressions written strip by strip while the page is screened (the others are written by
-#: Pillow from the whole packed plate once it is screened).
+#: Plate compressions written strip by strip while the page is screened (the others are written
+#: from the whole packed plate once it is screened).
 STREAMED_COMPRESSIONS = ("deflate", "none", "packbits")
 
-#: zlib-style level of the preview PNG (:func:`colorproc._deflate.compress`; the plates' and the
+#: zlib-style level of the preview PNG (:func:`colorproc.deflate.compress`; the plates' and the
 #: separation's: :data:`halftone.press.plates.DEFLATE_LEVEL`). With ISA-L the A4 preview at 300 ppi
 #: (26 MB of RGB) compresses in about 0.1 s to 15 MB.
 PNG_LEVEL = 1
 
-#: Separation methods of :func:`separate`.
-SEPARATIONS = ("model", "naive")
-
-PLATE_NAMES = ("C", "M", "Y", "K")
 OUTPUT_FILES = ("preview.png", "loupe.png", "plate-C.tif", "plate-M.tif", "plate-Y.tif", "plate-K.tif",
                 "separation.tif", "report.json")
+#: Every file a run may write (with a profile, ``soft-proof.png`` too): a folder holding only these
+#: is an earlier run's, swapped whole for the new set (:func:`colorproc.outputs.staged_folder`).
+ALL_OUTPUT_FILES = OUTPUT_FILES + ("soft-proof.png",)
 
 
 @functools.lru_cache(maxsize=1)
@@ -167,14 +179,6 @@ def load(image) -> np.ndarray:
         raise ImageValueError(f"{name}: contains NaN or infinite values")
     return np.clip(arr, 0.0, 1.0)
 
-
-def _check_choice(name, value, choices):
-    key = str(value).strip().lower()
-    if key not in choices:
-        raise ValueError(f"{name}: expected one of {', '.join(choices)}, got {value!r}")
-    return key
-
-
 def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: str = "model",
              intent: str = "relative", yn_n: float = 1.7, grid: int = DEFAULT_GRID, overlap=None):
     """CMYK separation of encoded sRGB ``rgb`` (H, W, 3).
@@ -189,12 +193,12 @@ def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: st
     exceeded the limit before limiting; model: pixels whose total ink is at the limit, i.e. that the
     limit shaped) and ``max_total_after``.
     """
-    method = _check_choice("separation", method, SEPARATIONS)
+    method = check_choice("separation", method, SEPARATIONS)
     if method == "model":
         cmyk, rep = separate_model(rgb, gcr, ink_limit, yn_n, intent, grid, overlap)
         return cmyk, {**rep, "method": "model", "pixels_over_limit": rep["pixels_at_limit"],
                       "max_total_after": rep["max_total"]}
-    _check_choice("intent", intent, INTENTS)
+    check_choice("intent", intent, INTENTS)
     cmyk, ink = colorproc.rgb_to_cmyk(np.asarray(rgb, dtype=np.float32), gcr=gcr, ink_limit=ink_limit,
                                       return_report=True)
     return np.clip(cmyk, 0.0, 1.0), {
@@ -203,40 +207,16 @@ def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: st
         "pixels_reduced": ink.pixels_reduced, "max_total_before": ink.max_total_before,
         "max_total_after": ink.max_total_after}
 
-
-def _factor(dpi, ppi):
-    dpi, ppi = float(dpi), float(ppi)
-    if not (np.isfinite(dpi) and np.isfinite(ppi)) or dpi <= 0 or ppi <= 0:
-        raise ValueError(f"dpi and ppi must be positive, got dpi={dpi}, ppi={ppi}")
-    if ppi > dpi:
-        raise ValueError(f"ppi ({ppi}) must not exceed the device dpi ({dpi})")
-    return dpi / ppi
-
-
 def device_shape(shape, dpi, ppi) -> tuple[int, int]:
     """``(height, width)`` in device pixels of an image of ``shape`` (its first two axes) at ``ppi``
     printed at ``dpi``: what :func:`upsample` makes of it."""
-    f = _factor(dpi, ppi)
+    f = device_factor(dpi, ppi)
     H, W = int(shape[0]), int(shape[1])
     return max(1, int(round(H * f))), max(1, int(round(W * f)))
 
-
-#: How each ``plate_compression`` is stored (TIFF Compression tag).
-PLATE_TIFF_COMPRESSION = {"deflate": "Adobe Deflate (8)", "group4": "CCITT Group 4 (4)",
-                          "packbits": "PackBits (32773)", "none": "uncompressed (1)"}
-
-#: The largest plate :func:`print_preview` makes (device pixels per plate) when it screens in bands
-#: (AM with a whole-number dpi / ppi): 4.3 G, an A0 page at 1200 dpi is 2.2 G. Override with
-#: ``max_device_pixels``.
-MAX_BANDED_PIXELS = 1 << 32
-#: ... and when it holds the plates whole (FM, named methods, a fractional dpi / ppi): 268 M, about
-#: 30 bytes each while screening and simulating (an A4 page at 1200 dpi is 140 M).
-MAX_WHOLE_PIXELS = 1 << 28
-
-
 def upsample(cmyk, dpi, ppi) -> np.ndarray:
     """Nearest-neighbour upsampling of a contone image at ``ppi`` to device resolution ``dpi``."""
-    f = _factor(dpi, ppi)
+    f = device_factor(dpi, ppi)
     arr = np.asarray(cmyk)
     H, W = arr.shape[:2]
     Hd, Wd = device_shape(arr.shape, dpi, ppi)
@@ -268,31 +248,6 @@ def screen(cmyk, dpi=600, lpi=100, angles=DEFAULT_ANGLES, spot="round", *, ppi=N
     dev = arr if ppi is None else upsample(arr, dpi, ppi)
     return screen_cmyk(dev, dpi, lpi, angles, spot)
 
-
-#: Screenings of :func:`print_preview` besides any :func:`halftone.dither` method name.
-SCREENINGS = {"am": "AM (halftone.screen_cmyk)", "fm": "FM blue noise (halftone.screen_cmyk_fm)",
-              "fm-ed": "FM error diffusion, Ostromoukhov (halftone.screen_cmyk_fm)"}
-
-
-def screening_method(name) -> str:
-    """The canonical screening name: ``am``, ``fm``, ``fm-ed`` or a :func:`halftone.dither` method
-    (``ValueError`` listing them for anything else)."""
-    from .. import METHODS
-
-    key = str(name).strip().lower().replace("_", "-")
-    key = {"blue-noise-fm": "fm", "stochastic": "fm", "fm-error-diffusion": "fm-ed"}.get(key, key)
-    if key in SCREENINGS:
-        return key
-    from .. import dither
-
-    try:
-        dither(np.full((2, 2), 0.5), key)
-    except ValueError:
-        raise ValueError(f"screening: expected am, fm, fm-ed or a halftone method ({', '.join(METHODS)}), "
-                         f"got {name!r}") from None
-    return key
-
-
 def screen_plates(device_cmyk, screening: str) -> np.ndarray:
     """Plates (H, W, 4) bool (True = ink) of device-resolution coverages by FM screening (``fm``,
     ``fm-ed``) or a :func:`halftone.dither` method applied to each plate's light (1 - coverage)."""
@@ -312,45 +267,6 @@ def screen_plates(device_cmyk, screening: str) -> np.ndarray:
         out[..., k] = np.asarray(dither(1.0 - arr[..., k], key)) < 0.5
     return out
 
-
-#: Below this many tone levels in one AM cell (``(dpi / lpi)**2 + 1``) the report warns.
-MIN_CELL_LEVELS = 33
-
-
-def _screen_warnings(dpi: float, lpi: float) -> list[str]:
-    p = dpi / lpi
-    levels = int(p * p) + 1
-    if levels >= MIN_CELL_LEVELS:
-        return []
-    need = int(np.ceil(lpi * np.sqrt(MIN_CELL_LEVELS - 1)))
-    return [f"the screen cell is {p:.2g} device pixels ({dpi:g} dpi / {lpi:g} lpi): one cell shows only "
-            f"{levels} tone levels, so smooth tones band; raise the dpi (at least {need} for {lpi:g} lpi) "
-            "or lower the lpi"]
-
-
-def screening_info(dpi, lpi, angles=DEFAULT_ANGLES, spot="round") -> dict:
-    """What the AM screens actually use: ruling, cell period, angle and number of tone levels per plate.
-
-    Rulings and angles are used exactly as asked (no snapping). ``tone_levels``: distinct coverages
-    of the threshold table, ``n**2 + 1`` for its ``n x n`` entries: for unrotated screens with a
-    rational period the table ranks the device pixels of an ``n x n`` supercell (``kind``
-    ``"supercell"``), so a flat patch prints exactly one of these levels; rotated screens use the
-    ``64 x 64`` sub-cell table (``kind`` ``"rotated"``), sampled by ``period**2`` device pixels per cell.
-    """
-    p = float(dpi) / float(lpi)
-    spots = [spot] * 4 if isinstance(spot, str) else list(spot)
-    plates = {}
-    for i, name in enumerate(PLATE_NAMES):
-        a = float(angles[i])
-        n, _ = _table_layout(p, a)
-        exact = a % 90.0 == 0.0 and abs(n / p - round(n / p)) < 1e-9 and round(n / p) <= 8
-        plates[name] = {"angle_deg": a, "spot": spots[i], "kind": "supercell" if exact else "rotated",
-                        "table": [n, n], "tone_levels": n * n + 1,
-                        "supercell_device_px": n if exact else None}
-    return {"ruling_lpi": float(lpi), "dpi": float(dpi), "cell_period_device_px": p,
-            "device_pixels_per_cell": p * p, "rotated_table_size": TABLE_SIZE, "plates": plates}
-
-
 def simulate(plates, dpi=600, ppi=None, yn_n: float = 1.7, *, primaries=None):
     """The simulated print of ``plates`` seen at ``ppi`` (see :func:`halftone.press.printer.simulate_print`;
     ``primaries``: the printer's, e.g. :func:`halftone.press.icc.profile_primaries`)."""
@@ -362,17 +278,6 @@ def _lab(rgb=None, xyz=None):
     if rgb is not None:
         return colorproc.rgb_to_lab(np.asarray(rgb, np.float64))
     return colorproc.xyz_to_lab(np.asarray(xyz, np.float64))
-
-
-_POPCOUNT = np.array([bin(i).count("1") for i in range(256)], dtype=np.uint8)
-
-
-def _ink_fraction(packed_plate, width: int) -> float:
-    """Fraction of device pixels inked on a packed plate (bit 0 = ink; row padding excluded)."""
-    rows = packed_plate.shape[0]
-    white = int(_POPCOUNT[packed_plate].sum(dtype=np.int64))
-    return 1.0 - white / float(rows * width)
-
 
 def write_separation(path, cmyk, ppi: float, rows: int = 64, ink_limit: float | None = None) -> str:
     """Write a CMYK separation (H, W, 4) coverages in [0, 1] as a 16-bit CMYK TIFF (Separated, InkSet
@@ -418,12 +323,6 @@ def _cap_total(codes: np.ndarray, cap: int) -> None:
     codes[hit] = px.astype(np.uint16)
 
 
-def _ink_stats(cmyk):
-    """(mean coverage per plate, max and mean total C+M+Y+K) of a separation, in one parallel pass."""
-    st = ink_totals(cmyk)
-    return st["mean"], st["max_total"], st["mean_total"]
-
-
 def _subsample(shape, limit: int = COMPARE_PIXELS, seed: int = 0):
     """``(index, k)``: a fancy index picking one seeded random pixel in each ``k x k`` block of an
     image of ``shape`` (H, W), ``k`` the smallest block giving at most about ``limit`` pixels."""
@@ -438,10 +337,6 @@ def _subsample(shape, limit: int = COMPARE_PIXELS, seed: int = 0):
     return (ys, xs), k
 
 
-def _stats(de):
-    return {"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
-
-
 def _check_outdir(outdir: Path) -> Path:
     if outdir.exists() and not outdir.is_dir():
         raise ImageFileError(str(outdir), "output directory exists and is not a directory")
@@ -453,369 +348,340 @@ def _check_outdir(outdir: Path) -> Path:
     return outdir
 
 
-def _protected(paths, protect):
-    for p in paths:
-        if not p.exists():
-            continue
-        for q in protect:
-            try:
-                if os.path.samefile(p, q):
-                    raise ImageFileError(str(p), "refusing to overwrite the input file")
-            except FileNotFoundError:
-                pass
+# ---------------------------------------------------------------------------------------------------
+# The job as stages: each takes the checked options and what the stages before it made
+# ---------------------------------------------------------------------------------------------------
+
+class Steps:
+    """Times a job's steps (``times``, seconds by step) and tells ``progress(name)`` each one as it
+    starts."""
+
+    def __init__(self, progress=None):
+        self.times: dict = {}
+        self._say = progress or (lambda name: None)
+        self._t0 = time.perf_counter()
+
+    @contextlib.contextmanager
+    def step(self, name: str, key: str | None = None, *, announce: bool = True):
+        if announce:
+            self._say(name)
+        t = time.perf_counter()
+        yield
+        self.times[key or name] = time.perf_counter() - t
+
+    def total(self) -> float:
+        self.times["total"] = time.perf_counter() - self._t0
+        return self.times["total"]
 
 
-@with_small_pages
-def print_preview(image, outdir, *, dpi=600, lpi=100, ppi=150, gcr=0.8, ink_limit=3.0,
-                  angles=DEFAULT_ANGLES, spot="round", yn_n=1.7, equalize=None, loupe_size=128,
-                  loupe_zoom=4, progress=None, separation="model", intent="relative",
-                  linearize_tone=True, plate_compression="deflate", render_method="auto",
-                  print_width_mm=None, screening="am", profile=None, black_point_compensation=False,
-                  overlap="screen", max_device_pixels=None) -> dict:
-    """Run the whole pipeline on ``image`` (path or array) and write its outputs into ``outdir``.
+@dataclass
+class Source:
+    """The loaded input: ``original`` encoded sRGB float32 (H, W, 3), the ``render`` report of a
+    scene (None for an image), and the files it came from (never to be overwritten)."""
 
-    The image is taken to be at ``ppi``: the preview has its size, the plates are ``dpi / ppi`` times
-    larger. Outputs (all staged in a temporary directory beside ``outdir`` and moved in only when
-    everything succeeded, so a failure leaves nothing behind; never over the input file):
-    ``preview.png`` (sRGB, 8 bit, at ``ppi``), ``loupe.png`` (a ``loupe_size`` device-pixel crop of the
-    centre at device resolution, magnified ``loupe_zoom`` times by nearest neighbour),
-    ``plate-C.tif`` .. ``plate-K.tif`` (1-bit, deflate by default, at ``dpi``; black = ink), ``separation.tif``
-    (CMYK contone, 16 bit) and ``report.json`` (returned as a dict too).
+    original: np.ndarray
+    scene: bool
+    render_result: bool
+    render: dict | None
+    protect: list
 
-    ``equalize``: None or ``"yiq"``, ``"hsi"``, ``"lab"`` (luminance equalisation before separation).
-    ``progress``: optional callable ``progress(step_name)`` called before each step.
-    ``separation``: ``"model"`` (printer-model inverse, the default) or ``"naive"`` (colorproc's GCR
-    model); ``intent``: ``"relative"`` (display white -> paper, the default) or ``"absolute"`` (model
-    separation only). ``linearize_tone``: measure each plate's tone response and apply its correction
-    before screening (the curves are in the report; AM only). ``screening``: ``"am"`` (rotated AM
-    screens: ``lpi``, ``angles``, ``spot``), ``"fm"`` (blue-noise FM), ``"fm-ed"`` (FM by error
-    diffusion) or any :func:`halftone.dither` method name applied to each plate (see
-    :func:`screen_plates`). ``plate_compression``: ``"deflate"`` (default),
-    ``"group4"``, ``"packbits"`` or ``"none"`` for the 1-bit plate TIFFs.
-    ``max_device_pixels``: the largest plate (device pixels) to make, checked before any
-    separation or screening; default :data:`MAX_BANDED_PIXELS` when the plates are screened in
-    bands, else :data:`MAX_WHOLE_PIXELS` (they are then held whole).
 
-    ``profile``: an ICC output profile (path or bytes) that replaces the printer model
-    (:mod:`halftone.press.icc`): the separation is LittleCMS's (``intent`` ``relative``, ``absolute`` or
-    ``perceptual``; ``black_point_compensation``), the simulation of the plates prints with the
-    profile's paper and solid inks (:func:`halftone.press.icc.profile_primaries`), and ``soft-proof.png``
-    (the profile's own prediction of the separation, absolute colorimetric) is written too, with its
-    colour error in the report. ``gcr`` is then the profile's (unused); ``ink_limit`` is enforced.
-
-    ``overlap``: how the printer model weights the ink combinations: ``"screen"`` (the default) by
-    the overlap of the plates' dots measured on the screens used (:func:`halftone.press.overlap.overlap_model`:
-    AM and blue-noise FM; Demichel for screenings without thresholds), ``"demichel"`` by Demichel's
-    random-overlap products. The separation inverts that model and the report's contone colour
-    error uses it.
-
-    ``image`` may also be a scene (:func:`halftone.press.scene_input.is_scene_input`: ``"demo"`` = the
-    bundled ``still-life``, a bundled scene name, a JSON or OBJ scene file, a
-    :class:`render3d.Scene`): it is rendered with ``render_method`` (``"auto"``: the cheapest method
-    that draws it right) at ``print_width_mm`` millimetres wide at ``ppi`` (default: the scene
-    camera's resolution), exposed and encoded to sRGB (:func:`halftone.press.scene_input.render_scene`;
-    the report's ``render`` says how).
-
-    When ``dpi / ppi`` is a whole number the tone curves, screens and simulation run fused in one
-    pass, band by band (:func:`halftone.press.screening.screen_simulate_bands`: the same bits), and each band's
-    plate rows are compressed and written while the next is screened
-    (:class:`halftone.press.plates.BilevelTiffWriter`, deflate or none; Group 4 and PackBits go through
-    Pillow once a plate is done), so no plate is ever held whole: an A4 page at 1200 dpi runs in
-    under 1 GB. The preview, loupe and separation are encoded on a thread pool while the colour
-    error is measured. Otherwise (or for FM and named methods) step by step (:func:`screen`,
-    :func:`simulate`). NumPy's huge-page advice is off while it runs
-    (:func:`colorproc.memory.small_pages`: on the development VM it halved the A4 page's time).
-    """
-    t_all = time.perf_counter()
-    times = {}
-    say = progress or (lambda name: None)
-    if not isinstance(outdir, (str, os.PathLike)):
-        raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
-    outdir = _check_outdir(Path(os.fspath(outdir)))
-    for name, v, top in (("loupe_size", loupe_size, 4096), ("loupe_zoom", loupe_zoom, 64)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 1 <= v <= top:
-            raise ValueError(f"{name}: expected an integer from 1 to {top}, got {v!r}")
-    factor = _factor(dpi, ppi)
-    lpi = float(lpi)
-    if not 0 < lpi < float(dpi):
-        raise ValueError(f"lpi must be in (0, dpi), got {lpi}")
-    if equalize is not None and equalize not in ("yiq", "hsi", "lab"):
-        raise ValueError(f"equalize: expected yiq, hsi or lab, got {equalize!r}")
-    separation = _check_choice("separation", separation, SEPARATIONS)
-    overlap = check_overlap_name(overlap)
-    screening = screening_method(screening)
-    primaries = None
-    if profile is None and black_point_compensation:
-        raise ValueError("black-point compensation applies to an ICC separation: give a profile")
-    if profile is not None:
-        from . import icc
-
-        if separation != "model":
-            raise ValueError(f"separation {separation!r} and an ICC profile exclude each other: the profile "
-                             "separates")
-
-        intent = _check_choice("intent", intent, tuple(icc.ICC_INTENTS))
-        icc_profile = icc.load_profile(profile)
-        primaries = icc.profile_primaries(icc_profile)
-        separation = "icc"
-    else:
-        intent = _check_choice("intent", intent, INTENTS)
-    if plate_compression not in PLATE_COMPRESSIONS:
-        raise ValueError(f"plate_compression: expected one of {', '.join(PLATE_COMPRESSIONS)}, "
-                         f"got {plate_compression!r}")
+def load_source(image, opts: PressOptions, steps: Steps | None = None) -> Source:
+    """Load stage: an image file, array or :class:`render3d.RenderResult` (:func:`load`), or a scene
+    rendered at ``opts.ppi`` (:func:`halftone.press.scene_input.render_scene`)."""
     from .scene_input import is_scene_input, render_scene
 
+    steps = steps or Steps()
     scene = is_scene_input(image)
-    protect = [image] if isinstance(image, (str, os.PathLike)) and not scene else []
-    if scene and isinstance(image, (str, os.PathLike)) and os.path.exists(image):
-        protect = [image]
-    render_info = None
-
+    path = isinstance(image, (str, os.PathLike))
+    protect = [image] if path and (not scene or os.path.exists(image)) else []
     if scene:
-        say("render")
-        t = time.perf_counter()
-        original, render_info = render_scene(image, ppi=float(ppi), print_width_mm=print_width_mm,
-                                             method=render_method)
-        times["render"] = time.perf_counter() - t
-    else:
-        say("load")
-        t = time.perf_counter()
+        with steps.step("render"):
+            original, info = render_scene(image, ppi=opts.ppi, print_width_mm=opts.print_width_mm,
+                                          method=opts.render_method)
+        return Source(original, True, False, info, protect)
+    with steps.step("load"):
         original = load(image)
-        times["load"] = time.perf_counter() - t
-    am = screening == "am"
-    fused = am and float(factor).is_integer()
-    Hd, Wd = device_shape(original.shape, dpi, ppi)
-    limit = max_device_pixels if max_device_pixels is not None else (
-        MAX_BANDED_PIXELS if fused else MAX_WHOLE_PIXELS)
-    if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1:
-        raise ValueError(f"max_device_pixels: expected a positive integer or None, got {max_device_pixels!r}")
+    return Source(original, False, _is_render_result(image), None, protect)
+
+
+def check_page(shape, opts: PressOptions) -> tuple[int, int]:
+    """The plates' ``(height, width)`` in device pixels for an input of ``shape`` at ``opts.ppi``;
+    a ``ValueError`` naming the sizes when a plate would exceed :meth:`PressOptions.device_limit`
+    (checked before any separation or screening)."""
+    Hd, Wd = device_shape(shape, opts.dpi, opts.ppi)
+    limit = opts.device_limit()
     if Hd * Wd > limit:
-        why = "" if max_device_pixels is not None else (
-            " (screened in bands)" if fused else " (held whole: FM, a named method or a fractional dpi / ppi)")
-        raise ValueError(f"{Wd} x {Hd} device pixels per plate ({original.shape[1]} x {original.shape[0]} pixels "
-                         f"at {float(ppi):g} ppi, printed at {float(dpi):g} dpi) is more than the limit of "
-                         f"{int(limit):,}{why}; lower the dpi, raise the ppi, or pass a larger max_device_pixels")
-    rgb = original
-    if equalize is not None:
-        say("equalize")
-        t = time.perf_counter()
-        rgb = colorproc.equalize(original, equalize).astype(np.float32)
-        times["equalize"] = time.perf_counter() - t
+        why = "" if opts.max_device_pixels is not None else (
+            " (screened in bands)" if opts.banded else " (held whole: FM, a named method or a fractional dpi / ppi)")
+        raise ValueError(f"{Wd} x {Hd} device pixels per plate ({shape[1]} x {shape[0]} pixels "
+                         f"at {opts.ppi:g} ppi, printed at {opts.dpi:g} dpi) is more than the limit of "
+                         f"{limit:,}{why}; lower the dpi, raise the ppi, or pass a larger max_device_pixels")
+    return Hd, Wd
 
-    say("separate")
-    t = time.perf_counter()
-    ink_overlap = overlap_model(overlap, screening, float(dpi), lpi, angles, spot)
-    if profile is not None:
-        cmyk, ink = icc.separate_icc(rgb, icc_profile, intent=intent, ink_limit=ink_limit,
-                                     black_point_compensation=black_point_compensation)
-    else:
-        cmyk, ink = separate(rgb, gcr=gcr, ink_limit=ink_limit, method=separation, intent=intent, yn_n=yn_n,
-                             overlap=ink_overlap)
-    times["separate"] = time.perf_counter() - t
 
-    curves = None
-    if linearize_tone and screening == "am":
-        say("tone curves")
-        t = time.perf_counter()
-        curves = tone_curves(dpi, lpi, angles, spot)
-        times["tone_curves"] = time.perf_counter() - t
+def equalise(rgb, opts: PressOptions, steps: Steps | None = None) -> np.ndarray:
+    """Equalise stage: luminance equalisation in ``opts.equalize`` (:func:`colorproc.equalize`), or
+    ``rgb`` itself when none is asked for."""
+    if opts.equalize is None:
+        return rgb
+    with (steps or Steps()).step("equalize"):
+        return colorproc.equalize(rgb, opts.equalize).astype(np.float32)
 
-    names = OUTPUT_FILES + (("soft-proof.png",) if profile is not None else ())
-    final = [outdir / name for name in names]
-    _protected(final + [outdir], protect)
-    try:
-        stage = Path(tempfile.mkdtemp(prefix=f".{outdir.name}.partial-", dir=outdir.parent))
-    except OSError as exc:
-        raise OSError(f"{outdir}: cannot write beside it in {outdir.parent} "
-                      f"({exc.strerror or type(exc).__name__})") from None
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(stage, 0o777 & ~umask)
-    from concurrent.futures import ThreadPoolExecutor
 
-    pool = ThreadPoolExecutor(max_workers=os.cpu_count() or 1)
-    writers = []
-    try:
-        if fused:
-            say("screen + simulate")
-            t = time.perf_counter()
-            f = int(factor)
+@dataclass
+class Separated:
+    """The separation stage's product: ``cmyk`` coverages (H, W, 4) float32, its ``report``, the ink
+    ``overlap`` model it inverted, the printer's ``primaries`` (None: the standard ones) and
+    ``ink_stats`` (mean coverage per plate, max and mean total ink)."""
+
+    cmyk: np.ndarray
+    report: dict
+    overlap: object
+    primaries: np.ndarray | None
+    ink_stats: tuple
+
+
+def separate_page(rgb, opts: PressOptions, steps: Steps | None = None) -> Separated:
+    """Separate stage: through the ICC profile when there is one, else the printer model (with the
+    ink overlap of the screens that will print, :func:`halftone.press.overlap.overlap_model`) or
+    the naive GCR model."""
+    with (steps or Steps()).step("separate"):
+        ink_overlap = overlap_model(opts.overlap, opts.screening, opts.dpi, opts.lpi, opts.angles, opts.spot)
+        primaries = None
+        if opts.icc_profile is not None:
+            from . import icc
+
+            primaries = icc.profile_primaries(opts.icc_profile)
+            cmyk, ink = icc.separate_icc(rgb, opts.icc_profile, intent=opts.intent, ink_limit=opts.ink_limit,
+                                         black_point_compensation=opts.black_point_compensation)
+        else:
+            cmyk, ink = separate(rgb, gcr=opts.gcr, ink_limit=opts.ink_limit, method=opts.separation,
+                                 intent=opts.intent, yn_n=opts.yn_n, overlap=ink_overlap)
+    st = ink_totals(cmyk)
+    return Separated(cmyk, ink, ink_overlap, primaries, (st["mean"], st["max_total"], st["mean_total"]))
+
+
+def tone_stage(opts: PressOptions, steps: Steps | None = None):
+    """The AM plates' tone curves (:func:`halftone.press.tone.tone_curves`), or None (FM, named
+    methods, or ``linearize_tone`` off)."""
+    if not (opts.linearize_tone and opts.am):
+        return None
+    with (steps or Steps()).step("tone curves", "tone_curves"):
+        return tone_curves(opts.dpi, opts.lpi, opts.angles, opts.spot)
+
+
+@dataclass
+class Screened:
+    """The screen and simulate stage's product: the simulated print ``sim`` at ``ppi``
+    (:class:`halftone.press.printer.Simulation`), the inked ``area`` per plate, the plates'
+    ``device`` size, the loupe's ``crop`` (s, s, 4) bool and where it lies, and ``plates`` (H', W',
+    4) bool when they were held whole (None when they went to the plate files band by band)."""
+
+    sim: object
+    area: dict
+    device: tuple
+    crop: np.ndarray
+    loupe_origin: tuple
+    loupe_crop: int
+    plates: np.ndarray | None
+
+
+def _loupe_window(Hd, Wd, size):
+    s = min(int(size), Hd, Wd)
+    return s, (Hd - s) // 2, (Wd - s) // 2
+
+
+def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool, steps: Steps | None = None,
+                writers: list | None = None) -> Screened:
+    """Screen and simulate stage. Banded (:attr:`PressOptions.banded`): tone correction, the four
+    screens and the simulation in one pass over bands of rows
+    (:func:`halftone.press.screening.screen_simulate_bands`), each band's plate rows compressed on
+    ``pool`` and written into ``folder`` as they come (deflate, none, PackBits; Group 4 once a plate
+    is done), so no plate is held whole; ``writers`` collects the open plate writers (to abort on
+    failure). Otherwise step by step (:func:`screen` or :func:`screen_plates`, then
+    :func:`simulate`); the plates are then written by :func:`write_outputs`."""
+    steps = steps or Steps()
+    writers = [] if writers is None else writers
+    dpi = opts.dpi
+    if opts.banded:
+        with steps.step("screen + simulate", "screen_simulate"):
+            f = int(opts.factor)
             Hd, Wd = cmyk.shape[0] * f, cmyk.shape[1] * f
-            s = min(int(loupe_size), Hd, Wd)
-            y0, x0 = (Hd - s) // 2, (Wd - s) // 2
-            if plate_compression in STREAMED_COMPRESSIONS:
-                # plates are compressed and written strip by strip while the next band is screened
-                writers = [BilevelTiffWriter(stage / f"plate-{n}.tif", Wd, Hd, float(dpi),
-                                             compression=plate_compression, pool=pool, ink=n)
-                           for n in PLATE_NAMES]
+            s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
+            if opts.plate_compression in STREAMED_COMPRESSIONS:
+                writers.extend(BilevelTiffWriter(folder / f"plate-{n}.tif", Wd, Hd, dpi,
+                                                 compression=opts.plate_compression, pool=pool, ink=n)
+                               for n in PLATE_NAMES)
                 sinks = [w.write_rows for w in writers]
             else:
                 bands = [[] for _ in PLATE_NAMES]
                 sinks = [lambda rows, b=b: b.append(rows.copy()) for b in bands]  # the pass reuses its rows
-            sim, inked, kept = screen_simulate_bands(cmyk, dpi, ppi, lpi, angles, spot, yn_n=yn_n, curves=curves,
-                                                     sinks=sinks, keep_rows=(y0, y0 + s), primaries=primaries)
+            sim, inked, kept = screen_simulate_bands(cmyk, dpi, opts.ppi, opts.lpi, opts.angles, opts.spot,
+                                                     yn_n=opts.yn_n, curves=curves, sinks=sinks,
+                                                     keep_rows=(y0, y0 + s), primaries=primaries)
             for w in writers:
                 w.close()
-            if plate_compression not in STREAMED_COMPRESSIONS:
-                jobs = [pool.submit(write_packed_plate, stage / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
-                                    float(dpi), plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
+            if opts.plate_compression not in STREAMED_COMPRESSIONS:
+                jobs = [pool.submit(write_packed_plate, folder / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
+                                    dpi, opts.plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
                 del bands, sinks
                 for job in jobs:
                     job.result()
-            times["screen_simulate"] = time.perf_counter() - t
-            t = time.perf_counter()
-            area = {n: float(inked[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
-            crop = unpack_plates(kept, Wd, slice(None), slice(x0, x0 + s))
+        area = {n: float(inked[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
+        crop = unpack_plates(kept, Wd, slice(None), slice(x0, x0 + s))
+        return Screened(sim, area, (Hd, Wd), crop, (y0, x0), s, None)
+    with steps.step("screen"):
+        if opts.am:
+            plates = screen(cmyk, dpi, opts.lpi, opts.angles, opts.spot, ppi=opts.ppi, curves=curves)
         else:
-            say("screen")
-            t = time.perf_counter()
-            if screening == "am":
-                plates = screen(cmyk, dpi, lpi, angles, spot, ppi=ppi, curves=curves)
-            else:
-                plates = screen_plates(upsample(cmyk, dpi, ppi), screening)
-            times["screen"] = time.perf_counter() - t
-            say("simulate")
-            t = time.perf_counter()
-            sim = simulate(plates, dpi, ppi, yn_n, primaries=primaries)
-            Hd, Wd = plates.shape[:2]
-            area = {n: float(plates[..., i].mean()) for i, n in enumerate(PLATE_NAMES)}
-            s = min(int(loupe_size), Hd, Wd)
-            y0, x0 = (Hd - s) // 2, (Wd - s) // 2
-            crop = plates[y0:y0 + s, x0:x0 + s]
+            plates = screen_plates(upsample(cmyk, dpi, opts.ppi), opts.screening)
+    with steps.step("simulate"):
+        sim = simulate(plates, dpi, opts.ppi, opts.yn_n, primaries=primaries)
+    Hd, Wd = plates.shape[:2]
+    area = {n: float(plates[..., i].mean()) for i, n in enumerate(PLATE_NAMES)}
+    s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
+    return Screened(sim, area, (Hd, Wd), plates[y0:y0 + s, x0:x0 + s], (y0, x0), s, plates)
+
+
+def loupe(screened: Screened, opts: PressOptions, primaries=None) -> np.ndarray:
+    """The loupe: the crop's simulated print at device resolution, magnified ``opts.loupe_zoom``
+    times by nearest neighbour (encoded sRGB float32)."""
+    img = simulate_print(screened.crop, opts.dpi, yn_n=opts.yn_n, primaries=primaries).srgb
+    z = int(opts.loupe_zoom)
+    return np.repeat(np.repeat(img, z, axis=0), z, axis=1)
+
+
+def compare(original, rgb, screened: Screened, separated: Separated, opts: PressOptions, proof=None,
+            steps: Steps | None = None) -> dict:
+    """Compare stage: CIEDE2000 (:func:`colorproc.delta_e_2000`, in sRGB's Lab, D65) on a jittered
+    subsample of about :data:`COMPARE_PIXELS` pixels (one per ``k x k`` block): the original against
+    the preview (``preview``), against the preview with the paper mapped to display white
+    (``media_relative``), the separated image against the model's contone colour of the separation
+    (``contone``), and against the soft ``proof`` when there is one (``soft_proof``); ``k``."""
+    with (steps or Steps()).step("compare"):
+        sim = screened.sim
         preview = sim.srgb
         if preview.shape[:2] != original.shape[:2]:  # non-integer dpi/ppi rounding: compare at the smaller
             h, w = min(preview.shape[0], original.shape[0]), min(preview.shape[1], original.shape[1])
             preview_cmp, original_cmp = preview[:h, :w], original[:h, :w]
         else:
             preview_cmp, original_cmp = preview, original
-        loupe = simulate_print(crop, dpi, yn_n=yn_n, primaries=primaries).srgb
-        loupe = np.repeat(np.repeat(loupe, int(loupe_zoom), axis=0), int(loupe_zoom), axis=1)
-        times["loupe" if fused else "simulate"] = time.perf_counter() - t
-        # the contone outputs are encoded on the pool while the colour error is measured
-        srgb = srgb_icc()  # the previews are sRGB: say so, for viewers that colour-manage
-        writes = [pool.submit(write_image, stage / "preview.png", preview, bit_depth=8, dpi=float(ppi),
-                              compress_level=PNG_LEVEL, icc_profile=srgb),
-                  pool.submit(write_image, stage / "loupe.png", loupe, bit_depth=8, icc_profile=srgb),
-                  pool.submit(write_separation, stage / "separation.tif", cmyk, float(ppi), ink_limit=ink_limit)]
-        if profile is not None:
-            proof = icc.soft_proof(cmyk, icc_profile, intent="absolute")
-            writes.append(pool.submit(write_image, stage / "soft-proof.png", proof, bit_depth=8, dpi=float(ppi),
-                                      compress_level=PNG_LEVEL, icc_profile=srgb))
-        if not fused:
-            for i, n in enumerate(PLATE_NAMES):
-                writes.append(pool.submit(write_plate, stage / f"plate-{n}.tif", plates[..., i], float(dpi),
-                                          plate_compression, n))
-        say("compare")
-        t = time.perf_counter()
-        # colour errors on a jittered subsample of about COMPARE_PIXELS pixels (one per k x k block)
-        sub, k = _subsample(preview_cmp.shape[:2])
-        # CIEDE2000 (colorproc.difference.delta_e_2000) in sRGB's Lab (D65); each image's Lab made once
-        lab_original = _lab(rgb=original_cmp[sub])
-        de = colorproc.delta_e_2000(lab_original, _lab(rgb=preview_cmp[sub]))
-        xyz_cmp = sim.xyz[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]
-        paper = None if primaries is None else primaries[0]
-        de_rel = colorproc.delta_e_2000(lab_original, _lab(xyz=media_relative_xyz(xyz_cmp, paper)))
+        h, w = preview_cmp.shape[:2]
+        sub, k = _subsample((h, w))
+        de2000 = colorproc.delta_e_2000
+        lab_original = _lab(rgb=original_cmp[sub])  # each image's Lab made once
+        paper = None if separated.primaries is None else separated.primaries[0]
+        errors = {"k": k, "preview": de2000(lab_original, _lab(rgb=preview_cmp[sub])),
+                  "media_relative": de2000(lab_original, _lab(xyz=media_relative_xyz(sim.xyz[:h, :w][sub], paper)))}
         # the separation alone (the model's contone colour, no screening): separation + gamut error
-        xyz_contone = contone_xyz(cmyk[sub], yn_n, primaries, overlap=ink_overlap)
-        rel = separation in ("model", "icc") and intent == "relative"
+        xyz_contone = contone_xyz(separated.cmyk[sub], opts.yn_n, separated.primaries, overlap=separated.overlap)
+        relative = opts.separation_method in ("model", "icc") and opts.intent == "relative"
         lab_separated = lab_original if rgb is original and original_cmp is original else _lab(rgb=rgb[sub])
-        de_contone = colorproc.delta_e_2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper) if rel
-                                                      else xyz_contone))
-        de_proof = None
-        if profile is not None:  # LittleCMS's own prediction of the separation (absolute, as the preview)
-            de_proof = colorproc.delta_e_2000(lab_original, _lab(rgb=proof[:preview_cmp.shape[0], :preview_cmp.shape[1]][sub]))
-        times["compare"] = time.perf_counter() - t
+        errors["contone"] = de2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper) if relative
+                                                       else xyz_contone))
+        # LittleCMS's own prediction of the separation (absolute, as the preview)
+        errors["soft_proof"] = None if proof is None else de2000(lab_original, _lab(rgb=proof[:h, :w][sub]))
+    return errors
 
-        mean_ink, max_total, mean_total = _ink_stats(cmyk)
-        warnings_ = _screen_warnings(float(dpi), lpi) if am else []
-        report = {
-            "warnings": warnings_,
-            "input": str(image) if isinstance(image, (str, os.PathLike)) else (
-                "<scene>" if scene else "<render>" if _is_render_result(image) else "<array>"),
-            "sizes": {"image": list(original.shape[:2]), "device": [Hd, Wd], "preview": list(preview.shape[:2]),
-                      "loupe": list(loupe.shape[:2]), "loupe_origin_device": [y0, x0],
-                      "loupe_crop_device": s, "loupe_zoom": int(loupe_zoom)},
-            "parameters": {"dpi": float(dpi), "lpi": lpi if am else None, "ppi": float(ppi),
-                           "device_pixels_per_image_pixel": factor,
-                           "gcr": float(gcr), "ink_limit": None if ink_limit is None else float(ink_limit),
-                           "ink_limit_percent": None if ink_limit is None else round(100.0 * float(ink_limit), 6),
-                           "angles": [float(a) for a in angles] if am else None,
-                           "spot": (spot if isinstance(spot, str) else list(spot)) if am else None,
-                           "yn_n": float(yn_n),
-                           "equalize": equalize, "screening": SCREENINGS.get(screening, f"halftone.dither({screening!r}) per plate"),
-                           "screening_pass": "banded (halftone.press.screening)" if fused else "step by step",
-                           "plate_compression": plate_compression,
-                           "plate_format": "1-bit TIFF, WhiteIsZero (bit 1 = ink), PageName = the ink, "
-                                           f"{PLATE_TIFF_COMPRESSION[plate_compression]}",
-                           "upsampling": "nearest",
-                           "separation": separation, "intent": intent if separation in ("model", "icc") else None,
-                           "tone_linearisation": curves is not None,
-                           "printer_model": "Neugebauer + Yule-Nielsen, " + (
-                               PRIMARY_SOURCE if profile is None else
-                               "primaries from the ICC profile (absolute colorimetric, 8-bit Lab through "
-                               "LittleCMS)"),
-                           "ink_overlap": ink_overlap.describe()},
-            "profile": None if profile is None else {
-                **icc.profile_info(icc_profile), "black_point_compensation": bool(black_point_compensation),
-                "primaries_lab_d50": {n: [round(float(v), 2) for v in lab] for n, lab in zip(
-                    ("paper", "C", "M", "Y", "K", "CM", "CY", "MY", "CMY"),
-                    xyz_d65_to_lab_d50(primaries[[0, 8, 4, 2, 1, 12, 10, 6, 14]]))}},
-            "separation": ink,
-            "screening": screening_info(dpi, lpi, angles, spot) if screening == "am" else {"method": screening},
-            "tone_curves": None if curves is None else {c.plate: c.as_dict() for c in curves},
-            "ink": {
-                "definitions": {"area_touched": "fraction of device pixels inked on the plate (Ghostscript's "
-                                                "inkcov)",
-                                "mean_ink": "mean contone coverage of the separation (ink_cov)",
-                                "max_total, mean_total": "total C+M+Y+K of the separation per pixel"},
-                "area_touched": area,
-                "mean_ink": {n: float(mean_ink[i]) for i, n in enumerate(PLATE_NAMES)},
-                "max_total": max_total,
-                "mean_total": mean_total,
-                "limit_report": {key: ink[key] for key in ("ink_limit", "pixels", "pixels_over_limit",
-                                                           "max_total_after") if key in ink},
-            },
-            "color_error": {"metric": "CIEDE2000, original vs preview, at preview resolution (sRGB, D65)",
-                            "subsample": (f"one pixel at a seeded random place in each {k} x {k} block"
-                                          if k > 1 else "every pixel"),
-                            **_stats(de)},
-            "color_error_media_relative": {
-                "metric": "CIEDE2000, original vs preview with the paper mapped back to display white "
-                          "(XYZ scaled by white / paper), the relative intent's yardstick", **_stats(de_rel)},
-            "color_error_contone": {
-                "metric": "CIEDE2000, separated image (after equalisation) vs the printer model's contone "
-                          "colour of its separation (no screening), media-relative for the relative intent: "
-                          "the separation and gamut-mapping error without the halftone's texture",
-                **_stats(de_contone)},
-            "color_error_soft_proof": None if de_proof is None else {
-                "metric": "CIEDE2000, original vs the ICC profile's own rendering of the separation "
-                          "(soft-proof.png: LittleCMS, absolute colorimetric, no screening)", **_stats(de_proof)},
-            "render": render_info,
-            "files": list(names),
-            "time_s": times,
-        }
 
-        say("write")
-        t = time.perf_counter()
-        for job in writes:
-            job.result()
-        times["write"] = time.perf_counter() - t  # what remained of the encoding after the compare
-        times["total"] = time.perf_counter() - t_all
-        with open(stage / "report.json", "w", encoding="utf-8") as fh:
-            json.dump(report, fh, indent=2)
-            fh.write("\n")
-        if not outdir.exists():
-            os.rename(stage, outdir)
-        else:
-            _protected(final, protect)
-            for name in names:
-                os.replace(stage / name, outdir / name)
-            os.rmdir(stage)
-    except BaseException:
-        for w in writers:
-            w.abort()
-        pool.shutdown(wait=True, cancel_futures=True)
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-    pool.shutdown(wait=True)
+def output_names(opts: PressOptions) -> tuple[str, ...]:
+    """The files a job writes."""
+    return OUTPUT_FILES + (("soft-proof.png",) if opts.icc_profile is not None else ())
+
+
+def write_outputs(folder: Path, preview, loupe_image, separated: Separated, screened: Screened,
+                  opts: PressOptions, pool, proof=None) -> list:
+    """Write stage, started on ``pool`` (the returned futures finish it): the preview and the loupe
+    (8-bit sRGB PNG with an sRGB profile), the 16-bit separation, the soft proof, and the plates
+    when they were held whole."""
+    srgb = srgb_icc()  # the previews are sRGB: say so, for viewers that colour-manage
+    jobs = [pool.submit(write_image, folder / "preview.png", preview, bit_depth=8, dpi=opts.ppi,
+                        compress_level=PNG_LEVEL, icc_profile=srgb),
+            pool.submit(write_image, folder / "loupe.png", loupe_image, bit_depth=8, icc_profile=srgb),
+            pool.submit(write_separation, folder / "separation.tif", separated.cmyk, opts.ppi,
+                        ink_limit=opts.ink_limit)]
+    if proof is not None:
+        jobs.append(pool.submit(write_image, folder / "soft-proof.png", proof, bit_depth=8, dpi=opts.ppi,
+                                compress_level=PNG_LEVEL, icc_profile=srgb))
+    if screened.plates is not None:
+        for i, n in enumerate(PLATE_NAMES):
+            jobs.append(pool.submit(write_plate, folder / f"plate-{n}.tif", screened.plates[..., i], opts.dpi,
+                                    opts.plate_compression, n))
+    return jobs
+
+
+@with_small_pages
+def print_preview(image, outdir, options: PressOptions | None = None, *, progress=None, **option_fields) -> dict:
+    """Run the whole job on ``image`` and write its outputs into ``outdir``; returns the report.
+
+    ``image``: an image file or array (taken to be at ``ppi``), a :class:`render3d.RenderResult`, or
+    a scene (:func:`halftone.press.scene_input.is_scene_input`: ``"demo"`` = the bundled
+    ``still-life``, a bundled scene name, a JSON or OBJ scene file, a :class:`render3d.Scene`),
+    rendered with ``render_method`` at ``print_width_mm`` millimetres wide at ``ppi`` (default: the
+    scene camera's resolution). The options are a :class:`halftone.press.options.PressOptions`, or
+    its fields as keywords (``dpi=1200, lpi=150``...), checked before anything is loaded.
+    ``progress``: optional callable ``progress(step_name)`` called before each step.
+
+    Outputs, written into a staging folder beside ``outdir`` and swapped in whole only when
+    everything succeeded (:func:`colorproc.outputs.staged_folder`: the earlier run's set or the new
+    one is there, never a mix, even after a kill; never over an input): ``preview.png`` (sRGB, 8 bit, at ``ppi``),
+    ``loupe.png`` (a ``loupe_size`` device-pixel crop of the centre at device resolution, magnified
+    ``loupe_zoom`` times), ``plate-C.tif`` .. ``plate-K.tif`` (1-bit at ``dpi``, WhiteIsZero with bit
+    1 = ink), ``separation.tif`` (CMYK contone, 16 bit), ``soft-proof.png`` with a ``profile`` (the
+    profile's own rendering of the separation, absolute colorimetric), and ``report.json``
+    (:func:`halftone.press.report.build_report`).
+
+    The stages: :func:`load_source`, :func:`check_page`, :func:`equalise`, :func:`separate_page`,
+    :func:`tone_stage`, :func:`screen_page` (banded when ``dpi / ppi`` is whole and the screens AM:
+    no plate is ever held whole, an A4 page at 1200 dpi runs in under 1 GB), :func:`loupe`,
+    :func:`write_outputs` (encoding on a thread pool while :func:`compare` measures the colour
+    error). NumPy's huge-page advice is off while it runs (:func:`colorproc.memory.small_pages`).
+    """
+    if options is not None and option_fields:
+        raise TypeError("print_preview: give options= or option keywords, not both")
+    opts = options if options is not None else PressOptions(**option_fields)
+    if not isinstance(opts, PressOptions):
+        raise TypeError(f"options: expected a PressOptions, got {type(opts).__name__}")
+    steps = Steps(progress)
+    if not isinstance(outdir, (str, os.PathLike)):
+        raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
+    outdir = _check_outdir(Path(os.fspath(outdir)))
+    source = load_source(image, opts, steps)
+    original = source.original
+    check_page(original.shape, opts)
+    rgb = equalise(original, opts, steps)
+    separated = separate_page(rgb, opts, steps)
+    curves = tone_stage(opts, steps)
+    names = output_names(opts)
+    with staged_folder(outdir, names, protect=source.protect, owned=ALL_OUTPUT_FILES) as staging, \
+            ThreadPoolExecutor(os.cpu_count() or 1) as pool:
+        stage = Path(staging)
+        writers: list = []
+        try:
+            screened = screen_page(separated.cmyk, opts, curves, separated.primaries, stage, pool, steps, writers)
+            with steps.step("loupe", announce=False):
+                loupe_image = loupe(screened, opts, separated.primaries)
+            proof = None
+            if opts.icc_profile is not None:
+                from . import icc
+
+                proof = icc.soft_proof(separated.cmyk, opts.icc_profile, intent="absolute")
+            writes = write_outputs(stage, screened.sim.srgb, loupe_image, separated, screened, opts, pool, proof)
+            errors = compare(original, rgb, screened, separated, opts, proof, steps)
+            report = build_report(opts=opts, image=image, source=source, page=original.shape, separation=separated,
+                                  curves=curves, screened=screened, loupe_shape=loupe_image.shape, errors=errors,
+                                  files=names, times=steps.times)
+            with steps.step("write"):  # what remained of the encoding after the compare
+                for job in writes:
+                    job.result()
+            steps.total()
+            with open(stage / "report.json", "w", encoding="utf-8") as fh:
+                json.dump(report, fh, indent=2)
+                fh.write("\n")
+        except BaseException:  # the pool's work stops before the staging folder is removed
+            for w in writers:
+                w.abort()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
     return report

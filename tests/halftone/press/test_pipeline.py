@@ -508,7 +508,11 @@ def test_bad_screening(tmp_path, capsys):
 
 
 def test_ink_statistics_equal_numpy():
-    from halftone.press.pipeline import _ink_stats
+    from halftone.press.separation import ink_totals
+
+    def _ink_stats(c):
+        st = ink_totals(c)
+        return st["mean"], st["max_total"], st["mean_total"]
 
     cmyk = np.random.default_rng(4).uniform(0, 1, (37, 53, 4)).astype(np.float32)
     means, tmax, tmean = _ink_stats(cmyk)

@@ -1,0 +1,356 @@
+"""Outputs written all or nothing, for every command and job of the toolkit.
+
+- :func:`check_output`: may this path be written as an output (not an input, not a folder, in an
+  existing folder)? Nothing is written.
+- :func:`staged_outputs`: several files written as one, beside their targets, renamed in together
+  (the files a failure part-way had replaced are put back).
+- :func:`staged_folder`: a folder's whole set of files (print-preview's outputs) written into a
+  staging folder beside it and swapped in whole, so that the old set or the new set is there, never a
+  mix, even when the process is killed part-way; staging folders that killed runs left are removed
+  by the next run.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import errno
+import os
+import secrets
+import shutil
+import time
+
+from .errors import ImageFileError, ImageTypeError
+
+__all__ = ["check_output", "staged_outputs", "staged_folder", "exchange_paths", "STAGING_MARK"]
+
+
+def _path(path) -> str:
+    """``path`` as a str, or :class:`ImageTypeError` for what is not a path."""
+    try:
+        return os.fsdecode(os.fspath(path))
+    except TypeError:
+        raise ImageTypeError(f"path: expected a file path (str or os.PathLike), got {type(path).__name__}") from None
+
+
+def _protected_match(path: str, protect) -> str | None:
+    if protect is None:
+        return None
+    if isinstance(protect, (str, bytes, os.PathLike)):
+        protect = [protect]
+    real = os.path.realpath(path)
+    exists = os.path.exists(path)
+    for q in protect:
+        q = os.fsdecode(os.fspath(q))
+        if os.path.realpath(q) == real:
+            return q
+        if exists:
+            with contextlib.suppress(OSError):
+                if os.path.samefile(q, path):
+                    return q
+    return None
+
+
+def check_output(path, *, protect=(), overwrite: bool = True) -> str:
+    """Check that ``path`` may be written as an output file, without writing anything.
+
+    The checks :func:`colorproc.write_image` makes before it encodes: not one of the ``protect`` files (same
+    real path or hard link), not a directory, not existing when ``overwrite`` is False, in an existing
+    directory. Commands that write several files call it on every one first, so that a bad name
+    stops them before the first file is written. Returns the path as a string; raises
+    :class:`ImageFileError`.
+    """
+    p = _path(path)
+    hit = _protected_match(p, protect)
+    if hit is not None:
+        raise ImageFileError(
+            p, f"refusing to overwrite a protected file (it is {hit}, an input); choose another output"
+        )
+    if os.path.isdir(p):
+        raise ImageFileError(p, "is a directory")
+    if not overwrite and os.path.lexists(p):
+        raise ImageFileError(p, "already exists, and overwriting is off")
+    parent = os.path.dirname(os.path.abspath(p))
+    if not os.path.isdir(parent):
+        raise ImageFileError(p, f"the directory {parent} does not exist")
+    return p
+
+
+@contextlib.contextmanager
+def staged_outputs(paths, *, protect=(), overwrite: bool = True):
+    """Write several files as one: all of them, or none and nothing touched.
+
+    Every path is checked first (:func:`check_output`). The block gets ``{path: temporary path}``:
+    each temporary is an empty file beside its target whose name ends with the target's extension,
+    so :func:`colorproc.write_image` (or anything else) can write it as it would the target. When the block
+    ends without an exception every temporary is renamed over its target; otherwise they are all
+    removed and the existing files of those names are left as they were. If a rename fails part-way
+    (or Ctrl-C comes then), the files already replaced are put back from hard links kept beside
+    them, so the set is never mixed; a folder without hard links makes it an error before anything
+    is replaced.
+
+    >>> import os, tempfile
+    >>> import numpy as np
+    >>> from colorproc import write_image
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     names = [os.path.join(d, f"p-{c}.png") for c in "LAB"]
+    ...     with staged_outputs(names) as tmp:
+    ...         for i, name in enumerate(names):
+    ...             _ = write_image(tmp[name], np.full((2, 2), i / 2))
+    ...     sorted(os.listdir(d))
+    ['p-A.png', 'p-B.png', 'p-L.png']
+    """
+    finals = [check_output(p, protect=protect, overwrite=overwrite) for p in paths]
+    if len({os.path.realpath(p) for p in finals}) != len(finals):
+        raise ImageFileError(finals[0], "two of the outputs are the same file")
+    staged: dict[str, str] = {}
+    try:
+        for p in finals:
+            staged[p] = _new_file_beside(p, f".tmp{os.path.splitext(p)[1]}")
+        yield dict(staged)
+        _replace_all([(staged[p], p) for p in finals])
+    finally:
+        for tmp in staged.values():
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+def _replace_all(moves) -> None:
+    """Rename every ``(new, target)`` of ``moves`` over its target, all or none: hard links to the
+    files about to be replaced are kept until every rename is made, so that a failure (or Ctrl-C)
+    part-way puts back the ones already replaced."""
+    backups: dict[str, str] = {}
+    done: list[str] = []
+    try:
+        for _, p in moves:
+            if os.path.lexists(p):
+                backups[p] = _link_beside(p)
+        for new, p in moves:
+            try:
+                os.replace(new, p)
+            except OSError as exc:
+                raise ImageFileError(p, f"could not be written ({exc.strerror or exc})") from None
+            done.append(p)
+    except BaseException:
+        for p in reversed(done):  # undo the renames already made
+            with contextlib.suppress(OSError):
+                if p in backups:
+                    os.replace(backups.pop(p), p)
+                else:
+                    os.unlink(p)
+        raise
+    finally:
+        for b in backups.values():
+            with contextlib.suppress(OSError):
+                os.unlink(b)
+
+
+def _beside(path: str, suffix: str, make, doing: str) -> str:
+    """``make(name)`` for a free name ``.<base>.<random><suffix>`` beside ``path``; returns the name."""
+    directory = os.path.dirname(os.path.abspath(path))
+    base = os.path.basename(path)[:180]
+    for _ in range(100):
+        name = os.path.join(directory, f".{base}.{secrets.token_hex(4)}{suffix}")
+        try:
+            make(name)
+            return name
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise ImageFileError(path, f"cannot {doing} ({exc.strerror or exc})") from None
+    raise ImageFileError(path, "cannot find a free name beside it")  # pragma: no cover
+
+
+def _new_file_beside(path: str, suffix: str) -> str:
+    """An empty new file beside ``path`` (mode 0666 less the umask, as for any new file)."""
+    flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+    return _beside(path, suffix, lambda name: os.close(os.open(name, flags, 0o666)), "create a file beside it")
+
+
+def _link_beside(path: str) -> str:
+    """A hard link beside ``path`` to the file (or symbolic link) it names now."""
+    return _beside(path, ".bak", lambda name: os.link(path, name, follow_symlinks=False),
+                   "keep the file it replaces")
+
+
+# ---------------------------------------------------------------------------------------------------
+# A folder's set of files, swapped in whole
+# ---------------------------------------------------------------------------------------------------
+
+#: What the staging folders beside a target folder are called: ``.<name><STAGING_MARK><random>``;
+#: the old set, between the swap and its removal, is ``.<name>.old-<random>``.
+STAGING_MARK = ".partial-"
+_OLD_MARK = ".old-"
+#: A staging folder this old (seconds since it last changed) whose lock no process holds was left
+#: by a killed run and is removed by the next run into the same folder.
+STALE_AFTER_S = 60.0
+
+_RENAME_EXCHANGE = 2
+_libc = None
+
+
+def _renameat2():
+    global _libc
+    if _libc is None:
+        try:
+            _libc = ctypes.CDLL(None, use_errno=True)
+            _libc.renameat2.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p,
+                                        ctypes.c_uint]
+        except (OSError, AttributeError):
+            _libc = False
+    return _libc.renameat2 if _libc else None
+
+
+def exchange_paths(a, b) -> bool:
+    """Swap the two existing paths ``a`` and ``b`` in one atomic step (Linux ``renameat2`` with
+    ``RENAME_EXCHANGE``): every observer, and a crash at any moment, sees either both as they were or
+    both swapped. Returns False where the system or the file system cannot (nothing is changed);
+    raises ``OSError`` for any other failure."""
+    fn = _renameat2()
+    if fn is None:
+        return False
+    at_fdcwd = -100
+    if fn(at_fdcwd, os.fsencode(os.fspath(a)), at_fdcwd, os.fsencode(os.fspath(b)), _RENAME_EXCHANGE) == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), os.fspath(a))
+
+
+def _lock(fd) -> bool:
+    """Take the exclusive lock of an open folder without waiting: False if a live process holds it."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: no locks, nothing is taken for stale
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        return True
+    except OSError:
+        return False
+
+
+def _remove_stale(folder: str) -> list[str]:
+    """Remove the staging folders beside ``folder`` that killed runs left (unlocked, unchanged for
+    :data:`STALE_AFTER_S`); an old set left between a swap and its removal goes too, or is put back
+    when ``folder`` itself is missing (a run killed between the two renames of a system without the
+    atomic exchange). Returns what was removed."""
+    parent, name = os.path.split(os.path.abspath(folder))
+    removed = []
+    try:
+        entries = os.listdir(parent)
+    except OSError:
+        return removed
+    for entry in sorted(entries):
+        for mark in (STAGING_MARK, _OLD_MARK):
+            if entry.startswith(f".{name}{mark}"):
+                break
+        else:
+            continue
+        path = os.path.join(parent, entry)
+        try:
+            if not os.path.isdir(path) or os.path.islink(path):
+                continue
+            if time.time() - os.stat(path).st_mtime < STALE_AFTER_S:
+                continue
+            fd = os.open(path, os.O_RDONLY)
+        except OSError:
+            continue
+        try:
+            if not _lock(fd):
+                continue
+            if mark == _OLD_MARK and not os.path.lexists(folder):
+                os.rename(path, folder)  # the old set, put back where it was
+                continue
+            shutil.rmtree(path, ignore_errors=True)
+            removed.append(path)
+        except OSError:
+            continue
+        finally:
+            os.close(fd)
+    return removed
+
+
+def _new_folder_beside(folder: str, mark: str) -> str:
+    parent, name = os.path.split(os.path.abspath(folder))
+    for _ in range(100):
+        path = os.path.join(parent, f".{name}{mark}{secrets.token_hex(6)}")
+        try:
+            os.mkdir(path)  # 0777 less the umask, as any new folder
+            return path
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise ImageFileError(folder, f"cannot write beside it in {parent} ({exc.strerror or exc})") from None
+    raise ImageFileError(folder, "cannot find a free name beside it")  # pragma: no cover
+
+
+def _refuse_protected(paths, protect) -> None:
+    for p in paths:
+        hit = _protected_match(p, protect)
+        if hit is not None:
+            raise ImageFileError(p, f"refusing to overwrite a protected file (it is {hit}, an input); "
+                                    "choose another output folder")
+
+
+@contextlib.contextmanager
+def staged_folder(folder, names, *, protect=(), owned=None):
+    """Write the files ``names`` of ``folder`` as one set: the old set or the new one, never a mix.
+
+    The block gets a new, empty staging folder beside ``folder`` (``.<name>.partial-<random>``,
+    locked while the process lives) to write every file of ``names`` into. When the block ends
+    without an exception the set goes in:
+
+    - ``folder`` does not exist, or is empty, or holds only files of ``owned`` (default ``names``:
+      an earlier run's outputs): the staging folder takes its place whole (an empty or absent
+      ``folder`` by one rename; an earlier run's by one atomic exchange, :func:`exchange_paths`, after
+      which the old set is removed). A kill at any moment leaves the old set or the new one.
+    - ``folder`` holds other files too (a folder of the user's, such as the current one): the new
+      files are moved in one by one and the ones they replace are kept as hard links until all are
+      in, so an error part-way puts the old files back; a kill part-way can leave a mix there.
+
+    On an exception the staging folder is removed and ``folder`` is left as it was. No file of
+    ``names`` may be one of the ``protect`` files (checked before the block and again before the
+    swap). Staging folders that killed runs left beside ``folder`` are removed first.
+    """
+    folder = os.path.abspath(os.fspath(folder))
+    names = [os.fspath(n) for n in names]
+    owned = set(names if owned is None else owned) | set(names)
+    if os.path.lexists(folder) and not os.path.isdir(folder):
+        raise ImageFileError(folder, "output directory exists and is not a directory")
+    _refuse_protected([os.path.join(folder, n) for n in names] + [folder], protect)
+    _remove_stale(folder)
+    stage = _new_folder_beside(folder, STAGING_MARK)
+    fd = os.open(stage, os.O_RDONLY)
+    _lock(fd)
+    try:
+        yield stage
+        _refuse_protected([os.path.join(folder, n) for n in names], protect)
+        missing = [n for n in names if not os.path.isfile(os.path.join(stage, n))]
+        if missing:
+            raise ImageFileError(folder, f"the job did not write {', '.join(missing)}")
+        try:
+            present = set(os.listdir(folder))
+        except FileNotFoundError:
+            present = None
+        if present is None:
+            os.rename(stage, folder)
+        elif not present:
+            os.replace(stage, folder)  # an empty folder is replaced by the rename itself
+        elif present <= owned:
+            if not exchange_paths(stage, folder):
+                old = _new_folder_beside(folder, _OLD_MARK)
+                os.rmdir(old)
+                os.rename(folder, old)
+                os.rename(stage, folder)
+                stage = old
+            shutil.rmtree(stage, ignore_errors=True)  # the old set
+        else:
+            _replace_all([(os.path.join(stage, n), os.path.join(folder, n)) for n in names])
+            shutil.rmtree(stage, ignore_errors=True)
+    except BaseException:
+        shutil.rmtree(stage, ignore_errors=True)
+        raise
+    finally:
+        os.close(fd)

@@ -1,0 +1,115 @@
+"""The print job's options are checked once, when made, and the stages compose into print_preview."""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+import pytest
+
+from halftone.press.options import MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, PressOptions
+from halftone.press.pipeline import (check_page, compare, equalise, load_source, loupe, print_preview,
+                                     separate_page, screen_page, tone_stage)
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("dpi", 0, "dpi and ppi must be positive"),
+    ("ppi", 1200, r"ppi \(1200.0\) must not exceed the device dpi"),
+    ("lpi", 600, r"lpi must be in \(0, dpi\)"),
+    ("gcr", 1.5, r"gcr: expected a value in \[0, 1\]"),
+    ("gcr", "much", "gcr: expected a number"),
+    ("ink_limit", 300, r"ink_limit: expected a total ink in \(0, 4\]"),
+    ("yn_n", 0.5, "yn_n: expected a Yule-Nielsen exponent >= 1"),
+    ("equalize", "rgb", "equalize: expected yiq, hsi or lab"),
+    ("loupe_size", 0, "loupe_size: expected an integer from 1 to 4096"),
+    ("loupe_zoom", 2.5, "loupe_zoom: expected an integer from 1 to 64"),
+    ("separation", "magic", "separation: expected one of model, naive"),
+    ("intent", "perceptual", "intent: expected one of relative, absolute"),
+    ("overlap", "random", "overlap: expected one of screen, demichel"),
+    ("screening", "nonsense", "screening: expected am, fm, fm-ed or a halftone method"),
+    ("plate_compression", "lzw", "plate_compression: expected one of deflate"),
+    ("max_device_pixels", 0, "max_device_pixels: expected a positive integer or None"),
+    ("print_width_mm", -5, "print width must be a positive number of millimetres"),
+    ("black_point_compensation", True, "black-point compensation applies to an ICC separation"),
+])
+def test_each_bad_option_is_refused_when_the_options_are_made(field, value, message):
+    with pytest.raises((ValueError, TypeError), match=message):
+        PressOptions(**{field: value})
+
+
+def test_options_are_canonical_and_derived_values_follow():
+    opts = PressOptions(dpi=1200, lpi=150, ppi=300, screening="Stochastic", intent=" Relative ", overlap="SCREEN")
+    assert (opts.dpi, opts.ppi, opts.lpi) == (1200.0, 300.0, 150.0)
+    assert (opts.screening, opts.intent, opts.overlap) == ("fm", "relative", "screen")
+    assert not opts.banded and opts.device_limit() == MAX_WHOLE_PIXELS
+    am = opts.replace(screening="am")
+    assert am.banded and am.factor == 4.0 and am.device_limit() == MAX_BANDED_PIXELS
+    assert PressOptions(dpi=1000, ppi=300).banded is False  # a fractional dpi / ppi is screened whole
+    with pytest.raises(ValueError, match="gcr"):
+        am.replace(gcr=2)  # a copy is checked like a new one
+    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 22
+
+
+def test_print_preview_checks_the_options_before_it_renders(tmp_path, monkeypatch):
+    import halftone.press.scene_input as scene_input
+
+    def render_scene(*args, **kwargs):
+        raise AssertionError("rendered before the options were checked")
+
+    monkeypatch.setattr(scene_input, "render_scene", render_scene)
+    with pytest.raises(ValueError, match="gcr"):
+        print_preview("demo", tmp_path / "out", gcr=7)
+    with pytest.raises(TypeError, match="not both"):
+        print_preview("demo", tmp_path / "out", PressOptions(), dpi=300)
+    with pytest.raises(TypeError, match="unexpected keyword"):
+        print_preview("demo", tmp_path / "out", dots_per_inch=300)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_batch_refuses_a_bad_option_before_reading_any_input(tmp_path):
+    from halftone.press.batch import run_batch
+
+    with pytest.raises(ValueError, match="lpi"):
+        run_batch([tmp_path / "absent.png"], tmp_path / "out", lpi=-1)
+    assert list(tmp_path.iterdir()) == []
+
+
+def _photo():
+    rng = np.random.default_rng(3)
+    y, x = np.mgrid[0:24, 0:32] / 32.0
+    img = np.stack([x, y, 0.5 * (x + y)], axis=-1) + 0.05 * rng.random((24, 32, 3))
+    return np.clip(img, 0, 1).astype(np.float32)
+
+
+@pytest.mark.parametrize("screening", ["am", "fm"])
+def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening):
+    # a script composing the stages gets the same plates, preview and colour error as print_preview
+    from colorproc import read_image
+
+    opts = PressOptions(dpi=600, lpi=100, ppi=150, screening=screening)
+    report = print_preview(_photo(), tmp_path / "pp", opts)
+    source = load_source(_photo(), opts)
+    check_page(source.original.shape, opts)
+    rgb = equalise(source.original, opts)
+    separated = separate_page(rgb, opts)
+    folder = tmp_path / "by-hand"
+    folder.mkdir()
+    with ThreadPoolExecutor(2) as pool:
+        screened = screen_page(separated.cmyk, opts, tone_stage(opts), separated.primaries, folder, pool)
+    preview = read_image(tmp_path / "pp" / "preview.png").pixels  # 8 bits of the same simulation
+    np.testing.assert_allclose(screened.sim.srgb, preview, atol=0.51 / 255)
+    errors = compare(source.original, rgb, screened, separated, opts)
+    assert float(errors["preview"].mean()) == pytest.approx(report["color_error"]["mean"], abs=1e-12)
+    loupe_image = loupe(screened, opts, separated.primaries)
+    assert list(loupe_image.shape[:2]) == report["sizes"]["loupe"]
+    if screening == "am":  # the banded stage wrote its plates into the folder as it screened
+        for n in "CMYK":
+            ours = read_image(folder / f"plate-{n}.tif").pixels
+            theirs = read_image(tmp_path / "pp" / f"plate-{n}.tif").pixels
+            np.testing.assert_array_equal(ours, theirs)
+    else:
+        assert screened.plates is not None and screened.plates.shape[:2] == tuple(report["sizes"]["device"])
+    saved = json.loads((tmp_path / "pp" / "report.json").read_text())
+    assert saved["parameters"]["screening_pass"] == ("banded (halftone.press.screening)" if screening == "am"
+                                                     else "step by step")
