@@ -21,7 +21,7 @@ from .cie import (
 )
 from .difference import delta_e_2000
 from .convert import CHANNELS, SPACES, conversion_path, convert
-from .exposure import EQUALIZE_SPACES, EqualizeReport, equalize, equalize_channel
+from .exposure import EQUALIZE_SPACES, EqualizeReport, Equalization, equalize, equalize_channel
 from .errors import ColorprocError, ImageFileError, ImageTypeError, ImageValueError, IntegerScaleWarning
 from .io import (
     ALPHA_POLICIES,
@@ -75,6 +75,7 @@ __all__ = [
     "IntegerScaleWarning",
     "ColorprocError",
     "EqualizeReport",
+    "Equalization",
     "HSIUndefined",
     "ImageData",
     "ImageFileError",

@@ -17,7 +17,7 @@ try:  # pragma: no cover - depends on the installation
 except ImportError:  # pragma: no cover
     _isal = None
 
-__all__ = ["compress", "BACKEND", "crc32"]
+__all__ = ["compress", "compressor", "BACKEND", "crc32"]
 
 #: Which library compresses: ``"isal"`` or ``"zlib"``.
 BACKEND = "isal" if _isal is not None else "zlib"
@@ -35,3 +35,14 @@ def compress(data, level: int = 1) -> bytes:
     if _isal is not None:
         return _isal.compress(data, 1 if level <= 3 else (2 if level <= 6 else 3))
     return zlib.compress(data, level)
+
+
+def compressor(level: int = 1):
+    """A streaming zlib compressor (``compress(data)`` then ``flush()``, as :func:`zlib.compressobj`)
+    at the zlib-style ``level`` of :func:`compress`: for files written band by band."""
+    level = int(level)
+    if not 1 <= level <= 9:
+        raise ValueError(f"compressor: level must be 1 to 9, got {level}")
+    if _isal is not None:
+        return _isal.compressobj(1 if level <= 3 else (2 if level <= 6 else 3))
+    return zlib.compressobj(level)

@@ -36,7 +36,7 @@ from . import cie, models
 from .checks import as_float_image, check_int, check_real
 from .errors import ImageValueError
 
-__all__ = ["equalize", "equalize_channel", "EqualizeReport", "EQUALIZE_SPACES"]
+__all__ = ["equalize", "equalize_channel", "Equalization", "EqualizeReport", "EQUALIZE_SPACES"]
 
 EQUALIZE_SPACES = ("yiq", "hsi", "lab", "rgb")
 _GAMUTS = ("scale", "clip", "none")
@@ -360,6 +360,96 @@ def equalize(
         grey = cie.lab_to_rgb(np.stack([lab[..., 0], np.zeros_like(lab[..., 0]), np.zeros_like(lab[..., 0])], -1))[..., 0]
     rgb, n_out = _gamut_towards(rgb, grey, gamut)
     return _finish(rgb.astype(out_dtype, copy=False), return_report, space, method, gamut, n_pixels, n_out)
+
+
+class Equalization:
+    """Global luminance equalisation over bands of rows, in two passes, for images too large to hold.
+
+    Pass 1: :meth:`add` every band (the lightness histogram is summed); pass 2: :meth:`apply` every
+    band (each pixel mapped through the page's equalisation). The result equals
+    :func:`equalize` of the whole image with ``method="global"``, value for value: the histogram is a
+    sum over pixels and the mapping is per pixel.
+
+    Parameters
+    ----------
+    space : {"yiq", "hsi", "lab"}
+        The lightness channel, as for :func:`equalize`.
+    gamut : {"scale", "clip", "none"}
+        As for :func:`equalize`.
+    bins : int
+        Histogram levels (2 to 65536).
+
+    Attributes
+    ----------
+    pixels, pixels_out_of_gamut : int
+        Pixels added, and pixels pushed outside [0, 1] by the bands applied so far.
+    """
+
+    def __init__(self, space: str = "yiq", *, gamut: str = "scale", bins: int = 256):
+        self.space = _choice(space, ("yiq", "hsi", "lab"), "space")
+        self.gamut = _choice(gamut, _GAMUTS, "gamut")
+        self.bins = check_int(bins, "bins", 2, 65536)
+        self._hist = np.zeros(self.bins, dtype=np.int64)
+        self._lut = None
+        self.pixels = 0
+        self.pixels_out_of_gamut = 0
+
+    @staticmethod
+    def _rgb(band) -> np.ndarray:
+        arr = as_float_image(band, "band", allow_nan=False, channels=3)
+        if arr.ndim != 3:
+            raise ImageValueError(f"band: expected (rows, W, 3) RGB, got shape {arr.shape}")
+        return arr
+
+    def _lightness(self, arr):
+        if self.space == "hsi":
+            hsi = models.rgb_to_hsi(arr)
+            return hsi, hsi[..., 2]
+        lab = cie.rgb_to_lab(arr)
+        return lab, lab[..., 0] / 100.0
+
+    def add(self, band) -> None:
+        """Pass 1: count the lightness of a band ``(rows, W, 3)`` of gamma-encoded sRGB."""
+        if self._lut is not None:
+            raise ImageValueError("Equalization.add: the bands are being applied; add every band first")
+        arr = self._rgb(band)
+        if self.space == "yiq":
+            self._hist += _luma_histogram(np.ascontiguousarray(arr).reshape(-1, 3), _YW, self.bins)
+        else:
+            self._hist += _levels_histogram(self._lightness(arr)[1], self.bins)
+        self.pixels += arr.shape[0] * arr.shape[1]
+
+    def apply(self, band) -> np.ndarray:
+        """Pass 2: the equalised band (same shape and float dtype)."""
+        if self.pixels == 0:
+            raise ImageValueError("Equalization.apply: no band was added")
+        if self._lut is None:
+            self._lut = _equalization_lut(self._hist)
+        arr = self._rgb(band)
+        if self.space == "yiq":
+            flat = np.ascontiguousarray(arr).reshape(-1, 3)
+            out = np.empty(flat.shape, dtype=arr.dtype)
+            self.pixels_out_of_gamut += _apply_luma_shift(flat, out, _YW, 1.0, self._lut, _GAMUTS.index(self.gamut))
+            return out.reshape(arr.shape)
+        values, light = self._lightness(arr)
+        mapped = _map_through(light, self._lut).astype(light.dtype, copy=False)
+        if self.space == "hsi":
+            values[..., 2] = mapped
+            rgb, grey = models.hsi_to_rgb(values), values[..., 2]
+        else:
+            values[..., 0] = 100.0 * mapped
+            L = values[..., 0]
+            rgb = cie.lab_to_rgb(values)
+            grey = cie.lab_to_rgb(np.stack([L, np.zeros_like(L), np.zeros_like(L)], -1))[..., 0]
+        rgb, n_out = _gamut_towards(rgb, grey, self.gamut)
+        self.pixels_out_of_gamut += n_out
+        return rgb.astype(arr.dtype, copy=False)
+
+    def report(self) -> EqualizeReport:
+        """What the equalisation did, over the bands applied."""
+        return EqualizeReport(space=self.space, method="global", gamut=self.gamut, pixels=self.pixels,
+                              pixels_out_of_gamut=self.pixels_out_of_gamut,
+                              fraction_out_of_gamut=self.pixels_out_of_gamut / max(1, self.pixels))
 
 
 def _gamut_towards(rgb: np.ndarray, grey: np.ndarray, gamut: str):

@@ -94,6 +94,7 @@ __all__ = [
     "detect_format",
     "read_image",
     "read_raw_mosaic",
+    "PngStripWriter",
     "write_image",
 ]
 
@@ -1112,6 +1113,119 @@ def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
     out.extend(chunk(b"IDAT", stream[i:i + step]) for i in range(0, max(1, len(stream)), step))
     out.append(chunk(b"IEND", b""))
     return b"".join(out)
+
+
+class PngStripWriter:
+    """An 8- or 16-bit grey, RGB or RGBA PNG written band by band, for images too large to hold.
+
+    ``write_rows`` takes the next rows in page order: floats in [0, 1] (clipped, warning with a count,
+    scaled and rounded as :func:`write_image` does) or unsigned integers as stored; each band is
+    filtered (type 0, as :func:`write_image`'s own PNG writer) and fed to one streaming deflate
+    (:func:`colorproc.deflate.compressor`), whose output goes out as IDAT chunks of up to 1 MiB.
+    ``dpi`` gives a ``pHYs`` chunk and ``icc_profile`` an ``iCCP`` chunk after ``IHDR``. The file is
+    written to a new name beside ``path`` and renamed into place by :meth:`close` once every row has
+    come; :meth:`abort` (or leaving the ``with`` block by an exception) removes it. The pixels equal
+    :func:`write_image`'s (the compressed bytes may differ).
+    """
+
+    _CHUNK = 1 << 20
+
+    def __init__(self, path, width: int, height: int, channels: int = 3, *, bits: int = 8, dpi=None,
+                 icc_profile: bytes | None = None, compress_level: int = 6):
+        from .deflate import compressor
+        from .outputs import _new_file_beside
+
+        if channels not in (1, 3, 4) or bits not in (8, 16):
+            raise ImageValueError(f"PngStripWriter: channels 1, 3 or 4 and bits 8 or 16, got {channels}, {bits}")
+        if int(width) < 1 or int(height) < 1:
+            raise ImageValueError(f"PngStripWriter: an image of {width} x {height} pixels is empty")
+        self.path = _path(path)
+        self.width, self.height, self.channels, self.bits = int(width), int(height), int(channels), int(bits)
+        self.rows_written = 0
+        self._z = compressor(compress_level)
+        self._pending = bytearray()
+        self._tmp = _new_file_beside(self.path, ".tmp.png")
+        self._fh = open(self._tmp, "r+b")
+        try:
+            head = [_PNG_SIGNATURE, _png_chunk(b"IHDR", struct.pack(">IIBBBBB", self.width, self.height, bits,
+                                                                    {1: 0, 3: 2, 4: 6}[channels], 0, 0, 0))]
+            if dpi is not None:
+                ppm = [int(round(v / 0.0254)) for v in _check_dpi(dpi)]
+                head.append(_png_chunk(b"pHYs", struct.pack(">IIB", ppm[0], ppm[1], 1)))
+            if icc_profile is not None:
+                head.append(_png_chunk(b"iCCP", b"ICC profile\x00\x00" + zlib.compress(icc_profile)))
+            self._fh.write(b"".join(head))
+        except BaseException:
+            self.abort()
+            raise
+
+    def write_rows(self, rows) -> None:
+        """Append rows ``(n, width[, channels])`` to the image."""
+        arr = np.asarray(rows)
+        if arr.ndim == 2 and self.channels == 1:
+            arr = arr[..., None]
+        if arr.ndim != 3 or arr.shape[1:] != (self.width, self.channels):
+            raise ImageValueError(f"{self.path}: rows of shape {arr.shape} for a {self.width}-pixel wide image of "
+                                  f"{self.channels} channels")
+        if self.rows_written + arr.shape[0] > self.height:
+            raise ImageValueError(f"{self.path}: more than the image's {self.height} rows")
+        if arr.dtype.kind == "f":
+            arr = _quantise(arr, self.bits, self.path, stacklevel=3)
+        elif arr.dtype != (np.uint8 if self.bits == 8 else np.uint16):
+            raise ImageTypeError(f"{self.path}: rows of dtype {arr.dtype} for a {self.bits}-bit PNG")
+        n = arr.shape[0]
+        lines = np.empty((n, 1 + self.width * self.channels * (self.bits // 8)), dtype=np.uint8)
+        lines[:, 0] = 0
+        payload = arr.astype(">u2", copy=False) if self.bits == 16 else np.ascontiguousarray(arr)
+        lines[:, 1:] = payload.reshape(n, -1).view(np.uint8)
+        self._pending += self._z.compress(lines.data)
+        self._emit(final=False)
+        self.rows_written += n
+
+    def _emit(self, final: bool) -> None:
+        while len(self._pending) >= self._CHUNK or (final and self._pending):
+            part = bytes(self._pending[:self._CHUNK])
+            del self._pending[:self._CHUNK]
+            self._fh.write(_png_chunk(b"IDAT", part))
+
+    def close(self) -> str:
+        """Finish the file and rename it into place; returns its path."""
+        if self._fh is None:
+            return self.path
+        try:
+            if self.rows_written != self.height:
+                raise ImageValueError(f"{self.path}: {self.rows_written} of its {self.height} rows were written")
+            self._pending += self._z.flush()
+            self._emit(final=True)
+            self._fh.write(_png_chunk(b"IEND", b""))
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            self._fh = None
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        return self.path
+
+    def abort(self) -> None:
+        """Remove the partial file."""
+        if self._fh is not None:
+            with contextlib.suppress(OSError):
+                self._fh.close()
+            self._fh = None
+        with contextlib.suppress(OSError):
+            os.unlink(self._tmp)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
 
 
 def _pil_image(data: np.ndarray, mode: str):

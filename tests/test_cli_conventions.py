@@ -296,13 +296,12 @@ def test_sigterm_during_print_preview_leaves_nothing_behind(tmp_path, capsys, mo
     import halftone.press.pipeline as pipeline
 
     src, _ = _photo(tmp_path, 8, 8)
-    real = pipeline.screen_simulate_bands
+    class TerminatedMidway(pipeline.PageScreener):
+        def push(self, *args, **kwargs):
+            os.kill(os.getpid(), signal.SIGTERM)
+            return super().push(*args, **kwargs)
 
-    def terminated_midway(*args, **kwargs):
-        os.kill(os.getpid(), signal.SIGTERM)
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(pipeline, "screen_simulate_bands", terminated_midway)
+    monkeypatch.setattr(pipeline, "PageScreener", TerminatedMidway)
     rc, _, err = _call(preview_main, [src, "-o", tmp_path / "pv", "--quiet", "--dpi", "300", "--ppi", "150"],
                        capsys)
     assert rc == 143 and err.strip() == "print-preview: terminated"

@@ -60,7 +60,7 @@ import numpy as np
 import colorproc
 from colorproc.checks import warn_if_narrow
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
-from colorproc.io import ImageData, read_image, write_image
+from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
 from colorproc.memory import with_small_pages
 from colorproc.outputs import staged_folder
 
@@ -71,7 +71,8 @@ from .overlap import overlap_model
 from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
 from .printer import contone_xyz, simulate_print
 from .report import PLATE_NAMES, build_report, screening_info
-from .screening import screen_simulate_bands
+from .screening import PageScreener, screen_simulate_bands
+from .source import BAND_ROWS, ArraySource, open_source
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
 
@@ -291,17 +292,22 @@ def write_separation(path, cmyk, ppi: float, rows: int = 64, ink_limit: float | 
     arr = np.asarray(cmyk)
     if arr.ndim != 3 or arr.shape[2] != 4 or arr.shape[0] == 0 or arr.shape[1] == 0:
         raise ValueError(f"write_separation: expected (H, W, 4) coverages, got shape {arr.shape}")
-    cap = None if ink_limit is None or ink_limit >= 4.0 else int(np.floor(float(ink_limit) * 65535.0 + 1e-6))
     H, W = arr.shape[:2]
     with StripTiffWriter(path, W, H, ppi, samples=4, bits=16, photometric=5, rows_per_strip=rows) as w:
         for a in range(0, H, rows):
-            q = np.clip(arr[a:a + rows], 0.0, 1.0) * np.float32(65535.0)
-            np.rint(q, out=q)
-            codes = q.astype(np.uint16)
-            if cap is not None:
-                _cap_total(codes, cap)
-            w.write_rows(codes)
+            w.write_rows(separation_codes(arr[a:a + rows], ink_limit))
     return str(path)
+
+
+def separation_codes(cmyk, ink_limit: float | None = None) -> np.ndarray:
+    """The 16-bit codes of CMYK coverages (..., 4) as :func:`write_separation` stores them: rounded,
+    and with ``ink_limit`` no pixel's codes summing above ``floor(ink_limit * 65535)``."""
+    q = np.clip(cmyk, 0.0, 1.0) * np.float32(65535.0)
+    np.rint(q, out=q)
+    codes = q.astype(np.uint16)
+    if ink_limit is not None and ink_limit < 4.0:
+        _cap_total(codes, int(np.floor(float(ink_limit) * 65535.0 + 1e-6)))
+    return codes
 
 
 def _cap_total(codes: np.ndarray, cap: int) -> None:
@@ -367,7 +373,8 @@ class Steps:
             self._say(name)
         t = time.perf_counter()
         yield
-        self.times[key or name] = time.perf_counter() - t
+        key = key or name
+        self.times[key] = self.times.get(key, 0.0) + time.perf_counter() - t  # bands add up
 
     def total(self) -> float:
         self.times["total"] = time.perf_counter() - self._t0
@@ -376,19 +383,28 @@ class Steps:
 
 @dataclass
 class Source:
-    """The loaded input: ``original`` encoded sRGB float32 (H, W, 3), the ``render`` report of a
-    scene (None for an image), and the files it came from (never to be overwritten)."""
+    """The loaded input: ``page`` the :class:`halftone.press.source.PageSource` to read in bands,
+    ``original`` the encoded sRGB float32 (H, W, 3) when it is held whole (None when the page is
+    decoded band by band), the ``render`` report of a scene (None for an image), and the files it
+    came from (never to be overwritten)."""
 
-    original: np.ndarray
+    original: np.ndarray | None
+    page: object
     scene: bool
     render_result: bool
     render: dict | None
     protect: list
 
+    @property
+    def shape(self) -> tuple:
+        return self.page.shape
 
-def load_source(image, opts: PressOptions, steps: Steps | None = None) -> Source:
+
+def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream: bool = False) -> Source:
     """Load stage: an image file, array or :class:`render3d.RenderResult` (:func:`load`), or a scene
-    rendered at ``opts.ppi`` (:func:`halftone.press.scene_input.render_scene`)."""
+    rendered at ``opts.ppi`` (:func:`halftone.press.scene_input.render_scene`). ``stream``: a file
+    that libvips can decode band by band is not decoded here
+    (:func:`halftone.press.source.open_source`; :attr:`Source.original` is then None)."""
     from .scene_input import is_scene_input, render_scene
 
     steps = steps or Steps()
@@ -399,10 +415,11 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None) -> Source
         with steps.step("render"):
             original, info = render_scene(image, ppi=opts.ppi, print_width_mm=opts.print_width_mm,
                                           method=opts.render_method)
-        return Source(original, True, False, info, protect)
+        return Source(original, ArraySource(original, "<scene>"), True, False, info, protect)
     with steps.step("load"):
-        original = load(image)
-    return Source(original, False, _is_render_result(image), None, protect)
+        page = open_source(image, load, DEFAULT_MAX_PIXELS) if stream else ArraySource(load(image))
+    original = page.array if isinstance(page, ArraySource) else None
+    return Source(original, page, False, _is_render_result(image), None, protect)
 
 
 def check_page(shape, opts: PressOptions) -> tuple[int, int]:
@@ -474,9 +491,10 @@ def tone_stage(opts: PressOptions, steps: Steps | None = None):
 @dataclass
 class Screened:
     """The screen and simulate stage's product: the simulated print ``sim`` at ``ppi``
-    (:class:`halftone.press.printer.Simulation`), the inked ``area`` per plate, the plates'
-    ``device`` size, the loupe's ``crop`` (s, s, 4) bool and where it lies, and ``plates`` (H', W',
-    4) bool when they were held whole (None when they went to the plate files band by band)."""
+    (:class:`halftone.press.printer.Simulation`; None when it went to the preview band by band),
+    the inked ``area`` per plate, the plates' ``device`` size, the loupe's ``crop`` (s, s, 4) bool and
+    where it lies, ``plates`` (H', W', 4) bool when they were held whole (None when they went to the
+    plate files band by band) and the preview's ``preview_shape``."""
 
     sim: object
     area: dict
@@ -485,6 +503,7 @@ class Screened:
     loupe_origin: tuple
     loupe_crop: int
     plates: np.ndarray | None
+    preview_shape: tuple
 
 
 def _loupe_window(Hd, Wd, size):
@@ -530,7 +549,7 @@ def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool,
                     job.result()
         area = {n: float(inked[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
         crop = unpack_plates(kept, Wd, slice(None), slice(x0, x0 + s))
-        return Screened(sim, area, (Hd, Wd), crop, (y0, x0), s, None)
+        return Screened(sim, area, (Hd, Wd), crop, (y0, x0), s, None, sim.srgb.shape[:2])
     with steps.step("screen"):
         if opts.am:
             plates = screen(cmyk, dpi, opts.lpi, opts.angles, opts.spot, ppi=opts.ppi, curves=curves)
@@ -541,7 +560,7 @@ def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool,
     Hd, Wd = plates.shape[:2]
     area = {n: float(plates[..., i].mean()) for i, n in enumerate(PLATE_NAMES)}
     s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
-    return Screened(sim, area, (Hd, Wd), plates[y0:y0 + s, x0:x0 + s], (y0, x0), s, plates)
+    return Screened(sim, area, (Hd, Wd), plates[y0:y0 + s, x0:x0 + s], (y0, x0), s, plates, sim.srgb.shape[:2])
 
 
 def loupe(screened: Screened, opts: PressOptions, primaries=None) -> np.ndarray:
@@ -585,20 +604,209 @@ def compare(original, rgb, screened: Screened, separated: Separated, opts: Press
     return errors
 
 
+# ---------------------------------------------------------------------------------------------------
+# The banded job: every stage over bands of rows, memory flat in the page
+# ---------------------------------------------------------------------------------------------------
+
+#: Separation-report fields that add up over bands (the others are the same in every band, or, for
+#: the lookup table's build time and source, what the first band found).
+_SUMMED = ("pixels", "pixels_at_limit", "pixels_out_of_gamut", "pixels_over_limit", "pixels_more_black",
+           "pixels_reduced", "interpolation_s")
+_MAXED = ("max_total", "max_total_before", "max_total_after")
+
+
+def merge_separation_reports(total: dict | None, band: dict) -> dict:
+    """The separation report of a page from its bands' (:func:`separate` reports): counts and times
+    summed, maxima taken, the rest kept from the first band."""
+    if total is None:
+        return dict(band)
+    for key, value in band.items():
+        if key in _SUMMED:
+            total[key] = total[key] + value
+        elif key in _MAXED:
+            total[key] = max(total[key], value)
+    return total
+
+
+class BandComparison:
+    """The compare stage over bands: the same jittered subsample (:func:`_subsample`) and the same
+    differences as :func:`compare`, each pixel's taken when its band comes, kept in the subsample's
+    order (so the statistics equal the whole page's)."""
+
+    def __init__(self, height: int, width: int, separated: Separated, opts: PressOptions, *,
+                 equalised: bool, proof: bool):
+        self.sub, self.k = _subsample((height, width))
+        self.shape = (height, width) if self.k == 1 else self.sub[0].shape
+        keys = ["preview", "media_relative", "contone"] + (["soft_proof"] if proof else [])
+        self.out = {key: np.empty(self.shape) for key in keys}
+        self._separated, self._opts, self._equalised = separated, opts, equalised
+        self._relative = opts.separation_method in ("model", "icc") and opts.intent == "relative"
+
+    def add(self, a: int, original, rgb, srgb, xyz, cmyk, proof=None) -> None:
+        """Take the subsample's pixels of the band starting at row ``a``."""
+        n = original.shape[0]
+        if self.k == 1:
+            pick, dest = (slice(None), slice(None)), (slice(a, a + n),)
+        else:
+            ys, xs = self.sub
+            dest = (ys >= a) & (ys < a + n)
+            if not dest.any():
+                return
+            pick = (ys[dest] - a, xs[dest])
+        sep, opts, de2000 = self._separated, self._opts, colorproc.delta_e_2000
+        paper = None if sep.primaries is None else sep.primaries[0]
+        lab_original = _lab(rgb=original[pick])
+        self.out["preview"][dest] = de2000(lab_original, _lab(rgb=srgb[pick]))
+        self.out["media_relative"][dest] = de2000(lab_original, _lab(xyz=media_relative_xyz(xyz[pick], paper)))
+        xyz_contone = contone_xyz(cmyk[pick], opts.yn_n, sep.primaries, overlap=sep.overlap)
+        lab_separated = _lab(rgb=rgb[pick]) if self._equalised else lab_original
+        self.out["contone"][dest] = de2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper)
+                                                               if self._relative else xyz_contone))
+        if proof is not None:
+            self.out["soft_proof"][dest] = de2000(lab_original, _lab(rgb=proof[pick]))
+
+    def errors(self) -> dict:
+        """The differences, as :func:`compare` returns them."""
+        return {"k": self.k, "soft_proof": None, **self.out}
+
+
+class _InkSums:
+    """Mean coverage per plate and the max and mean total ink of a separation, over bands."""
+
+    def __init__(self):
+        self.n, self.sums, self.total, self.max = 0, np.zeros(4), 0.0, 0.0
+
+    def add(self, cmyk) -> None:
+        st = ink_totals(cmyk)
+        self.n += st["pixels"]
+        self.sums += st["mean"] * st["pixels"]
+        self.total += st["mean_total"] * st["pixels"]
+        self.max = max(self.max, st["max_total"])
+
+    def stats(self) -> tuple:
+        n = max(1, self.n)
+        return self.sums / n, self.max, self.total / n
+
+
+def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: Steps | None = None,
+                writers: list | None = None):
+    """The banded job (:attr:`PressOptions.banded`) on a :class:`halftone.press.source.PageSource`:
+    each band of rows is equalised (the histogram taken in a first pass over the source), separated,
+    tone-corrected, screened and simulated (:class:`halftone.press.screening.PageScreener`); its
+    plate rows, separation codes and preview rows go to their files in ``folder`` as they come (the
+    plates and the separation compressed on ``pool``), its share of the colour-error subsample is
+    compared (:class:`BandComparison`) and its ink counted. Nothing of the page's size is held but the
+    loupe's rows and the subsample's differences, so memory is flat in the page.
+
+    Returns ``(separated, screened, errors)``: the :class:`Separated` (its ``cmyk`` is None: not
+    kept), the :class:`Screened` (``sim`` and ``plates`` None) and the comparison; the files are
+    closed. ``writers`` collects the open writers (to abort on failure)."""
+    steps = steps or Steps()
+    writers = [] if writers is None else writers
+    H, W = source.height, source.width
+    f = int(opts.factor)
+    Hd, Wd = H * f, W * f
+    s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
+    eq = None
+    if opts.equalize is not None:
+        with steps.step("equalize"):  # pass 1: the page's lightness histogram
+            eq = colorproc.Equalization(opts.equalize)
+            for _, band in source.bands():
+                eq.add(band)
+    with steps.step("separate"):
+        ink_overlap = overlap_model(opts.overlap, opts.screening, opts.dpi, opts.lpi, opts.angles, opts.spot)
+        primaries = None
+        if opts.icc_profile is not None:
+            from . import icc
+
+            primaries = icc.profile_primaries(opts.icc_profile)
+    steps._say("separate + screen + simulate, in bands")
+    srgb_profile = srgb_icc()
+    streamed = opts.plate_compression in STREAMED_COMPRESSIONS
+    if streamed:
+        plate_writers = [BilevelTiffWriter(folder / f"plate-{n}.tif", Wd, Hd, opts.dpi,
+                                           compression=opts.plate_compression, pool=pool, ink=n) for n in PLATE_NAMES]
+        writers.extend(plate_writers)
+        sinks = [w.write_rows for w in plate_writers]
+    else:
+        bands = [[] for _ in PLATE_NAMES]
+        sinks = [lambda rows, b=b: b.append(rows.copy()) for b in bands]  # the pass reuses its rows
+    sep_writer = StripTiffWriter(folder / "separation.tif", W, H, opts.ppi, samples=4, bits=16, photometric=5,
+                                 rows_per_strip=BAND_ROWS, pool=pool)
+    writers.append(sep_writer)
+    preview_writer = PngStripWriter(folder / "preview.png", W, H, dpi=opts.ppi, icc_profile=srgb_profile,
+                                    compress_level=PNG_LEVEL)
+    writers.append(preview_writer)
+    proof_writer = None
+    if opts.icc_profile is not None:
+        proof_writer = PngStripWriter(folder / "soft-proof.png", W, H, dpi=opts.ppi, icc_profile=srgb_profile,
+                                      compress_level=PNG_LEVEL)
+        writers.append(proof_writer)
+    screener = PageScreener(W, H, opts.dpi, opts.ppi, opts.lpi, opts.angles, opts.spot, yn_n=opts.yn_n,
+                            curves=curves, sinks=sinks, keep_rows=(y0, y0 + s), primaries=primaries,
+                            who="print_preview")
+    separated = Separated(None, None, ink_overlap, primaries, None)
+    comparison = BandComparison(H, W, separated, opts, equalised=eq is not None, proof=proof_writer is not None)
+    ink, report = _InkSums(), None
+    reading = iter(source.bands())
+    while True:
+        with steps.step("load", announce=False):  # the band decoded, where the file is read in bands
+            a, original = next(reading, (None, None))
+        if original is None:
+            break
+        rgb = original
+        if eq is not None:
+            with steps.step("equalize", announce=False):
+                rgb = eq.apply(original).astype(np.float32, copy=False)
+        with steps.step("separate", announce=False):
+            if primaries is not None:
+                cmyk, rep = icc.separate_icc(rgb, opts.icc_profile, intent=opts.intent, ink_limit=opts.ink_limit,
+                                             black_point_compensation=opts.black_point_compensation)
+            else:
+                cmyk, rep = separate(rgb, gcr=opts.gcr, ink_limit=opts.ink_limit, method=opts.separation,
+                                     intent=opts.intent, yn_n=opts.yn_n, overlap=ink_overlap)
+            report = merge_separation_reports(report, rep)
+            ink.add(cmyk)
+        with steps.step("screen_simulate", announce=False):
+            srgb, xyz = screener.push(cmyk)
+        with steps.step("write", announce=False):
+            sep_writer.write_rows(separation_codes(cmyk, opts.ink_limit))
+            preview_writer.write_rows(srgb)
+            proof = None
+            if proof_writer is not None:
+                proof = icc.soft_proof(cmyk, opts.icc_profile, intent="absolute")
+                proof_writer.write_rows(proof)
+        with steps.step("compare", announce=False):
+            comparison.add(a, original, rgb, srgb, xyz, cmyk, proof)
+    with steps.step("write", announce=False):
+        for w in writers:
+            w.close()
+        if not streamed:
+            jobs = [pool.submit(write_packed_plate, folder / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
+                                opts.dpi, opts.plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
+            del bands, sinks
+            for job in jobs:
+                job.result()
+    separated.report, separated.ink_stats = report, ink.stats()
+    area = {n: float(screener.ink[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
+    crop = unpack_plates(screener.kept, Wd, slice(None), slice(x0, x0 + s))
+    screened = Screened(None, area, (Hd, Wd), crop, (y0, x0), s, None, (H, W))
+    return separated, screened, comparison.errors()
+
+
 def output_names(opts: PressOptions) -> tuple[str, ...]:
     """The files a job writes."""
     return OUTPUT_FILES + (("soft-proof.png",) if opts.icc_profile is not None else ())
 
 
-def write_outputs(folder: Path, preview, loupe_image, separated: Separated, screened: Screened,
-                  opts: PressOptions, pool, proof=None) -> list:
-    """Write stage, started on ``pool`` (the returned futures finish it): the preview and the loupe
-    (8-bit sRGB PNG with an sRGB profile), the 16-bit separation, the soft proof, and the plates
-    when they were held whole."""
+def write_outputs(folder: Path, preview, separated: Separated, screened: Screened, opts: PressOptions, pool,
+                  proof=None) -> list:
+    """Write stage of the step-by-step job, started on ``pool`` (the returned futures finish it):
+    the preview (8-bit sRGB PNG with an sRGB profile), the 16-bit separation, the soft proof, and
+    the plates when they were held whole."""
     srgb = srgb_icc()  # the previews are sRGB: say so, for viewers that colour-manage
     jobs = [pool.submit(write_image, folder / "preview.png", preview, bit_depth=8, dpi=opts.ppi,
                         compress_level=PNG_LEVEL, icc_profile=srgb),
-            pool.submit(write_image, folder / "loupe.png", loupe_image, bit_depth=8, icc_profile=srgb),
             pool.submit(write_separation, folder / "separation.tif", separated.cmyk, opts.ppi,
                         ink_limit=opts.ink_limit)]
     if proof is not None:
@@ -632,11 +840,15 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
     profile's own rendering of the separation, absolute colorimetric), and ``report.json``
     (:func:`halftone.press.report.build_report`).
 
-    The stages: :func:`load_source`, :func:`check_page`, :func:`equalise`, :func:`separate_page`,
-    :func:`tone_stage`, :func:`screen_page` (banded when ``dpi / ppi`` is whole and the screens AM:
-    no plate is ever held whole, an A4 page at 1200 dpi runs in under 1 GB), :func:`loupe`,
-    :func:`write_outputs` (encoding on a thread pool while :func:`compare` measures the colour
-    error). NumPy's huge-page advice is off while it runs (:func:`colorproc.memory.small_pages`).
+    AM screens with a whole number of device pixels per input pixel (:attr:`PressOptions.banded`,
+    the usual case) run as one pass over bands of rows (:func:`stream_page`): the input is decoded
+    band by band where the file allows it (:func:`halftone.press.source.open_source`), and every
+    stage works on the band, so memory is flat in the page. Otherwise the stages run on the whole
+    page: :func:`equalise`, :func:`separate_page`, :func:`screen_page` (the plates held whole, up to
+    :data:`MAX_WHOLE_PIXELS`), :func:`write_outputs` (encoding on a thread pool while
+    :func:`compare` measures the colour error). Both begin with :func:`load_source`,
+    :func:`check_page` and :func:`tone_stage` and end with :func:`loupe` and the report. NumPy's
+    huge-page advice is off while it runs (:func:`colorproc.memory.small_pages`).
     """
     if options is not None and option_fields:
         raise TypeError("print_preview: give options= or option keywords, not both")
@@ -647,11 +859,12 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
     if not isinstance(outdir, (str, os.PathLike)):
         raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
     outdir = _check_outdir(Path(os.fspath(outdir)))
-    source = load_source(image, opts, steps)
-    original = source.original
-    check_page(original.shape, opts)
-    rgb = equalise(original, opts, steps)
-    separated = separate_page(rgb, opts, steps)
+    source = load_source(image, opts, steps, stream=opts.banded)
+    check_page(source.shape, opts)
+    if not opts.banded:  # the step-by-step stages on the whole page
+        original = source.original
+        rgb = equalise(original, opts, steps)
+        separated = separate_page(rgb, opts, steps)
     curves = tone_stage(opts, steps)
     names = output_names(opts)
     with staged_folder(outdir, names, protect=source.protect, owned=ALL_OUTPUT_FILES) as staging, \
@@ -659,17 +872,23 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
         stage = Path(staging)
         writers: list = []
         try:
-            screened = screen_page(separated.cmyk, opts, curves, separated.primaries, stage, pool, steps, writers)
+            if opts.banded:
+                separated, screened, errors = stream_page(source.page, opts, curves, stage, pool, steps, writers)
+            else:
+                screened = screen_page(separated.cmyk, opts, curves, separated.primaries, stage, pool, steps,
+                                       writers)
             with steps.step("loupe", announce=False):
                 loupe_image = loupe(screened, opts, separated.primaries)
-            proof = None
-            if opts.icc_profile is not None:
-                from . import icc
+            writes = [pool.submit(write_image, stage / "loupe.png", loupe_image, bit_depth=8, icc_profile=srgb_icc())]
+            if not opts.banded:
+                proof = None
+                if opts.icc_profile is not None:
+                    from . import icc
 
-                proof = icc.soft_proof(separated.cmyk, opts.icc_profile, intent="absolute")
-            writes = write_outputs(stage, screened.sim.srgb, loupe_image, separated, screened, opts, pool, proof)
-            errors = compare(original, rgb, screened, separated, opts, proof, steps)
-            report = build_report(opts=opts, image=image, source=source, page=original.shape, separation=separated,
+                    proof = icc.soft_proof(separated.cmyk, opts.icc_profile, intent="absolute")
+                writes += write_outputs(stage, screened.sim.srgb, separated, screened, opts, pool, proof)
+                errors = compare(original, rgb, screened, separated, opts, proof, steps)
+            report = build_report(opts=opts, image=image, source=source, page=source.shape, separation=separated,
                                   curves=curves, screened=screened, loupe_shape=loupe_image.shape, errors=errors,
                                   files=names, times=steps.times)
             with steps.step("write"):  # what remained of the encoding after the compare

@@ -108,7 +108,7 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
     return {
         "warnings": screen_warnings(opts.dpi, opts.lpi) if am else [],
         "input": _input_label(image, source.scene, source.render_result),
-        "sizes": {"image": list(page[:2]), "device": [Hd, Wd], "preview": list(screened.sim.srgb.shape[:2]),
+        "sizes": {"image": list(page[:2]), "device": [Hd, Wd], "preview": list(screened.preview_shape),
                   "loupe": list(loupe_shape[:2]), "loupe_origin_device": list(screened.loupe_origin),
                   "loupe_crop_device": screened.loupe_crop, "loupe_zoom": int(opts.loupe_zoom)},
         "parameters": {"dpi": opts.dpi, "lpi": opts.lpi if am else None, "ppi": opts.ppi,

@@ -30,7 +30,7 @@ from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _r
 from .tone import _interp_one
 from .printer import Simulation, _check_n, check_primaries
 
-__all__ = ["screen_and_simulate", "screen_simulate_bands"]
+__all__ = ["PageScreener", "screen_and_simulate", "screen_simulate_bands"]
 
 @njit(cache=True, nogil=True, inline="always")
 def _table_value(r, N):  # pragma: no cover - compiled
@@ -251,21 +251,83 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
     return packed, Simulation(lin, srgb, xyz)
 
 
+class PageScreener:
+    """The four AM screens and the simulated print of one page, fed its contone bands in page order.
+
+    ``width``, ``height``: the page in contone pixels; ``dpi``, ``ppi`` (``dpi / ppi`` a whole number
+    ``f``), ``lpi``, ``angles``, ``spot``, ``yn_n``, ``primaries`` as for :func:`screen_and_simulate`;
+    ``curves``: four :class:`halftone.press.tone.ToneCurve` applied inside the pass (monotone maps
+    of [0, 1]); ``sinks``: four callables (C, M, Y, K), each given every band's ``(rows, ceil(W f /
+    8))`` packed rows in page order (:meth:`halftone.press.plates.BilevelTiffWriter.write_rows`; the
+    array is reused for the next band, so a sink that keeps rows must copy them); ``keep_rows``: a
+    device-row range ``(y0, y1)`` whose packed rows are kept (:attr:`kept`: ``(4, y1 - y0, nb)``, a
+    loupe). Every device pixel is computed from its global position, so any split into bands gives
+    the whole page's bits.
+
+    :meth:`push` screens and simulates the next band and returns its simulated print
+    ``(srgb, xyz)``, float32 ``(rows, W, 3)``; :attr:`ink` counts the inked device pixels per plate.
+    """
+
+    def __init__(self, width, height, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
+                 yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, primaries=None,
+                 who: str = "PageScreener"):
+        self._job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
+        self.who = who
+        self.f = f = self._job.f
+        self.width, self.height = int(width), int(height)
+        self.ink = np.zeros(4, np.int64)
+        self.kept = None
+        self._keep = None
+        if keep_rows is not None:
+            y0, y1 = (int(v) for v in keep_rows)
+            if not 0 <= y0 <= y1 <= self.height * f:
+                raise ValueError(f"{who}: keep_rows {keep_rows!r} outside the page's {self.height * f} device rows")
+            self._keep = (y0, y1)
+            self.kept = np.empty((4, y1 - y0, (self.width * f + 7) // 8), np.uint8)
+        self._tables = None
+        if curves is not None:
+            from .tone import curve_tables
+
+            self._tables = curve_tables(curves)
+        self._sinks = sinks
+        self._packed = None
+        self.rows_done = 0
+
+    def push(self, cmyk, check: bool = True):
+        """Screen and simulate the page's next band of contone rows ((rows, W, 4) coverages in
+        [0, 1]; ``check=False``: known to be valid). Returns ``(srgb, xyz)`` of the band."""
+        arr = np.asarray(cmyk)
+        if check:
+            _check_cmyk(arr, self.who)
+        if arr.shape[1] != self.width or self.rows_done + arr.shape[0] > self.height:
+            raise ValueError(f"{self.who}: a band of shape {arr.shape} does not continue a page of "
+                             f"{self.width} x {self.height} at row {self.rows_done}")
+        a, f = self.rows_done, self.f
+        b = a + arr.shape[0]
+        packed, srgb, xyz, band_ink = self._job.run(arr, a * f, self.who, check=False, curves=self._tables,
+                                                    packed=self._packed)
+        self._packed = packed
+        self.ink += band_ink.sum(axis=0)
+        if self._keep is not None:
+            y0, y1 = self._keep
+            lo, hi = max(y0, a * f), min(y1, b * f)
+            if lo < hi:
+                self.kept[:, lo - y0:hi - y0] = packed[:, lo - a * f:hi - a * f]
+        if self._sinks is not None:
+            for k in range(4):
+                self._sinks[k](packed[k])
+        self.rows_done = b
+        return srgb, xyz
+
+
 def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
                           yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, band_rows=None,
                           progress=None, primaries=None):
-    """:func:`screen_and_simulate` over a whole page band by band, keeping no plate in memory.
+    """:func:`screen_and_simulate` over a whole page band by band, keeping no plate in memory
+    (a :class:`PageScreener` fed bands of ``band_rows`` contone rows, default about 256 device rows).
 
-    Each band of contone rows is tone-corrected (``curves``: four
-    :class:`halftone.press.tone.ToneCurve`, applied by :func:`halftone.press.tone.linearize`),
-    screened and simulated; its packed rows go to ``sinks`` (four callables, C, M, Y, K, each given
-    the band's ``(rows, ceil(W f / 8))`` packed rows in page order, e.g.
-    :meth:`halftone.press.plates.BilevelTiffWriter.write_rows`; the array is reused for the next
-    band, so a sink that keeps rows must copy them). ``keep_rows``:
-    an optional device-row range ``(y0, y1)`` whose packed rows are kept and returned (a loupe).
-    ``band_rows``: contone rows per band (default: about 256 device rows). ``progress``: optional
-    callable given the number of contone rows done after each band. ``primaries``: the printer's
-    Neugebauer primaries (default the standard ones).
+    ``curves``, ``sinks``, ``keep_rows``, ``primaries`` as for :class:`PageScreener`; ``progress``:
+    optional callable given the number of contone rows done after each band.
 
     Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.press.printer.Simulation` of the
     page (its ``linear_rgb`` is None: not kept), inked device pixels per plate (4,) and the kept packed
@@ -274,42 +336,19 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
     who = "screen_simulate_bands"
     arr = np.asarray(cmyk)
     _check_cmyk(arr, who)
-    job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
-    f = job.f
     H, W = arr.shape[:2]
+    page = PageScreener(W, H, dpi, ppi, lpi, angles, spot, yn_n=yn_n, curves=curves, sinks=sinks,
+                        keep_rows=keep_rows, primaries=primaries, who=who)
     if band_rows is None:
-        band_rows = max(1, 256 // f)
+        band_rows = max(1, 256 // page.f)
     band_rows = int(band_rows)
     if band_rows < 1:
         raise ValueError(f"{who}: band_rows must be >= 1, got {band_rows}")
     srgb = np.empty((H, W, 3), np.float32)
     xyz = np.empty((H, W, 3), np.float32)
-    ink = np.zeros(4, np.int64)
-    kept = None
-    if keep_rows is not None:
-        y0, y1 = (int(v) for v in keep_rows)
-        if not 0 <= y0 <= y1 <= H * f:
-            raise ValueError(f"{who}: keep_rows {keep_rows!r} outside the page's {H * f} device rows")
-        kept = np.empty((4, y1 - y0, (W * f + 7) // 8), np.uint8)
-    tables = None
-    if curves is not None:
-        from .tone import curve_tables
-
-        tables = curve_tables(curves)
     for a in range(0, H, band_rows):
         b = min(H, a + band_rows)
-        # the tone curves are applied inside the pass (monotone maps of [0, 1]: the band stays valid);
-        # one plate buffer serves every band (the sinks copy what they keep)
-        packed, srgb[a:b], xyz[a:b], band_ink = job.run(arr[a:b], a * f, who, check=False, curves=tables,
-                                                        packed=packed if a else None)
-        ink += band_ink.sum(axis=0)
-        if kept is not None:
-            lo, hi = max(y0, a * f), min(y1, b * f)
-            if lo < hi:
-                kept[:, lo - y0:hi - y0] = packed[:, lo - a * f:hi - a * f]
-        if sinks is not None:
-            for k in range(4):
-                sinks[k](packed[k])
+        srgb[a:b], xyz[a:b] = page.push(arr[a:b], check=False)
         if progress is not None:
             progress(b)
-    return Simulation(None, srgb, xyz), ink, kept
+    return Simulation(None, srgb, xyz), page.ink, page.kept

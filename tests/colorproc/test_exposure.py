@@ -170,3 +170,31 @@ def test_bad_images():
         equalize(np.zeros((4, 4, 3, 1)))
     with pytest.raises(cp.ImageValueError, match="empty"):
         equalize(np.zeros((0, 4, 3)))
+
+
+@pytest.mark.parametrize("space", ["yiq", "hsi", "lab"])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("gamut", ["scale", "clip", "none"])
+def test_equalisation_in_bands_equals_the_whole_image(coffee, space, dtype, gamut):
+    img = (coffee[::3, ::3] / 255.0).astype(dtype)
+    ref, rep = cp.equalize(img, space, gamut=gamut, return_report=True)
+    eq = cp.Equalization(space, gamut=gamut)
+    cuts = [0, 1, 17, 60, img.shape[0]]  # bands of any height, one of a single row
+    for a, b in zip(cuts, cuts[1:]):
+        eq.add(img[a:b])
+    out = np.concatenate([eq.apply(img[a:b]) for a, b in zip(cuts, cuts[1:])])
+    assert out.dtype == ref.dtype
+    np.testing.assert_array_equal(out, ref)
+    assert eq.report() == rep
+
+
+def test_equalisation_in_bands_is_used_in_order():
+    eq = cp.Equalization("yiq")
+    with pytest.raises(cp.ImageValueError, match="no band was added"):
+        eq.apply(np.zeros((2, 2, 3)))
+    eq.add(np.zeros((2, 2, 3)))
+    eq.apply(np.zeros((2, 2, 3)))
+    with pytest.raises(cp.ImageValueError, match="add every band first"):
+        eq.add(np.zeros((2, 2, 3)))
+    with pytest.raises(cp.ImageValueError, match="space"):
+        cp.Equalization("rgb")  # per channel has no lightness to equalise in bands

@@ -875,3 +875,39 @@ def test_image_data_repr_is_short(tmp_path, rng):
     with pytest.raises(AttributeError):
         img.format = "JPEG"  # frozen
     assert img.shape == (64, 80, 3)
+
+
+@pytest.mark.parametrize("channels, bits", [(3, 8), (1, 16), (4, 8)])
+def test_png_strip_writer_equals_write_image(tmp_path, channels, bits):
+    from colorproc.io import PngStripWriter
+
+    rng = np.random.default_rng(5)
+    img = rng.random((131, 77, channels)) if channels > 1 else rng.random((131, 77))
+    write_image(tmp_path / "whole.png", img, bit_depth=bits, dpi=300, icc_profile=b"\x00" * 128)
+    with PngStripWriter(tmp_path / "bands.png", 77, 131, channels, bits=bits, dpi=300,
+                        icc_profile=b"\x00" * 128, compress_level=1) as w:
+        for a in range(0, 131, 40):
+            w.write_rows(img[a:a + 40])
+        assert not (tmp_path / "bands.png").exists()  # it appears whole, at the end
+    whole, bands = read_image(tmp_path / "whole.png"), read_image(tmp_path / "bands.png")
+    np.testing.assert_array_equal(bands.pixels, whole.pixels)
+    assert bands.dpi == whole.dpi and bands.icc_profile == whole.icc_profile
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bands.png", "whole.png"]
+
+
+def test_png_strip_writer_leaves_nothing_when_aborted_or_short(tmp_path):
+    from colorproc.io import PngStripWriter
+
+    with pytest.raises(RuntimeError):
+        with PngStripWriter(tmp_path / "a.png", 4, 4) as w:
+            w.write_rows(np.zeros((2, 4, 3)))
+            raise RuntimeError("the job failed")
+    w = PngStripWriter(tmp_path / "b.png", 4, 4)
+    w.write_rows(np.zeros((2, 4, 3), np.uint8))
+    with pytest.raises(ImageValueError, match="2 of its 4 rows"):
+        w.close()
+    c = PngStripWriter(tmp_path / "c.png", 4, 4)
+    with pytest.raises(ImageValueError, match="rows of shape"):
+        c.write_rows(np.zeros((2, 5, 3)))
+    c.abort()
+    assert list(tmp_path.iterdir()) == []

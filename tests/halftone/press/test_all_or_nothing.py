@@ -35,17 +35,17 @@ def test_a_failing_step_leaves_the_earlier_run_whole(tmp_path, monkeypatch):
     out = tmp_path / "out"
     print_preview(_image(0), out, **OPTS)
     before = _snapshot(out)
-    real = pipeline.write_separation
+    real = pipeline.separation_codes
 
     def disk_full(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(pipeline, "write_separation", disk_full)
+    monkeypatch.setattr(pipeline, "separation_codes", disk_full)  # the banded job's separation writer
     with pytest.raises(OSError, match="No space"):
         print_preview(_image(1), out, **OPTS)
     assert _snapshot(out) == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
-    monkeypatch.setattr(pipeline, "write_separation", real)
+    monkeypatch.setattr(pipeline, "separation_codes", real)
     report = print_preview(_image(1), out, **OPTS)  # and a new run replaces it whole
     after = _snapshot(out)
     assert sorted(after) == sorted(OUTPUT_FILES) and after != before

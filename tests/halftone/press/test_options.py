@@ -82,12 +82,13 @@ def _photo():
     return np.clip(img, 0, 1).astype(np.float32)
 
 
-@pytest.mark.parametrize("screening", ["am", "fm"])
-def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening):
-    # a script composing the stages gets the same plates, preview and colour error as print_preview
+@pytest.mark.parametrize("screening, equalize", [("am", None), ("am", "yiq"), ("fm", None)])
+def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening, equalize):
+    # a script composing the whole-page stages gets the same plates, preview and colour error as
+    # print_preview, which runs AM jobs over bands of rows (the equalisation in two passes)
     from colorproc import read_image
 
-    opts = PressOptions(dpi=600, lpi=100, ppi=150, screening=screening)
+    opts = PressOptions(dpi=600, lpi=100, ppi=150, screening=screening, equalize=equalize)
     report = print_preview(_photo(), tmp_path / "pp", opts)
     source = load_source(_photo(), opts)
     check_page(source.original.shape, opts)
@@ -100,7 +101,13 @@ def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening
     preview = read_image(tmp_path / "pp" / "preview.png").pixels  # 8 bits of the same simulation
     np.testing.assert_allclose(screened.sim.srgb, preview, atol=0.51 / 255)
     errors = compare(source.original, rgb, screened, separated, opts)
-    assert float(errors["preview"].mean()) == pytest.approx(report["color_error"]["mean"], abs=1e-12)
+    for key, name in (("preview", "color_error"), ("media_relative", "color_error_media_relative"),
+                      ("contone", "color_error_contone")):
+        assert float(errors[key].mean()) == pytest.approx(report[name]["mean"], abs=1e-12)
+        assert float(errors[key].max()) == report[name]["max"]
+    from colorproc import read_image as _read
+    np.testing.assert_array_equal(
+        _read(tmp_path / "pp" / "separation.tif").pixels.shape[:2], separated.cmyk.shape[:2])
     loupe_image = loupe(screened, opts, separated.primaries)
     assert list(loupe_image.shape[:2]) == report["sizes"]["loupe"]
     if screening == "am":  # the banded stage wrote its plates into the folder as it screened

@@ -359,7 +359,7 @@ def test_cli_failure_midway_leaves_nothing(tmp_path, capsys, monkeypatch):
 
     def failing(path, *a, **k):
         calls.append(path)
-        if len(calls) == 2:
+        if len(calls) == 1:  # the loupe (the banded job streams the other files)
             raise OSError("disk full (simulated)")
         return real(path, *a, **k)
 
@@ -372,10 +372,13 @@ def test_cli_failure_midway_leaves_nothing(tmp_path, capsys, monkeypatch):
     def separation_fails(*a, **k):
         raise OSError("no space for the separation (simulated)")
 
+    # the separation written in bands (the banded job) and whole (step by step, a fractional dpi / ppi)
+    monkeypatch.setattr(pl, "separation_codes", separation_fails)
     monkeypatch.setattr(pl, "write_separation", separation_fails)
-    rc, err = _run([str(good), "-o", str(tmp_path / "out"), "--quiet"], capsys)
-    assert rc == 2 and "no space for the separation" in err
-    assert sorted(os.listdir(tmp_path)) == ["in.png"]
+    for extra in ([], ["--dpi", "500"]):
+        rc, err = _run([str(good), "-o", str(tmp_path / "out"), "--quiet", *extra], capsys)
+        assert rc == 2 and "no space for the separation" in err
+        assert sorted(os.listdir(tmp_path)) == ["in.png"]
 
 
 # ------------------------------------------------------------------------------------------------
