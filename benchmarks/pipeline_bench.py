@@ -54,9 +54,15 @@ def _page(size, folder: Path) -> tuple[Path, Path | None, str]:
         import img2pdf
     except ImportError as exc:
         return png, None, f"img2pdf is not installed ({exc})"
+    import warnings
+
+    from PIL import Image
+
     pdf = folder / "page.pdf"
     layout = img2pdf.get_fixed_dpi_layout_fun((300, 300))
-    pdf.write_bytes(img2pdf.convert(str(png), layout_fun=layout))
+    with warnings.catch_warnings():  # an A0 page is past Pillow's bomb warning; we made it ourselves
+        warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+        pdf.write_bytes(img2pdf.convert(str(png), layout_fun=layout))
     return png, pdf, ""
 
 
