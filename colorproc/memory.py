@@ -1,4 +1,17 @@
-"""Page-size policy for the large arrays of whole-page jobs.
+"""Memory of whole-page jobs: the page-size policy of their large arrays, and the limit a job's
+estimated bytes are checked against before it allocates them.
+
+Memory limit
+------------
+:func:`memory_limit` is the default limit of a job: ``PRINTKIT_MAX_MEMORY`` (bytes, or with a
+``K``/``M``/``G`` suffix) when set, else three quarters of the machine's physical memory (18 GiB
+of the 24 GiB development VM). :func:`check_memory` refuses an estimate over the limit with a
+:class:`MemoryLimitError` (an :class:`~colorproc.errors.ImageValueError`: bad input, exit status 2
+in the commands) that gives both numbers and what to change; :func:`parse_bytes` reads the
+``--max-memory`` values of the command lines.
+
+Huge pages
+----------
 
 NumPy asks the kernel for transparent huge pages (``madvise(MADV_HUGEPAGE)``) on every allocation of
 4 MiB or more. Where the kernel backs that with synchronous huge-page faults in a virtual machine
@@ -23,7 +36,10 @@ import functools
 import os
 import threading
 
-__all__ = ["small_pages", "with_small_pages"]
+from .errors import ImageValueError
+
+__all__ = ["small_pages", "with_small_pages", "MemoryLimitError", "memory_limit", "check_memory", "parse_bytes",
+           "format_bytes"]
 
 _lock = threading.Lock()
 _depth = 0
@@ -73,3 +89,60 @@ def with_small_pages(fn):
             return fn(*args, **kwargs)
 
     return run
+
+
+class MemoryLimitError(ImageValueError):
+    """A job would need more memory than its limit; the message gives the estimate and the limit."""
+
+
+_UNITS = {"": 1, "B": 1, "K": 1 << 10, "KB": 1 << 10, "KIB": 1 << 10, "M": 1 << 20, "MB": 1 << 20,
+          "MIB": 1 << 20, "G": 1 << 30, "GB": 1 << 30, "GIB": 1 << 30, "T": 1 << 40, "TB": 1 << 40, "TIB": 1 << 40}
+
+
+def parse_bytes(text, name: str = "max_memory") -> int:
+    """A byte count: an integer, or a number with a unit (``512M``, ``2.5G``, ``1 GiB``; K, M, G and T
+    are powers of 1024). ``ImageValueError`` naming ``name`` otherwise."""
+    if isinstance(text, bool):
+        raise ImageValueError(f"{name}: expected a positive number of bytes such as 8G or 512M, got {text!r}")
+    if isinstance(text, (int, float)) and not isinstance(text, bool):
+        value, unit = float(text), ""
+    else:
+        t = str(text).strip().upper().replace(" ", "")
+        i = len(t)
+        while i and not (t[i - 1].isdigit() or t[i - 1] == "."):
+            i -= 1
+        value_text, unit = t[:i], t[i:]
+        try:
+            value = float(value_text)
+        except ValueError:
+            value = float("nan")
+    if unit not in _UNITS or not (value > 0 and value * _UNITS[unit] < 1 << 62):
+        raise ImageValueError(f"{name}: expected a positive number of bytes such as 8G or 512M, got {text!r}")
+    return int(value * _UNITS[unit])
+
+
+def format_bytes(n: float) -> str:
+    """``n`` bytes in GiB or MiB, as the messages give them."""
+    return f"{n / (1 << 30):.1f} GiB" if n >= 1 << 30 else f"{n / (1 << 20):.0f} MiB"
+
+
+def memory_limit() -> int:
+    """The default memory limit of a job, in bytes (see the module)."""
+    env = os.environ.get("PRINTKIT_MAX_MEMORY")
+    if env:
+        return parse_bytes(env, "PRINTKIT_MAX_MEMORY")
+    try:
+        total = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        total = 8 << 30
+    return int(total * 3 // 4)
+
+
+def check_memory(estimate: float, limit: int | None, what: str, advice: str = "") -> None:
+    """Refuse (:class:`MemoryLimitError`) a job of ``estimate`` bytes over ``limit`` (None: the
+    :func:`memory_limit`); ``what`` names the job, ``advice`` says what would make it smaller."""
+    limit = memory_limit() if limit is None else int(limit)
+    if estimate > limit:
+        raise MemoryLimitError(f"{what} needs about {format_bytes(estimate)} of memory, more than the limit of "
+                               f"{format_bytes(limit)}{'; ' + advice if advice else ''} (or raise the limit: "
+                               "max_memory=, --max-memory, PRINTKIT_MAX_MEMORY)")

@@ -87,6 +87,9 @@ def _parser():
     p.add_argument("--print-width", type=float, metavar="MM", help="scenes: print width in millimetres")
     p.add_argument("--max-device-pixels", type=int, metavar="N", help="largest plate in device pixels (default "
                    "4294967296 when screened in bands, 268435456 when held whole)")
+    p.add_argument("--max-memory", metavar="SIZE",
+                   help="the most memory the job may take (8G, 512M; default: three quarters of this machine's, "
+                        "or PRINTKIT_MAX_MEMORY); a job estimated above it is refused before it starts")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.add_argument("--debug", action="store_true", help="show tracebacks (bad input still exits with status 2)")
     return p
@@ -113,7 +116,8 @@ def _options(args, angles) -> dict:
                 separation=args.separation, intent=args.intent, linearize_tone=not args.no_linearize,
                 plate_compression=args.plate_compression, render_method=args.render_method,
                 print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
-                black_point_compensation=args.bpc, overlap=args.overlap, max_device_pixels=args.max_device_pixels)
+                black_point_compensation=args.bpc, overlap=args.overlap, max_device_pixels=args.max_device_pixels,
+                max_memory=args.max_memory)
 
 
 def _step_bar(quiet: bool):

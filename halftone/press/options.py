@@ -51,6 +51,11 @@ overlap : ``"screen"`` or ``"demichel"``
 max_device_pixels : int or None
     The largest plate (device pixels) to make; None: :data:`MAX_BANDED_PIXELS` when the plates are
     screened in bands, :data:`MAX_WHOLE_PIXELS` when they are held whole.
+max_memory : int, str or None
+    The most memory the job may take, in bytes (or ``"8G"``, ``"512M"``:
+    :func:`colorproc.memory.parse_bytes`); None: :func:`colorproc.memory.memory_limit`. The job's
+    estimate (:func:`halftone.press.pipeline.estimate_memory`) is checked before any of its large
+    arrays is made.
 """
 
 from __future__ import annotations
@@ -61,6 +66,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from colorproc.checks import check_real
+from colorproc.memory import memory_limit, parse_bytes
 
 from ..screens import DEFAULT_ANGLES
 from .overlap import check_overlap_name
@@ -156,6 +162,7 @@ class PressOptions:
     black_point_compensation: bool = False
     overlap: str = "screen"
     max_device_pixels: int | None = None
+    max_memory: int | str | None = None
 
     def __post_init__(self):
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 - frozen
@@ -194,6 +201,8 @@ class PressOptions:
         limit = self.max_device_pixels
         if limit is not None and (isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1):
             raise ValueError(f"max_device_pixels: expected a positive integer or None, got {limit!r}")
+        if self.max_memory is not None:
+            put("max_memory", parse_bytes(self.max_memory, "max_memory"))
         w = self.print_width_mm
         if w is not None and not (isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w)
                                   and w > 0):
@@ -245,6 +254,10 @@ class PressOptions:
     def icc_profile(self):
         """The opened ICC profile (an ImageCms profile), or None."""
         return self._icc
+
+    def memory_limit(self) -> int:
+        """The most memory the job may take, in bytes."""
+        return memory_limit() if self.max_memory is None else int(self.max_memory)
 
     def device_limit(self) -> int:
         """The largest plate this job makes, in device pixels."""

@@ -61,7 +61,7 @@ import colorproc
 from colorproc.checks import warn_if_narrow
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
-from colorproc.memory import with_small_pages
+from colorproc.memory import check_memory, with_small_pages
 from colorproc.outputs import staged_folder
 
 from ..screens import DEFAULT_ANGLES, screen_cmyk
@@ -422,10 +422,36 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
     return Source(original, page, False, _is_render_result(image), None, protect)
 
 
-def check_page(shape, opts: PressOptions) -> tuple[int, int]:
+#: Bytes a job holds per pixel of a band (decoded, equalised and separated rows, the simulation,
+#: the plates' packed rows), besides ``4 f**2`` per pixel for the device rows (``f = dpi / ppi``);
+#: calibrated on the pipeline benchmark (peaks of 278, 310 and 365 MiB for pages 2480, 4961 and
+#: 9933 pixels wide at f = 4, the interpreter and its libraries about 230 MiB of each).
+BAND_BYTES_PER_PIXEL = 130
+#: ... and, held whole, per input pixel (the page, its equalisation, separation, simulation and the
+#: comparison's copies) and per device pixel (the upsampled coverages and the plates).
+WHOLE_BYTES_PER_PIXEL = 100
+WHOLE_BYTES_PER_DEVICE_PIXEL = 30
+
+
+def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
+    """The bytes a job on a page of ``shape`` (input pixels) holds at its peak, beyond the interpreter
+    and its libraries: for a banded job the bands (and, when the input is ``held`` whole, the page);
+    for a step-by-step job the page's arrays at input and at device resolution."""
+    H, W = int(shape[0]), int(shape[1])
+    f2 = opts.factor ** 2
+    fixed = COMPARE_PIXELS * 48 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
+    if opts.banded:
+        band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + 4 * f2)
+        return int(fixed + band + (H * W * 27 if held else 0))
+    return int(fixed + H * W * WHOLE_BYTES_PER_PIXEL + H * W * f2 * WHOLE_BYTES_PER_DEVICE_PIXEL)
+
+
+def check_page(shape, opts: PressOptions, *, held: bool = True) -> tuple[int, int]:
     """The plates' ``(height, width)`` in device pixels for an input of ``shape`` at ``opts.ppi``;
-    a ``ValueError`` naming the sizes when a plate would exceed :meth:`PressOptions.device_limit`
-    (checked before any separation or screening)."""
+    a ``ValueError`` naming the sizes when a plate would exceed :meth:`PressOptions.device_limit`,
+    and a :class:`colorproc.memory.MemoryLimitError` with the estimate when the job would take more
+    than :meth:`PressOptions.memory_limit` (:func:`estimate_memory`; ``held``: the input is held
+    whole). Checked before any separation or screening."""
     Hd, Wd = device_shape(shape, opts.dpi, opts.ppi)
     limit = opts.device_limit()
     if Hd * Wd > limit:
@@ -434,6 +460,11 @@ def check_page(shape, opts: PressOptions) -> tuple[int, int]:
         raise ValueError(f"{Wd} x {Hd} device pixels per plate ({shape[1]} x {shape[0]} pixels "
                          f"at {opts.ppi:g} ppi, printed at {opts.dpi:g} dpi) is more than the limit of "
                          f"{limit:,}{why}; lower the dpi, raise the ppi, or pass a larger max_device_pixels")
+    advice = ("lower the dpi or raise the ppi" if opts.banded else
+              "AM screening with a whole number of device pixels per input pixel runs in bands; or lower the dpi")
+    check_memory(estimate_memory(shape, opts, held=held), opts.memory_limit(),
+                 f"a {shape[1]} x {shape[0]} page at {opts.ppi:g} ppi printed at {opts.dpi:g} dpi"
+                 f" ({'in bands' if opts.banded else 'held whole'})", advice)
     return Hd, Wd
 
 
@@ -860,7 +891,9 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
         raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
     outdir = _check_outdir(Path(os.fspath(outdir)))
     source = load_source(image, opts, steps, stream=opts.banded)
-    check_page(source.shape, opts)
+    check_page(source.shape, opts, held=source.original is not None)
+    memory = {"estimate_bytes": estimate_memory(source.shape, opts, held=source.original is not None),
+              "limit_bytes": opts.memory_limit(), "input_decoded": "in bands" if source.original is None else "whole"}
     if not opts.banded:  # the step-by-step stages on the whole page
         original = source.original
         rgb = equalise(original, opts, steps)
@@ -890,7 +923,7 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
                 errors = compare(original, rgb, screened, separated, opts, proof, steps)
             report = build_report(opts=opts, image=image, source=source, page=source.shape, separation=separated,
                                   curves=curves, screened=screened, loupe_shape=loupe_image.shape, errors=errors,
-                                  files=names, times=steps.times)
+                                  files=names, times=steps.times, memory=memory)
             with steps.step("write"):  # what remained of the encoding after the compare
                 for job in writes:
                     job.result()

@@ -79,7 +79,7 @@ def _input_label(image, scene: bool, render_result: bool) -> str:
 
 
 def build_report(*, opts, image, source, page, separation, curves, screened, loupe_shape, errors,
-                 files, times) -> dict:
+                 files, times, memory=None) -> dict:
     """The report of a job: its inputs, parameters, separation, screens, ink and colour errors.
 
     ``opts`` the :class:`halftone.press.options.PressOptions`; ``source`` the loaded
@@ -87,7 +87,8 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
     :class:`halftone.press.pipeline.Separated`; ``screened`` the
     :class:`halftone.press.pipeline.Screened`; ``errors`` the comparison
     (:func:`halftone.press.pipeline.compare`); ``files`` the names written; ``times`` the steps'
-    seconds (the dict is kept, so times added later show)."""
+    seconds (the dict is kept, so times added later show); ``memory`` the job's memory estimate and
+    limit."""
     am = opts.am
     ink = separation.report
     primaries = separation.primaries
@@ -167,6 +168,7 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
                       "(soft-proof.png: LittleCMS, absolute colorimetric, no screening)",
             **error_stats(errors["soft_proof"])},
         "render": source.render,
+        "memory": memory,
         "files": list(files),
         "time_s": times,
     }

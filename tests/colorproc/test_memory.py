@@ -80,3 +80,21 @@ def test_command_lines_run_with_small_pages(tmp_path, monkeypatch):
         assert seen == [False] and _current() is True
     finally:
         setter(before)
+
+
+def test_byte_counts_and_the_memory_check(monkeypatch):
+    from colorproc.memory import MemoryLimitError, check_memory, memory_limit, parse_bytes
+
+    assert parse_bytes("512M") == 512 << 20 and parse_bytes("2.5 GiB") == int(2.5 * (1 << 30))
+    assert parse_bytes(4096) == 4096 and parse_bytes("1t") == 1 << 40
+    for bad in ("lots", "-1G", "5Q", 0, True, "G"):
+        with pytest.raises(ValueError, match="max_memory: expected a positive number of bytes"):
+            parse_bytes(bad)
+    monkeypatch.setenv("PRINTKIT_MAX_MEMORY", "3G")
+    assert memory_limit() == 3 << 30
+    check_memory(3 << 30, None, "a job")  # at the limit: taken
+    with pytest.raises(MemoryLimitError, match=r"a job needs about 3\.0 GiB of memory, more than the limit of "
+                                               r"512 MiB; use less \(or raise the limit"):
+        check_memory(3 << 30, 512 << 20, "a job", "use less")
+    monkeypatch.delenv("PRINTKIT_MAX_MEMORY")
+    assert (1 << 30) < memory_limit()

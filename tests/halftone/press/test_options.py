@@ -31,6 +31,7 @@ from halftone.press.pipeline import (check_page, compare, equalise, load_source,
     ("plate_compression", "lzw", "plate_compression: expected one of deflate"),
     ("max_device_pixels", 0, "max_device_pixels: expected a positive integer or None"),
     ("print_width_mm", -5, "print width must be a positive number of millimetres"),
+    ("max_memory", "lots", "max_memory: expected a positive number of bytes"),
     ("black_point_compensation", True, "black-point compensation applies to an ICC separation"),
 ])
 def test_each_bad_option_is_refused_when_the_options_are_made(field, value, message):
@@ -48,7 +49,7 @@ def test_options_are_canonical_and_derived_values_follow():
     assert PressOptions(dpi=1000, ppi=300).banded is False  # a fractional dpi / ppi is screened whole
     with pytest.raises(ValueError, match="gcr"):
         am.replace(gcr=2)  # a copy is checked like a new one
-    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 22
+    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 23
 
 
 def test_print_preview_checks_the_options_before_it_renders(tmp_path, monkeypatch):
@@ -120,3 +121,51 @@ def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening
     saved = json.loads((tmp_path / "pp" / "report.json").read_text())
     assert saved["parameters"]["screening_pass"] == ("banded (halftone.press.screening)" if screening == "am"
                                                      else "step by step")
+
+
+def test_a_job_over_its_memory_limit_is_refused_before_it_starts(tmp_path, monkeypatch):
+    from colorproc.memory import MemoryLimitError
+    from halftone.press.pipeline import estimate_memory
+
+    opts = PressOptions(dpi=600, lpi=100, ppi=150)
+    # the estimate of a banded job follows the band's width, not the page's height
+    assert estimate_memory((100_000, 2480), opts, held=False) == estimate_memory((1000, 2480), opts, held=False)
+    assert estimate_memory((1000, 4960), opts, held=False) > estimate_memory((1000, 2480), opts, held=False)
+    fm = opts.replace(screening="fm")
+    assert estimate_memory((1000, 1000), fm, held=True) > 16 * 1000 * 1000 * 30  # 16 device pixels a pixel
+
+    import halftone.press.pipeline as pipeline
+
+    def never(*args, **kwargs):
+        raise AssertionError("a stage ran")
+
+    monkeypatch.setattr(pipeline, "separate_page", never)
+    monkeypatch.setattr(pipeline, "stream_page", never)
+    with pytest.raises(MemoryLimitError, match=r"needs about .* MiB of memory, more than the limit of 1 MiB"):
+        print_preview(_photo(), tmp_path / "out", max_memory="1M")
+    with pytest.raises(MemoryLimitError, match="held whole.*runs in bands"):
+        print_preview(_photo(), tmp_path / "out", screening="fm", max_memory="2M")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_command_refuses_it_in_one_line_without_taking_the_memory(tmp_path):
+    import subprocess
+    import sys
+
+    from colorproc import write_image
+
+    src = tmp_path / "big.png"
+    write_image(src, np.zeros((1500, 2000, 3), np.uint8))  # FM at 8 device pixels a pixel: about 6 GB
+    code = ("import resource, subprocess, sys\n"
+            "p = subprocess.run(sys.argv[1:], capture_output=True, text=True)\n"
+            "print(p.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
+            "sys.stderr.write(p.stderr)\n")
+    out = subprocess.run([sys.executable, "-c", code, sys.executable, "-m", "halftone.press.cli", str(src),
+                          "-o", str(tmp_path / "out"), "--screening", "fm", "--dpi", "1200", "--ppi", "150",
+                          "--max-memory", "1G", "--quiet"], capture_output=True, text=True, timeout=300)
+    rc, peak_kib = (int(v) for v in out.stdout.split())
+    assert rc == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("print-preview: error: ") and "more than the limit of 1.0 GiB" in lines[0]
+    assert peak_kib < 600 * 1024  # refused from the estimate: the 6 GB were never taken
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["big.png"]
