@@ -17,7 +17,7 @@ import numpy as np
 
 from .errors import ImageTypeError, ImageValueError, IntegerScaleWarning
 
-__all__ = ["as_float_image", "check_int", "check_real", "warn_if_narrow"]
+__all__ = ["as_float_image", "check_int", "check_real", "warn_if_narrow", "check_choice", "choice_error"]
 
 
 def check_int(value, name: str, lo: int, hi: int) -> int:
@@ -148,3 +148,37 @@ def as_float_image(
         bad = int(np.count_nonzero(~np.isfinite(arr)))
         raise ImageValueError(f"{name}: {bad} values are NaN or infinite; expected finite values")
     return arr
+
+
+def _canonical(text: str) -> str:
+    return text.strip().lower().replace("_", "-")
+
+
+def choice_error(name: str, value, valid, error=ValueError) -> Exception:
+    """The one error for a name that is not among ``valid``: ``NAME: expected one of A, B, got 'X'``
+    (of class ``error``), for the checks that look names up themselves."""
+    return error(f"{name}: expected one of {', '.join(map(str, valid))}, got {value!r}")
+
+
+def check_choice(value, valid, name: str, *, aliases=None, error=ValueError) -> str:
+    """``value`` as the entry of ``valid`` it names, else :func:`choice_error` (class ``error``).
+
+    The one checker of method and option names in the three packages. A name matches whatever its
+    case, surrounding spaces, and ``_`` for ``-`` (``"Floyd_Steinberg"`` is ``"floyd-steinberg"``);
+    ``aliases`` maps other spellings users know to entries of ``valid`` (matched the same way).
+    Anything but a string is refused.
+
+    >>> check_choice(" Relative", ("relative", "absolute"), "intent")
+    'relative'
+    >>> check_choice("jpg", ("PNG", "JPEG"), "format", aliases={"jpg": "JPEG"})
+    'JPEG'
+    """
+    if isinstance(value, str):
+        key = _canonical(value)
+        for v in valid:
+            if _canonical(str(v)) == key:
+                return v
+        for k, v in (aliases or {}).items():
+            if _canonical(str(k)) == key:
+                return v
+    raise choice_error(name, value, valid, error)

@@ -14,7 +14,7 @@ from collections import deque
 import numpy as np
 
 from . import cie, models, transfer
-from .checks import as_float_image
+from .checks import as_float_image, choice_error
 from .errors import ImageTypeError, ImageValueError
 
 __all__ = ["convert", "SPACES", "CHANNELS", "conversion_path"]
@@ -77,7 +77,7 @@ def _space(name, what: str) -> str:
     key = name.strip()
     key = _ALIASES.get(key, _ALIASES.get(key.lower(), key.lower()))
     if key not in CHANNELS:
-        raise ImageValueError(f"{what}: unknown colour space {name!r}; valid spaces: {', '.join(SPACES)}")
+        raise choice_error(f"{what}: colour space", name, SPACES, ImageValueError)
     return key
 
 

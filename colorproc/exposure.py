@@ -33,7 +33,7 @@ import numpy as np
 from numba import njit, prange
 
 from . import cie, models
-from .checks import as_float_image, check_int, check_real
+from .checks import as_float_image, check_choice, check_int, check_real
 from .errors import ImageValueError
 
 __all__ = ["equalize", "equalize_channel", "Equalization", "EqualizeReport", "EQUALIZE_SPACES"]
@@ -240,13 +240,8 @@ def _clahe(arr: np.ndarray, clip_limit: float, tiles) -> np.ndarray:
 
 
 def _choice(value, valid, what):
-    if not isinstance(value, str):
-        raise ImageValueError(f"{what}: expected one of {', '.join(valid)}, got {value!r}")
-    key = value.strip().lower()
-    key = _ALIASES.get(key, key)
-    if key not in valid:
-        raise ImageValueError(f"{what}: unknown value {value!r}; valid: {', '.join(valid)}")
-    return key
+    return check_choice(value, valid, what, aliases={k: v for k, v in _ALIASES.items() if v in valid},
+                        error=ImageValueError)
 
 
 # ----------------------------------------------------------------------------------------------------

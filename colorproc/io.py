@@ -78,7 +78,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .checks import as_float_image
+from .checks import as_float_image, check_choice
 from .errors import ImageFileError, ImageTypeError, ImageValueError
 from .outputs import check_output
 
@@ -317,14 +317,7 @@ def _library_errors(path: str, doing: str):
 
 
 def _choice(value, valid, name: str, aliases=None) -> str:
-    if isinstance(value, str):
-        key = value.strip()
-        for v in valid:
-            if key.lower() == v.lower():
-                return v
-        if aliases and key.upper() in aliases:
-            return aliases[key.upper()]
-    raise ImageValueError(f"{name}: unknown value {value!r}; valid values are {', '.join(valid)}")
+    return check_choice(value, valid, name, aliases=aliases, error=ImageValueError)
 
 
 def _check_max_pixels(max_pixels):

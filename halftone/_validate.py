@@ -14,7 +14,7 @@ import warnings
 import numpy as np
 
 from colorproc import ClippingWarning, ImageValueError
-from colorproc.checks import as_float_image
+from colorproc.checks import as_float_image, choice_error
 
 from . import _kernels as K
 
@@ -61,5 +61,5 @@ def check_range(arr: np.ndarray, name: str = "image", *, stacklevel: int = 4) ->
 
 
 def unknown_name(what: str, name, valid) -> ValueError:
-    """The error for an unknown method name, listing the valid ones."""
-    return ValueError(f"unknown {what} {name!r}; valid names: {', '.join(valid)}")
+    """The error for an unknown method name, listing the valid ones (:func:`colorproc.checks.choice_error`)."""
+    return choice_error(what, name, valid)

@@ -41,6 +41,8 @@ import re
 
 import numpy as np
 
+from colorproc.checks import choice_error
+
 __all__ = [
     "SYLLABUS_D2",
     "SYLLABUS_D3",
@@ -114,7 +116,7 @@ def bayer_matrix(n: int, base: str = "bayer") -> np.ndarray:
            [0, 2]])
     """
     if base not in _BASES:
-        raise ValueError(f"bayer_matrix: unknown base {base!r}; valid bases: {', '.join(_BASES)}")
+        raise choice_error("bayer_matrix: base", base, _BASES)
     if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
         raise ValueError(f"bayer_matrix: n must be a positive integer, got {n!r}")
     if n > MAX_ORDER:
@@ -308,8 +310,7 @@ def threshold_map(name: str) -> np.ndarray:
         match = pattern.match(key)
         if match:
             return make(int(match.group(1)))
-    valid = ", ".join(list(_MAPS) + list(_PATTERNS))
-    raise ValueError(f"unknown threshold map {name!r}; valid names: {valid}")
+    raise choice_error("threshold map", name, list(_MAPS) + list(_PATTERNS))
 
 
 def map_levels(matrix) -> int:

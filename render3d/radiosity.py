@@ -127,6 +127,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit, prange
 
+from colorproc.checks import check_choice
+
 from .accel import BVH, _traverse, new_stack
 from .errors import SceneError, SceneWarning
 from .flatten import FlatScene, flatten
@@ -150,11 +152,7 @@ _LUM = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _choice(value, where, valid, aliases):
-    key = str(value).strip().lower().replace(" ", "-")
-    key = aliases.get(key, key)
-    if key not in valid:
-        raise ValueError(f"unknown {where} {value!r}; valid: {', '.join(valid)}")
-    return key
+    return check_choice(value.replace(" ", "-") if isinstance(value, str) else value, valid, where, aliases=aliases)
 
 
 def _positive(value, where, *, integer=False, allow_zero=False):

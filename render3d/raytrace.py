@@ -161,6 +161,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import get_num_threads, njit, prange, set_parallel_chunksize
 
+from colorproc.checks import check_choice
+
 from .accel import BVH, _closest, _sphere_hit, new_stack
 from .camera import _depth_coefficients, frustum_half_extents, generate_rays
 from .flatten import FlatScene, flatten
@@ -947,10 +949,7 @@ def _float_arg(value, name, minimum, exclusive=False):
 
 
 def _choice_arg(value, name, options):
-    key = str(value).strip().lower().replace("_", "-")
-    if key not in options:
-        raise ValueError(f"unknown {name} {value!r}; valid: {', '.join(options)}")
-    return key
+    return check_choice(value, options, name)
 
 
 def _light_arrays(flat):

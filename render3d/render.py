@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from colorproc.checks import choice_error
+
 from . import auto as _auto
 from . import visibility as _visibility
 from .flatten import FlatScene, flatten
@@ -112,7 +114,7 @@ def _canonical(method) -> str:
     try:
         fn = _visibility.get(method)
     except ValueError:
-        raise ValueError(f"unknown method {method!r}; valid methods: auto, {', '.join(methods())}") from None
+        raise choice_error("method", method, ["auto", *methods()]) from None
     return next(k for k, v in _visibility.METHODS.items() if v is fn)
 
 
@@ -160,7 +162,7 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
         raise TypeError(f"camera: expected a render3d Camera or None (the scene's), got {type(camera).__name__}")
     mode = str(shading).strip().lower()
     if mode not in SHADING_MODES:
-        raise ValueError(f"unknown shading {shading!r}; valid shadings: {', '.join(SHADING_MODES)}")
+        raise choice_error("shading", shading, SHADING_MODES)
     if isinstance(scene, Scene):
         flat = flatten(scene)
     elif isinstance(scene, FlatScene):

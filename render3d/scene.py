@@ -35,6 +35,8 @@ from numbers import Real
 
 import numpy as np
 
+from colorproc.checks import choice_error
+
 from .errors import SceneError, SceneWarning
 
 __all__ = [
@@ -123,8 +125,8 @@ def _vec3(value, where: str) -> np.ndarray:
 
 
 def _choice(value, where: str, options) -> str:
-    if value not in options:
-        raise SceneError(where, f"expected one of {', '.join(map(repr, options))}, got {value!r}")
+    if value not in options:  # a scene file spells them exactly; the message is the one checker's
+        raise SceneError(where, str(choice_error(where, value, options)).removeprefix(f"{where}: "))
     return value
 
 

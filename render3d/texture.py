@@ -58,6 +58,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from colorproc.checks import choice_error
 from numba import njit
 
 __all__ = ["TEXTURE_FILTERS", "FILTER_ALIASES", "filter_name", "MipMap", "TextureCache", "load_texture_image", "load_height_image",
@@ -223,7 +225,7 @@ def filter_name(filter) -> str:
     key = str(filter).strip().lower()
     key = FILTER_ALIASES.get(key, key)
     if key not in TEXTURE_FILTERS:
-        raise ValueError(f"unknown texture filter {filter!r}; valid filters: {', '.join(TEXTURE_FILTERS)}")
+        raise choice_error("texture filter", filter, TEXTURE_FILTERS)
     return key
 
 

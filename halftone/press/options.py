@@ -65,7 +65,7 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from colorproc.checks import check_real
+from colorproc.checks import check_choice, check_real
 from colorproc.memory import memory_limit, parse_bytes
 
 from ..screens import DEFAULT_ANGLES
@@ -73,7 +73,7 @@ from .overlap import check_overlap_name
 from .plates import PLATE_COMPRESSIONS
 
 __all__ = ["PressOptions", "SEPARATIONS", "SCREENINGS", "EQUALIZE_SPACES", "MAX_BANDED_PIXELS",
-           "MAX_WHOLE_PIXELS", "check_choice", "device_factor", "screening_method"]
+           "MAX_WHOLE_PIXELS", "device_factor", "screening_method"]
 
 #: Separation methods (without a profile).
 SEPARATIONS = ("model", "naive")
@@ -90,15 +90,6 @@ MAX_BANDED_PIXELS = 1 << 32
 #: ... and when it holds the plates whole (FM, named methods, a fractional dpi / ppi): 268 M, about
 #: 30 bytes each while screening and simulating (an A4 page at 1200 dpi is 140 M).
 MAX_WHOLE_PIXELS = 1 << 28
-
-
-def check_choice(name: str, value, choices) -> str:
-    """``value`` as one of ``choices`` (case and surrounding spaces ignored), else a ``ValueError``
-    ``"NAME: expected one of A, B, got VALUE"``."""
-    key = str(value).strip().lower()
-    if key not in choices:
-        raise ValueError(f"{name}: expected one of {', '.join(choices)}, got {value!r}")
-    return key
 
 
 def device_factor(dpi, ppi) -> float:
@@ -175,9 +166,9 @@ class PressOptions:
         if not 0 < lpi < self.dpi:
             raise ValueError(f"lpi must be in (0, dpi), got {lpi}")
         put("lpi", lpi)
-        if self.equalize is not None and self.equalize not in EQUALIZE_SPACES:
-            raise ValueError(f"equalize: expected yiq, hsi or lab, got {self.equalize!r}")
-        put("separation", check_choice("separation", self.separation, SEPARATIONS))
+        if self.equalize is not None:
+            put("equalize", check_choice(self.equalize, EQUALIZE_SPACES, "equalize"))
+        put("separation", check_choice(self.separation, SEPARATIONS, "separation"))
         put("overlap", check_overlap_name(self.overlap))
         put("screening", screening_method(self.screening))
         if self.profile is None and self.black_point_compensation:
@@ -188,16 +179,14 @@ class PressOptions:
             if self.separation != "model":
                 raise ValueError(f"separation {self.separation!r} and an ICC profile exclude each other: the "
                                  "profile separates")
-            put("intent", check_choice("intent", self.intent, tuple(icc.ICC_INTENTS)))
+            put("intent", check_choice(self.intent, tuple(icc.ICC_INTENTS), "intent"))
             put("_icc", icc.load_profile(self.profile))
         else:
             from .separation import INTENTS
 
-            put("intent", check_choice("intent", self.intent, INTENTS))
+            put("intent", check_choice(self.intent, INTENTS, "intent"))
             put("_icc", None)
-        if self.plate_compression not in PLATE_COMPRESSIONS:
-            raise ValueError(f"plate_compression: expected one of {', '.join(PLATE_COMPRESSIONS)}, "
-                             f"got {self.plate_compression!r}")
+        put("plate_compression", check_choice(self.plate_compression, tuple(PLATE_COMPRESSIONS), "plate_compression"))
         limit = self.max_device_pixels
         if limit is not None and (isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1):
             raise ValueError(f"max_device_pixels: expected a positive integer or None, got {limit!r}")

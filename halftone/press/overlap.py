@@ -48,6 +48,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numba import njit
 
+from colorproc.checks import check_choice
+
 __all__ = ["OVERLAP_GRID", "OVERLAP_MODELS", "InkOverlap", "DEMICHEL", "measure_overlap", "screen_overlap",
            "fm_overlap", "overlap_model", "moebius"]
 
@@ -203,10 +205,8 @@ def fm_overlap(size: int = 64, seed: int = 0, grid: int = OVERLAP_GRID) -> InkOv
 
 
 def check_overlap_name(name) -> str:
-    key = str(name).strip().lower()
-    if key not in OVERLAP_MODELS:
-        raise ValueError(f"overlap: expected one of {', '.join(OVERLAP_MODELS)}, got {name!r}")
-    return key
+    """The canonical overlap model name (:data:`OVERLAP_MODELS`)."""
+    return check_choice(name, OVERLAP_MODELS, "overlap")
 
 
 def overlap_model(name, screening="am", dpi=600.0, lpi=100.0, angles=(15.0, 75.0, 0.0, 45.0),

@@ -58,15 +58,15 @@ from pathlib import Path
 import numpy as np
 
 import colorproc
-from colorproc.checks import warn_if_narrow
+from colorproc.checks import check_choice, warn_if_narrow
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
 from colorproc.memory import check_memory, with_small_pages
 from colorproc.outputs import staged_folder
 
 from ..screens import DEFAULT_ANGLES, screen_cmyk
-from .options import (MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, SCREENINGS, SEPARATIONS, PressOptions, check_choice,
-                      device_factor, screening_method)
+from .options import (MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, SCREENINGS, SEPARATIONS, PressOptions, device_factor,
+                      screening_method)
 from .overlap import overlap_model
 from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
 from .printer import contone_xyz, simulate_print
@@ -194,12 +194,12 @@ def separate(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, *, method: st
     exceeded the limit before limiting; model: pixels whose total ink is at the limit, i.e. that the
     limit shaped) and ``max_total_after``.
     """
-    method = check_choice("separation", method, SEPARATIONS)
+    method = check_choice(method, SEPARATIONS, "separation")
     if method == "model":
         cmyk, rep = separate_model(rgb, gcr, ink_limit, yn_n, intent, grid, overlap)
         return cmyk, {**rep, "method": "model", "pixels_over_limit": rep["pixels_at_limit"],
                       "max_total_after": rep["max_total"]}
-    check_choice("intent", intent, INTENTS)
+    check_choice(intent, INTENTS, "intent")
     cmyk, ink = colorproc.rgb_to_cmyk(np.asarray(rgb, dtype=np.float32), gcr=gcr, ink_limit=ink_limit,
                                       return_report=True)
     return np.clip(cmyk, 0.0, 1.0), {

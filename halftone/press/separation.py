@@ -78,6 +78,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit, prange
 
+from colorproc.checks import check_choice
 from colorproc.cie import D50_WHITE, XYZ_D50_FROM_D65, XYZ_FROM_LINEAR_RGB, xyz_d65_to_lab_d50
 from colorproc.transfer import srgb_to_linear
 
@@ -116,10 +117,7 @@ _W50 = np.ascontiguousarray(D50_WHITE, dtype=np.float64)
 
 
 def _check_intent(intent) -> str:
-    key = str(intent).strip().lower()
-    if key not in INTENTS:
-        raise ValueError(f"intent: expected one of {', '.join(INTENTS)}, got {intent!r}")
-    return key
+    return check_choice(intent, INTENTS, "intent")
 
 
 def _check_gcr(gcr) -> float:

@@ -10,6 +10,8 @@ listing the valid ones.
 
 from __future__ import annotations
 
+from colorproc.checks import choice_error
+
 from . import abuffer, bsp, octree, painter, raycast, scanline, warnock, zbuffer
 
 __all__ = ["METHODS", "names", "get"]
@@ -42,5 +44,5 @@ def get(name: str):
     key = str(name).strip().lower().replace("_", "-")
     key = _ALIASES.get(key, key)
     if key not in METHODS:
-        raise ValueError(f"unknown visible-surface method {name!r}; valid methods: {', '.join(METHODS)}")
+        raise choice_error("visible-surface method", name, list(METHODS))
     return METHODS[key]

@@ -63,6 +63,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from colorproc.checks import choice_error
 from numba import njit
 
 from ..camera import _depth_coefficients, frustum_half_extents, projection_matrix, view_matrix
@@ -662,7 +664,7 @@ def shade_fragments(flat, frags: Fragments, mode: str = "phong", camera=None, in
 
     key = str(mode).strip().lower()
     if key not in shading.SHADING_MODES:
-        raise ValueError(f"unknown shading {mode!r}; valid shadings: {', '.join(shading.SHADING_MODES)}")
+        raise choice_error("shading", mode, shading.SHADING_MODES)
     cam = flat.scene.camera if camera is None else camera
     W, H = frags.width, frags.height
     idx = np.arange(frags.n_fragments) if index is None else np.asarray(index, np.int64)
@@ -703,7 +705,7 @@ def image(flat, width: int, height: int, mode: str = "phong", *, backface: bool 
     from ..shading import SHADING_MODES
 
     if str(mode).strip().lower() not in SHADING_MODES:
-        raise ValueError(f"unknown shading {mode!r}; valid shadings: {', '.join(SHADING_MODES)}")
+        raise choice_error("shading", mode, SHADING_MODES)
     flat, width, height, cam = _check(flat, width, height, camera)
     fr = fragments(flat, width, height, backface=backface, camera=cam)
     used = np.flatnonzero(fr.weight > 0)

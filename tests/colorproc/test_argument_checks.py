@@ -48,7 +48,7 @@ def test_ragged_lists_are_a_value_error_of_ours():
 
 
 @pytest.mark.parametrize("call, cls, match", [
-    (lambda img: cp.convert(img, "rgb", "foo"), ImageValueError, "unknown colour space 'foo'"),
+    (lambda img: cp.convert(img, "rgb", "foo"), ImageValueError, "colour space: expected one of .*got 'foo'"),
     (lambda img: cp.convert(img, "rgb", "lab", gcr=0.5), ImageTypeError, "gcr"),
     (lambda img: cp.equalize(img, "xyz"), ImageValueError, "xyz"),
     (lambda img: cp.equalize(img, bins=2.5), ImageTypeError, "bins: expected an integer"),

@@ -93,12 +93,12 @@ def test_equalize_command_and_demo(photo, tmp_path, capsys):
     "argv, fragment",
     [
         (["convert", "{missing}", "{out}", "--to", "lab"], "no such file"),
-        (["convert", "{src}", "{out}", "--to", "hsv"], "valid spaces"),
+        (["convert", "{src}", "{out}", "--to", "hsv"], "colour space: expected one of"),
         (["convert", "{src}", "{src}", "--to", "lab"], "refusing to overwrite"),
         (["convert", "{garbage}", "{out}", "--to", "lab"], "not a supported image format"),
         (["convert", "{src}", "{out}", "--to", "lab", "--gcr", "0.5"], "--gcr"),
         (["convert", "{src}", "{outjpg}", "--to", "lab", "--float"], "float TIFF"),
-        (["equalize", "{src}", "{out}", "--space", "hsv"], "valid: yiq, hsi, lab, rgb"),
+        (["equalize", "{src}", "{out}", "--space", "hsv"], "expected one of yiq, hsi, lab, rgb"),
         (["equalize", "{src}"], "expected IN and OUT"),
     ],
 )

@@ -400,7 +400,7 @@ def test_convert_paths_and_aliases():
 
 
 def test_convert_errors():
-    with pytest.raises(ValueError, match="valid spaces: rgb, linear_rgb, cmy, cmyk, hsi, yiq, xyz, xyy, lab"):
+    with pytest.raises(ValueError, match="colour space: expected one of rgb, linear_rgb, cmy, cmyk, hsi, yiq, xyz, xyy, lab"):
         cp.convert([0.1, 0.2, 0.3], "rgb", "hsv")
     with pytest.raises(TypeError, match="gcr"):
         cp.convert([0.1, 0.2, 0.3], "rgb", "lab", gcr=0.5)

@@ -150,9 +150,9 @@ def test_flat_image_is_left_alone():
 @pytest.mark.parametrize(
     "kwargs, match",
     [
-        (dict(space="hsv"), "valid: yiq, hsi, lab, rgb"),
-        (dict(method="fancy"), "valid: global, clahe"),
-        (dict(gamut="wrap"), "valid: scale, clip, none"),
+        (dict(space="hsv"), "expected one of yiq, hsi, lab, rgb"),
+        (dict(method="fancy"), "expected one of global, clahe"),
+        (dict(gamut="wrap"), "expected one of scale, clip, none"),
         (dict(bins=1), "bins"),
     ],
 )

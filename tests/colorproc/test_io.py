@@ -576,7 +576,7 @@ def test_raw_demosaic_methods_differ_on_detail(tmp_path, rng):
 
 def test_raw_demosaic_unknown_name(tmp_path):
     _write_dng(tmp_path / "r.dng", _bayer_flat((2000,) * 3))
-    with pytest.raises(ValueError, match="valid values are LINEAR, VNG, PPG, AHD, DCB, DHT, AAHD"):
+    with pytest.raises(ValueError, match="expected one of LINEAR, VNG, PPG, AHD, DCB, DHT, AAHD"):
         read_image(tmp_path / "r.dng", raw_demosaic="AMAZE")
     with pytest.raises(ImageValueError, match="raw_demosaic"):
         read_image(tmp_path / "r.dng", raw_demosaic=3)

@@ -44,5 +44,5 @@ def test_options_pass_and_are_checked(img):
 
 
 def test_unknown_method_lists_valid(img):
-    with pytest.raises(ValueError, match="valid names: floyd-steinberg.*o8x8.*pattern3"):
+    with pytest.raises(ValueError, match="expected one of floyd-steinberg.*o8x8.*pattern3"):
         H.dither(img, "riemersma")

@@ -70,7 +70,7 @@ def test_fm_versus_am_flat_tone_error():
 
 
 def test_bad_input():
-    with pytest.raises(ValueError, match="unknown method"):
+    with pytest.raises(ValueError, match="expected one of"):
         screen_cmyk_fm(_flat(0.5, 0.5, 0.5, 0.5, 8), "sparkle")
     with pytest.raises(ValueError, match="cannot be tiled"):
         screen_cmyk_fm(_flat(0.5, 0.5, 0.5, 0.5, 8), "error-diffusion", origin=(8, 0))

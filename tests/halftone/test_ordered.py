@@ -104,7 +104,7 @@ def test_out_of_range_clipped_with_count():
 
 
 def test_bad_arguments():
-    with pytest.raises(ValueError, match="valid names"):
+    with pytest.raises(ValueError, match="expected one of"):
         ordered_dither(np.zeros((2, 2)), "o5x5")
     with pytest.raises(ValueError, match="levels"):
         ordered_dither(np.zeros((2, 2)), "o2x2", levels=1)

@@ -221,7 +221,7 @@ def test_bad_geometry(dpi, lpi):
 def test_unknown_spot_lists_names():
     with pytest.raises(ValueError, match="round, euclidean, elliptical, line, diamond"):
         am_screen(np.zeros((4, 4)), 1200, 150, 0, "square")
-    with pytest.raises(ValueError, match="valid names"):
+    with pytest.raises(ValueError, match="expected one of"):
         screen_cmyk(np.zeros((4, 4, 4)), 1200, 150, spot="star")
 
 

@@ -366,7 +366,7 @@ def test_render_radiosity_outputs():
     f, _ = R.render_radiosity(sol, 32, 24, vertex_mode="flat", ambient=False)
     vals = np.unique(f[buf.primitive_id >= 0].round(5), axis=0)
     assert len(vals) <= sol.n_patches
-    with pytest.raises(ValueError, match="vertex mode 'smooth'.*average, fit, flat"):
+    with pytest.raises(ValueError, match="vertex mode: expected one of average, fit, flat, got 'smooth'"):
         R.render_radiosity(sol, 8, 8, vertex_mode="smooth")
     assert np.abs(a - img).max() > 0
 
@@ -382,9 +382,9 @@ def test_bad_input_names_the_problem():
         R.solve_radiosity(scene, tol=float("nan"))
     with pytest.raises(ValueError, match="refine_threshold"):
         R.solve_radiosity(scene, refine_threshold=float("nan"))
-    with pytest.raises(ValueError, match="solver 'newton'.*progressive, gauss-seidel, jacobi"):
+    with pytest.raises(ValueError, match="solver: expected one of progressive, gauss-seidel, jacobi, got 'newton'"):
         R.solve_radiosity(scene, solver="newton")
-    with pytest.raises(ValueError, match="form_factors 'monte-carlo'.*raycast, hemicube"):
+    with pytest.raises(ValueError, match="form_factors: expected one of raycast, hemicube, got 'monte-carlo'"):
         R.solve_radiosity(scene, form_factors="monte-carlo")
     with pytest.raises(ValueError, match="hemicube_resolution"):
         R.solve_radiosity(scene, form_factors="hemicube", hemicube_resolution=33)
