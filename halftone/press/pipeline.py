@@ -864,12 +864,12 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
 
     Outputs, written into a staging folder beside ``outdir`` and swapped in whole only when
     everything succeeded (:func:`colorproc.outputs.staged_folder`: the earlier run's set or the new
-    one is there, never a mix, even after a kill; never over an input): ``preview.png`` (sRGB, 8 bit, at ``ppi``),
-    ``loupe.png`` (a ``loupe_size`` device-pixel crop of the centre at device resolution, magnified
-    ``loupe_zoom`` times), ``plate-C.tif`` .. ``plate-K.tif`` (1-bit at ``dpi``, WhiteIsZero with bit
-    1 = ink), ``separation.tif`` (CMYK contone, 16 bit), ``soft-proof.png`` with a ``profile`` (the
-    profile's own rendering of the separation, absolute colorimetric), and ``report.json``
-    (:func:`halftone.press.report.build_report`).
+    one is there, never a mix, even after a kill; never over an input): ``preview.png`` (sRGB, 8
+    bit, at ``ppi``), ``loupe.png`` (a ``loupe_size`` device-pixel crop of the centre at device
+    resolution, magnified ``loupe_zoom`` times), ``plate-C.tif`` .. ``plate-K.tif`` (1-bit at
+    ``dpi``, WhiteIsZero with bit 1 = ink), ``separation.tif`` (CMYK contone, 16 bit),
+    ``soft-proof.png`` with a ``profile`` (the profile's own rendering of the separation, absolute
+    colorimetric), and ``report.json`` (:func:`halftone.press.report.build_report`).
 
     AM screens with a whole number of device pixels per input pixel (:attr:`PressOptions.banded`,
     the usual case) run as one pass over bands of rows (:func:`stream_page`): the input is decoded
@@ -891,9 +891,10 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
         raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
     outdir = _check_outdir(Path(os.fspath(outdir)))
     source = load_source(image, opts, steps, stream=opts.banded)
-    check_page(source.shape, opts, held=source.original is not None)
-    memory = {"estimate_bytes": estimate_memory(source.shape, opts, held=source.original is not None),
-              "limit_bytes": opts.memory_limit(), "input_decoded": "in bands" if source.original is None else "whole"}
+    held = source.original is not None  # else decoded band by band
+    check_page(source.shape, opts, held=held)
+    memory = {"estimate_bytes": estimate_memory(source.shape, opts, held=held), "limit_bytes": opts.memory_limit(),
+              "input_decoded": "whole" if held else "in bands"}
     if not opts.banded:  # the step-by-step stages on the whole page
         original = source.original
         rgb = equalise(original, opts, steps)

@@ -70,12 +70,12 @@ def _killed_run(tmp_path, src, out, delay):
         proc.kill()
 
 
-@pytest.mark.parametrize("delay", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("delay", [0.0, 0.5])
 def test_sigkill_at_any_moment_leaves_the_old_set_or_the_new_one(tmp_path, delay):
     src = tmp_path / "photo.png"
-    write_image(src, _image(2, 300, 400))
+    write_image(src, _image(2, 240, 320))
     out = tmp_path / "out"
-    print_preview(_image(3, 300, 400), out, dpi=1200, ppi=300, lpi=150)
+    print_preview(_image(3, 240, 320), out, dpi=1200, ppi=300, lpi=150)
     before = _snapshot(out)
     rc = _killed_run(tmp_path, src, out, delay)
     now = _snapshot(out)

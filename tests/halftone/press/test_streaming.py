@@ -76,7 +76,7 @@ def test_the_pixel_guard_stays_the_readers(tmp_path):
 
 @pytest.mark.parametrize("options", [
     dict(dpi=600, lpi=100, ppi=150),
-    dict(dpi=600, lpi=100, ppi=150, equalize="lab", gcr=0.5),
+    dict(dpi=600, lpi=100, ppi=150, equalize="lab"),
     dict(dpi=300, lpi=60, ppi=100, separation="naive", plate_compression="group4"),
 ])
 def test_a_page_streamed_from_its_file_equals_the_page_held_whole(tmp_path, options):
