@@ -71,6 +71,7 @@ import contextlib
 import io as _io
 import os
 import secrets
+import stat
 import struct
 import warnings
 import zlib
@@ -344,7 +345,15 @@ def _check_pixels(path: str, width: int, height: int, max_pixels) -> None:
 
 def _read_header(path: str, size: int = 64) -> bytes:
     try:
-        with open(path, "rb") as fh:
+        # opened without blocking and checked before any read: a FIFO would wait for a writer and a
+        # device such as /dev/zero never ends
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        with os.fdopen(fd, "rb") as fh:
+            mode = os.fstat(fh.fileno()).st_mode
+            if stat.S_ISDIR(mode):
+                raise IsADirectoryError
+            if not stat.S_ISREG(mode):
+                raise ImageFileError(path, "is not a regular file (a pipe, device or socket); only files are read")
             header = fh.read(size)
     except FileNotFoundError:
         raise ImageFileError(path, "no such file") from None
@@ -352,6 +361,8 @@ def _read_header(path: str, size: int = 64) -> bytes:
         raise ImageFileError(path, "is a directory, not an image file") from None
     except PermissionError:
         raise ImageFileError(path, "permission denied") from None
+    except ImageFileError:
+        raise
     except OSError as exc:
         raise ImageFileError(path, f"cannot be opened ({exc.strerror or exc})") from None
     if not header:
@@ -375,6 +386,21 @@ def _sniff(header: bytes) -> str | None:
 
 def _extension(path: str) -> str:
     return os.path.splitext(path)[1].lower()
+
+
+def _unknown_format(header: bytes) -> str:
+    """The message for content of no supported format. It says what the content looks like (text,
+    an archive, a PDF...) but never shows it: the file may be anything a scene or a user named."""
+    if header.startswith(b"%PDF"):
+        kind = "a PDF document"
+    elif header[:2] in (b"PK", b"\x1f\x8b") or header.startswith(b"7z\xbc\xaf"):
+        kind = "an archive"
+    elif all(32 <= b < 127 or b in (9, 10, 13) for b in header):
+        kind = "text"
+    else:
+        kind = "binary data of no image format"
+    return (f"not a supported image format (its content is {kind}; supported are PNG, JPEG, TIFF, BMP and "
+            "WebP, recognised by content, and camera RAW files, recognised by extension)")
 
 
 def detect_format(path) -> str | None:
@@ -968,9 +994,7 @@ def read_image(
     else:
         raise ImageFileError(
             p,
-            f"not a supported image format (the content starts with {header[:8]!r}; supported are "
-            "PNG, JPEG, TIFF, BMP and WebP, recognised by content, and camera RAW files, recognised by "
-            "extension)",
+            _unknown_format(header),
         )
     return _finish(p, decoded, alpha, background, orient)
 

@@ -78,6 +78,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=int, help="samples per pixel (whole-image methods)")
     p.add_argument("--max-depth", type=int, help="ray depth (ray tracing)")
     p.add_argument("--seed", type=int, help="random seed (sampling methods)")
+    p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
+                   help="a folder outside the scene's own that the files it names may be in (repeatable)")
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
     p.add_argument("--list", action="store_true", help="name the methods and bundled scenes and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -119,7 +121,11 @@ def _run(args) -> tuple[str, str]:
     check_output(out, protect=protect)
     if args.buffers:
         _check_npz(args.buffers, protect + [out])
-    scene = open_scene(args.scene)
+    scene = open_scene(args.scene, allow_paths=args.allow_path)
+    protect += list(scene.files)  # every file the scene read is an input too
+    check_output(out, protect=protect)
+    if args.buffers:
+        _check_npz(args.buffers, protect + [out])
     cw, ch = scene.camera.resolution
     w, h = parse_size(args.size, cw / ch) if args.size else (cw, ch)
     options = {k: v for k, v in (("spp", args.spp), ("max_depth", args.max_depth), ("seed", args.seed))

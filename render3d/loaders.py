@@ -5,7 +5,11 @@ JSON scene format (version 1)
 One object. Unknown keys are errors (the message suggests the nearest known key); every key but
 ``camera`` and one source of geometry is optional. Numbers are JSON numbers, ``rgb`` is a list of 3
 non-negative numbers or one number (grey), linear RGB. Angles in degrees; lengths in the scene's
-unit. File names are relative to the JSON file's folder.
+unit. File names are relative to the JSON file's folder and must stay inside it (subfolders allowed;
+``..`` that climbs out, absolute paths and links pointing out are refused unless the caller allows
+the folder: ``allow_paths=``, ``--allow-path DIR``); only regular files are read, each with a size
+limit (:data:`MAX_SCENE_BYTES`, :data:`MAX_OBJ_BYTES`, :data:`MAX_MTL_BYTES`; images through
+:func:`colorproc.read_image`), and no message shows a file's content.
 
 ``format`` : ``"render3d-scene"`` (optional). ``version`` : ``1`` (optional; others are refused).
 ``name`` : string.
@@ -64,6 +68,9 @@ import os
 from pathlib import Path
 
 import numpy as np
+
+from colorproc.errors import ImageFileError
+from colorproc.inputs import UNREADABLE, check_regular, read_regular, resolve_inside
 
 from .errors import SceneError, SceneFileError
 from .flatten import UNIT_SQUARE_FACES, UNIT_SQUARE_UVS, UNIT_SQUARE_VERTICES
@@ -234,20 +241,43 @@ def _obj_index(tok: str, n: int, where: str) -> int:
     return i - 1 if i > 0 else n + i
 
 
-def _read_text(path: Path, what: str, where: str) -> str:
+#: The largest files the loaders read (bytes): a JSON scene, an MTL file, an OBJ mesh.
+MAX_SCENE_BYTES = 64 << 20
+MAX_MTL_BYTES = 16 << 20
+MAX_OBJ_BYTES = 2 << 30
+
+
+def _read_text(path: Path, what: str, where: str, limit: int, label: str | None = None) -> str:
+    """A regular file's text (UTF-8), at most ``limit`` bytes (:func:`colorproc.inputs.read_regular`);
+    messages name it as ``label`` (default its file name) and never show its content."""
+    label = path.name if label is None else label
     try:
-        return path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneFileError(where, f"{what} not found: {path.name}") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneFileError(where, f"cannot read {what} {path.name}: {e}") from None
+        data = read_regular(path, limit, what)
+    except ImageFileError as e:
+        raise SceneFileError(where, f"{label}: {e.problem}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneFileError(where, f"{label}: {what} is not UTF-8 text (byte {e.start})") from None
 
 
-def load_mtl(path, where: str = "mtllib") -> dict[str, dict]:
+def _inside(value, base: Path, roots, where: str, what: str) -> Path:
+    """A file name a scene file gave, resolved inside the scene's folders (``roots``, default the
+    folder ``base``), as a :class:`SceneFileError` naming ``where`` otherwise."""
+    try:
+        return resolve_inside(value, base, roots, what)
+    except ImageFileError as e:
+        raise SceneFileError(where, f"{value}: {e.problem}") from None
+
+
+def load_mtl(path, where: str = "mtllib", *, roots=None, files: list | None = None) -> dict[str, dict]:
     """Material keyword arguments by name from an MTL file (Ka, Kd, Ks, Ns, Ni, Ke, d/Tr, map_Kd,
-    bump/map_Bump; paths made absolute)."""
+    bump/map_Bump; paths made absolute). The texture files it names must lie in ``roots`` (default:
+    the MTL file's folder); ``files`` collects every file read."""
     path = Path(path)
-    text = _read_text(path, "MTL file", where)
+    text = _read_text(path, "MTL file", where, MAX_MTL_BYTES)
+    if files is not None:
+        files.append(str(path.resolve()))
     out: dict[str, dict] = {}
     cur = None
     keys = {"ka": "ambient", "kd": "diffuse", "ks": "specular", "ke": "emission"}
@@ -273,24 +303,30 @@ def load_mtl(path, where: str = "mtllib") -> dict[str, dict]:
                 opacity = float(parts[1]) if key == "d" else 1.0 - float(parts[1])
                 if opacity < 1.0:
                     cur["transmittance"] = 1.0 - opacity
-            elif key == "map_kd":
-                cur["texture"] = str((path.parent / parts[-1]).resolve())
-            elif key in ("bump", "map_bump"):
-                cur["bump_map"] = str((path.parent / parts[-1]).resolve())
+            elif key in ("map_kd", "bump", "map_bump"):
+                target = _inside(parts[-1], path.parent, roots, w, "texture")
+                cur["texture" if key == "map_kd" else "bump_map"] = str(target)
+        except SceneError:
+            raise
         except (ValueError, IndexError):
             raise SceneFileError(w, f"malformed {parts[0]!r} statement") from None
     return out
 
 
-def load_obj(path, where: str = "") -> dict:
+def load_obj(path, where: str = "", *, roots=None, files: list | None = None) -> dict:
     """Parse a Wavefront OBJ file into unique (position, uv, normal) vertices.
 
     Returns ``{"vertices", "faces", "normals" or None, "uvs" or None, "groups": [(material name or
     None, first face, end face), ...], "materials": {name: Material kwargs}}``. Polygons are fanned
     from their first vertex. Unsupported statements (``o``, ``g``, ``s``, lines, ...) are ignored.
+    The MTL files and textures it names must lie in ``roots`` (default: the OBJ file's folder);
+    ``files`` collects every file read.
     """
     path = Path(path)
-    text = _read_text(path, "OBJ file", where)
+    text = _read_text(path, "OBJ file", where, MAX_OBJ_BYTES)
+    roots = [path.parent] if roots is None else roots
+    if files is not None:
+        files.append(str(path.resolve()))
     pos, tex, nor = [], [], []
     key_index: dict[tuple, int] = {}
     out_v, out_t, out_n, faces = [], [], [], []
@@ -342,7 +378,8 @@ def load_obj(path, where: str = "") -> dict:
                 cur_mtl = " ".join(parts[1:])
             elif key == "mtllib":
                 for name in parts[1:]:
-                    materials.update(load_mtl(path.parent / name, w))
+                    mtl = _inside(name, path.parent, roots, w, "MTL file")
+                    materials.update(load_mtl(mtl, w, roots=roots, files=files))
         except SceneError as e:
             raise SceneFileError(e.where, e.problem) from None
         except (ValueError, IndexError):
@@ -376,21 +413,28 @@ def _material_ref(value, where, names: dict[str, int]):
     return value
 
 
-def _resolve_file(value, where: str, base: Path | None, what: str) -> str:
+def _resolve_file(value, where: str, base: Path, roots, what: str) -> str:
+    """A file a scene names: inside its folders (:func:`_inside`), a regular readable file."""
     if not isinstance(value, str) or not value:
         raise SceneError(where, f"expected a file name, got {_json_type(value)}")
-    p = Path(value)
-    if not p.is_absolute() and base is not None:
-        p = base / p
-    if not p.is_file():
-        raise SceneFileError(where, f"{what} not found: {value}")
-    return str(p.resolve())
+    p = _inside(value, base, roots, where, what)
+    try:
+        check_regular(p)
+    except ImageFileError:
+        raise SceneFileError(where, f"{value}: {what} {UNREADABLE}") from None
+    return str(p)
 
 
-def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop") -> Scene:
+def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop", allow_paths=(),
+                    _files: list | None = None) -> Scene:
     """Build a :class:`Scene` from the JSON format (already parsed). File names are resolved against
-    ``base_dir`` (default: the working directory). ``degenerate``: ``"drop"`` or ``"error"``."""
-    base = Path(base_dir) if base_dir is not None else None
+    ``base_dir`` (default: the working directory) and must lie inside it (subfolders allowed) or in
+    one of the folders ``allow_paths``: a scene is data from elsewhere, and what it names stays in its
+    folder. ``degenerate``: ``"drop"`` or ``"error"``. The scene's :attr:`Scene.files` lists every file
+    read."""
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    roots = [base, *allow_paths]
+    files = [] if _files is None else _files
     _check_keys(data, "", _TOP, required=("camera",))
     if "format" in data and data["format"] != FORMAT:
         raise SceneError("format", f"expected {FORMAT!r}, got {data['format']!r}")
@@ -421,7 +465,8 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop") -> S
         kw = dict(m)
         for k in ("texture", "bump_map"):
             if kw.get(k) is not None:
-                kw[k] = _resolve_file(kw[k], f"{w}.{k}", base, "image file")
+                kw[k] = _resolve_file(kw[k], f"{w}.{k}", base, roots, "image file")
+                files.append(kw[k])
         materials.append(_build(Material, w, **kw))
         if materials[-1].name:
             names.setdefault(materials[-1].name, i)
@@ -461,9 +506,9 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop") -> S
             meshes.append(_build(Mesh, w, vertices=v, faces=f, uvs=uv, material=0 if mat is None else mat,
                                  to_world=to_world, name=name or m["shape"], degenerate=degenerate))
             continue
-        obj_path = _resolve_file(m["obj"], f"{w}.obj", base, "mesh file")
+        obj_path = _resolve_file(m["obj"], f"{w}.obj", base, roots, "mesh file")
         try:
-            obj = load_obj(obj_path)
+            obj = load_obj(obj_path, roots=roots, files=files)
         except SceneError as e:
             raise type(e)(f"{w}.obj ({e.where})" if e.where else f"{w}.obj", e.problem) from None
         label = name or Path(obj_path).name
@@ -547,24 +592,29 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop") -> S
         fog = _build(Fog, "fog", **data["fog"])
     return _build(Scene, "", camera=camera, meshes=meshes, spheres=spheres, materials=materials,
                   lights=lights, ambient=data.get("ambient", 0.0), background=data.get("background", 0.0),
-                  fog=fog, name=data.get("name", ""))
+                  fog=fog, name=data.get("name", ""), files=tuple(files))
 
 
-def load_scene(path, *, degenerate: str = "drop") -> Scene:
-    """Read a JSON scene file (format in the module docstring); files it names are relative to it."""
+def load_scene(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
+    """Read a JSON scene file (format in the module docstring; a regular file of at most
+    :data:`MAX_SCENE_BYTES`). The files it names are relative to it and must lie in its folder or a
+    subfolder, or in one of the folders ``allow_paths``."""
     path = Path(path)
+    if not os.path.lexists(path):  # the file the caller named (what it names gets one message for all)
+        raise SceneFileError("", "scene file not found", str(path))
     try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SceneFileError("", "scene file not found", str(path)) from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise SceneFileError("", f"cannot read: {e}", str(path)) from None
+        text = read_regular(path, MAX_SCENE_BYTES, "scene file").decode("utf-8")
+    except ImageFileError as e:
+        raise SceneFileError("", e.problem, str(path)) from None
+    except UnicodeDecodeError as e:
+        raise SceneFileError("", f"scene file is not UTF-8 text (byte {e.start})", str(path)) from None
     try:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise SceneFileError("", f"JSON syntax error at line {e.lineno} column {e.colno}: {e.msg}", str(path)) from None
     try:
-        return scene_from_dict(data, path.parent, degenerate=degenerate)
+        return scene_from_dict(data, path.parent, degenerate=degenerate, allow_paths=allow_paths,
+                               _files=[str(path.resolve())])
     except SceneError as e:
         raise e.in_file(path.name) from None
 
@@ -666,13 +716,13 @@ def save_scene(scene: Scene, path) -> None:
 # --------------------------------------------------------------------------- any scene input
 
 
-def scene_from_obj(path, *, degenerate: str = "drop") -> Scene:
+def scene_from_obj(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
     """A scene around one Wavefront OBJ file: its meshes (and MTL materials), a perspective camera
     framing their bounding sphere from the front-right-above (+x, +y, +z side; 40 degrees across the
     smaller image side, the sphere filling 90 % of it), a point light at the camera's upper left, a
     weak directional fill and ambient 0.1 (the syllabus' model), dark background."""
     path = Path(path)
-    mesh = load_obj(path, path.name)
+    mesh = load_obj(path, path.name, roots=[path.parent, *allow_paths])
     v = mesh["vertices"]
     if not np.all(np.isfinite(v)):
         raise SceneFileError(path.name, "vertex coordinates contain NaN or infinity")
@@ -697,6 +747,6 @@ def scene_from_obj(path, *, degenerate: str = "drop") -> Scene:
         "name": path.stem,
     }
     try:
-        return scene_from_dict(data, path.parent, degenerate=degenerate)
+        return scene_from_dict(data, path.parent, degenerate=degenerate, allow_paths=allow_paths)
     except SceneError as e:
         raise e.in_file(path.name) from None

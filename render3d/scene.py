@@ -572,6 +572,9 @@ class Scene:
     ``ambient``: the ambient intensity I_a (RGB); ``background``: the colour of pixels that see
     nothing (RGB radiance); ``fog``: a :class:`Fog` or ``None``.
 
+    ``files``: the files the scene was read from (the scene file, its meshes, MTL files and
+    textures), which a job that renders it must never overwrite; the loaders fill it in.
+
     Validation: every material index in range, at least one mesh, sphere or area light, and one
     :class:`render3d.errors.SceneWarning` counting the degenerate faces meshes dropped.
     """
@@ -585,6 +588,7 @@ class Scene:
     background: object = 0.0
     fog: Fog | None = None
     name: str = ""
+    files: tuple = field(default=(), compare=False)
 
     def __post_init__(self):
         if not isinstance(self.camera, Camera):
@@ -612,6 +616,7 @@ class Scene:
         _set(self, "ambient", _rgb(self.ambient, "ambient"))
         _set(self, "background", _rgb(self.background, "background"))
         _set(self, "name", _name(self.name, "name"))
+        _set(self, "files", tuple(dict.fromkeys(str(f) for f in self.files)))
         dropped = [(i, m) for i, m in enumerate(meshes) if len(m.dropped_faces)]
         if dropped:
             total = sum(len(m.dropped_faces) for _, m in dropped)

@@ -87,6 +87,8 @@ def _parser():
     p.add_argument("--print-width", type=float, metavar="MM", help="scenes: print width in millimetres")
     p.add_argument("--max-device-pixels", type=int, metavar="N", help="largest plate in device pixels (default "
                    "4294967296 when screened in bands, 268435456 when held whole)")
+    p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
+                   help="scenes: a folder outside the scene's own that the files it names may be in (repeatable)")
     p.add_argument("--max-memory", metavar="SIZE",
                    help="the most memory the job may take (8G, 512M; default: three quarters of this machine's, "
                         "or PRINTKIT_MAX_MEMORY); a job estimated above it is refused before it starts")
@@ -117,7 +119,7 @@ def _options(args, angles) -> dict:
                 plate_compression=args.plate_compression, render_method=args.render_method,
                 print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
                 black_point_compensation=args.bpc, overlap=args.overlap, max_device_pixels=args.max_device_pixels,
-                max_memory=args.max_memory)
+                max_memory=args.max_memory, allow_paths=tuple(args.allow_path))
 
 
 def _step_bar(quiet: bool):
@@ -138,7 +140,8 @@ def _step_bar(quiet: bool):
 
 def _scene_options_unused(args, name) -> None:
     given = [flag for flag, v in (("--render-method", args.render_method != "auto"),
-                                  ("--print-width", args.print_width is not None)) if v]
+                                  ("--print-width", args.print_width is not None),
+                                  ("--allow-path", bool(args.allow_path))) if v]
     if given:
         verb = "applies" if len(given) == 1 else "apply"
         print(f"print-preview: warning: {' and '.join(given)} {verb} to scenes only; ignored for {name}",

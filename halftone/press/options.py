@@ -51,6 +51,8 @@ overlap : ``"screen"`` or ``"demichel"``
 max_device_pixels : int or None
     The largest plate (device pixels) to make; None: :data:`MAX_BANDED_PIXELS` when the plates are
     screened in bands, :data:`MAX_WHOLE_PIXELS` when they are held whole.
+allow_paths : sequence of folders
+    Scene inputs: folders besides the scene file's own that the files it names may be in.
 max_memory : int, str or None
     The most memory the job may take, in bytes (or ``"8G"``, ``"512M"``:
     :func:`colorproc.memory.parse_bytes`); None: :func:`colorproc.memory.memory_limit`. The job's
@@ -61,6 +63,7 @@ max_memory : int, str or None
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass, fields, replace
 
 import numpy as np
@@ -154,6 +157,7 @@ class PressOptions:
     overlap: str = "screen"
     max_device_pixels: int | None = None
     max_memory: int | str | None = None
+    allow_paths: tuple = ()
 
     def __post_init__(self):
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 - frozen
@@ -190,6 +194,10 @@ class PressOptions:
         limit = self.max_device_pixels
         if limit is not None and (isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or limit < 1):
             raise ValueError(f"max_device_pixels: expected a positive integer or None, got {limit!r}")
+        if isinstance(self.allow_paths, (str, bytes)) or not all(isinstance(a, (str, os.PathLike))
+                                                                  for a in self.allow_paths):
+            raise ValueError(f"allow_paths: expected a list of folders, got {self.allow_paths!r}")
+        put("allow_paths", tuple(os.fspath(a) for a in self.allow_paths))
         if self.max_memory is not None:
             put("max_memory", parse_bytes(self.max_memory, "max_memory"))
         w = self.print_width_mm

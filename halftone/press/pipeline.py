@@ -414,7 +414,8 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
     if scene:
         with steps.step("render"):
             original, info = render_scene(image, ppi=opts.ppi, print_width_mm=opts.print_width_mm,
-                                          method=opts.render_method)
+                                          method=opts.render_method, allow_paths=opts.allow_paths)
+        protect = protect + info["files"]  # every file the scene read is an input too
         return Source(original, ArraySource(original, "<scene>"), True, False, info, protect)
     with steps.step("load"):
         page = open_source(image, load, DEFAULT_MAX_PIXELS) if stream else ArraySource(load(image))

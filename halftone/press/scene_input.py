@@ -97,16 +97,19 @@ def encode_render(result, exposure="auto"):
 
 
 def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, method: str = "auto",
-                 exposure="auto", progress: bool = False, shadows: bool = True, **options):
+                 exposure="auto", progress: bool = False, shadows: bool = True, allow_paths=(), **options):
     """Render a scene for print (see the module docstring). ``shadows``: shadow maps for the
-    visible-surface methods (on by default: a print shows where objects stand). ``options`` go to
-    :func:`render3d.render` (``spp``, ``max_depth``, ``shading``...)."""
+    visible-surface methods (on by default: a print shows where objects stand). ``allow_paths``:
+    folders besides the scene file's own that the files it names may be in
+    (:func:`render3d.scenes.open_scene`). ``options`` go to :func:`render3d.render` (``spp``,
+    ``max_depth``, ``shading``...). The report's ``files`` lists every file the scene was read from."""
     import render3d
 
     key = os.fspath(spec).strip().lower() if isinstance(spec, (str, os.PathLike)) else None
     if key == "demo":
         spec = "still-life"
-    scene0 = render3d.open_scene(spec)
+    scene0 = render3d.open_scene(spec, allow_paths=allow_paths)
+    files = list(scene0.files)
     w, h = _size(scene0, size, print_width_mm, ppi)
     if isinstance(spec, str) and spec.strip().lower().replace("_", "-") in ("still-life", "stilllife"):
         # tessellate the demo's curved surfaces for the size it is rendered at
@@ -128,5 +131,6 @@ def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, me
         "reason": reason or result.reason, "shading": result.shading, "exposure": k, "seconds": seconds,
         "options": {k_: v for k_, v in options.items() if isinstance(v, (int, float, str, bool))},
         "covered_fraction": float(np.mean(result.primitive_id >= 0)),
+        "files": files,
     }
     return rgb, info

@@ -57,19 +57,20 @@ def load(name: str, **kwargs) -> Scene:
     return fn(**{**defaults, **kwargs})
 
 
-def open_scene(spec, **kwargs) -> Scene:
+def open_scene(spec, *, allow_paths=(), **kwargs) -> Scene:
     """Any scene input: a :class:`Scene` (returned as is), a bundled scene name
-    (:func:`load`, keyword arguments passed on), a JSON scene file (``.json``) or a
-    Wavefront OBJ file (``.obj``, framed by :func:`render3d.loaders.scene_from_obj`). An unknown name that is not a
+    (:func:`load`, keyword arguments passed on), a JSON scene file (``.json``) or a Wavefront OBJ
+    file (``.obj``, framed by :func:`render3d.loaders.scene_from_obj`); the files a scene file names
+    must lie in its folder or in one of the folders ``allow_paths``. An unknown name that is not a
     file raises :class:`render3d.errors.SceneFileError` listing the bundled scenes."""
     if isinstance(spec, Scene):
         return spec
     text = os.fspath(spec)
     path = Path(text)
     if path.suffix.lower() == ".obj":
-        return scene_from_obj(path, **kwargs)
+        return scene_from_obj(path, allow_paths=allow_paths, **kwargs)
     if path.suffix.lower() == ".json" or path.exists():
-        return load_scene(path, **kwargs)
+        return load_scene(path, allow_paths=allow_paths, **kwargs)
     key = text.strip().lower().replace("_", "-")
     try:
         return load(key, **kwargs)

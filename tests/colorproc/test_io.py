@@ -634,10 +634,14 @@ def test_permission_denied(tmp_path, rng, monkeypatch):
         finally:
             path.chmod(0o644)
 
-    def denied(*args, **kwargs):
-        raise PermissionError(13, "Permission denied", str(path))
+    real_open = os.open
 
-    monkeypatch.setattr(colorproc_io, "open", denied, raising=False)
+    def denied(name, *args, **kwargs):
+        if os.fspath(name) == str(path):
+            raise PermissionError(13, "Permission denied", str(path))
+        return real_open(name, *args, **kwargs)
+
+    monkeypatch.setattr(os, "open", denied)
     with pytest.raises(ImageFileError, match="locked.png.*permission denied"):
         read_image(path)
 

@@ -59,7 +59,9 @@ def test_full_feature_round_trip(tmp_path):
     save_scene(s, sub / "again.json")
     saved = json.loads((sub / "again.json").read_text())
     assert saved["materials"][0]["texture"] == "../wood.png"      # relative to the new file
-    assert_same_scene(s, load_scene(sub / "again.json"))
+    with pytest.raises(SceneFileError, match=r"\.\./wood\.png: image file is outside the folder"):
+        load_scene(sub / "again.json")  # what a scene names stays in its folder ...
+    assert_same_scene(s, load_scene(sub / "again.json", allow_paths=[tmp_path]))  # ... unless allowed
 
 
 def test_obj_with_mtl_next_to_the_json(tmp_path):
@@ -84,7 +86,7 @@ def test_obj_with_mtl_next_to_the_json(tmp_path):
 
 @pytest.mark.parametrize("data, message", [
     ('{"camera": {"eye": [0, 0, 5], "target": [0, 0, 0]},\n "meshes": [}', "line 2 column"),
-    ({"camera": CAM, "meshes": [{"obj": "missing.obj"}]}, "meshes[0].obj: mesh file not found: missing.obj"),
+    ({"camera": CAM, "meshes": [{"obj": "missing.obj"}]}, "meshes[0].obj: missing.obj: mesh file cannot be read (missing, not a regular file, or not readable)"),
     ({"camera": CAM, "meshes": [TRI], "spheres": [{"centre": [0, 0, 0], "radius": 1}]},
      "spheres[0].centre: unknown key (did you mean 'center'?)"),
     ({"camera": CAM, "meshes": [{**TRI, "vertices": [[0, 0, 0], [1, 0, "x"], [0, 1, 0]]}]},

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -104,7 +105,10 @@ def test_lamp_faces_the_table_and_objects_rest_on_it(scene):
 def test_round_trips_through_the_json_format(scene, tmp_path):
     path = tmp_path / "still-life.json"
     render3d.save_scene(scene, path)
-    back = render3d.load_scene(path)
+    # the saved scene names the package's texture files: outside its folder, so they are allowed here
+    with pytest.raises(render3d.SceneFileError, match="outside the folder"):
+        render3d.load_scene(path)
+    back = render3d.load_scene(path, allow_paths=[Path(render3d.scenes.__file__).parent / "data"])
     a, b = render3d.flatten(scene), render3d.flatten(back)
     np.testing.assert_allclose(a.tri_vertices, b.tri_vertices, atol=1e-12)
     assert [m.texture for m in back.materials] == [m.texture for m in scene.materials]
