@@ -123,7 +123,11 @@ def parse_bytes(text, name: str = "max_memory") -> int:
 
 def format_bytes(n: float) -> str:
     """``n`` bytes in GiB or MiB, as the messages give them."""
-    return f"{n / (1 << 30):.1f} GiB" if n >= 1 << 30 else f"{n / (1 << 20):.0f} MiB"
+    if n >= 1 << 30:
+        return f"{n / (1 << 30):.1f} GiB"
+    if n >= 1 << 20:
+        return f"{n / (1 << 20):.0f} MiB"
+    return f"{n / (1 << 10):.0f} KiB" if n >= 1 << 10 else f"{int(n)} bytes"
 
 
 def memory_limit() -> int:

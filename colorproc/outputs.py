@@ -16,8 +16,10 @@ import contextlib
 import ctypes
 import errno
 import os
+import re
 import secrets
 import shutil
+import stat
 import time
 
 from .errors import ImageFileError, ImageTypeError
@@ -231,58 +233,75 @@ def _lock(fd) -> bool:
         return False
 
 
+#: The file every staging folder holds while it is written (removed just before the swap): with the
+#: 12-hex-digit suffix of its name, what tells a staging folder a killed run left from a folder of
+#: the user's that happens to be named alike.
+_MARKER = ".printkit-staging"
+_SUFFIX = re.compile(r"[0-9a-f]{12}")
+
+
+def _staging_places(folder: str) -> list[str]:
+    """Where the staging folders of ``folder`` are made: beside it, or inside it when it is a mount
+    point (a rename cannot leave its file system)."""
+    return [folder] if os.path.ismount(folder) else [os.path.dirname(folder)]
+
+
 def _remove_stale(folder: str) -> list[str]:
-    """Remove the staging folders beside ``folder`` that killed runs left (unlocked, unchanged for
-    :data:`STALE_AFTER_S`); an old set left between a swap and its removal goes too, or is put back
-    when ``folder`` itself is missing (a run killed between the two renames of a system without the
-    atomic exchange). Returns what was removed."""
-    parent, name = os.path.split(os.path.abspath(folder))
+    """Remove the staging folders of ``folder`` that killed runs left: named as this module names
+    them, holding its marker (an old set: not needed), unlocked and unchanged for
+    :data:`STALE_AFTER_S`. An old set left between the two renames of a system without the atomic
+    exchange is put back when ``folder`` is missing. Returns what was removed."""
+    name = os.path.basename(folder)
     removed = []
-    try:
-        entries = os.listdir(parent)
-    except OSError:
-        return removed
-    for entry in sorted(entries):
-        for mark in (STAGING_MARK, _OLD_MARK):
-            if entry.startswith(f".{name}{mark}"):
-                break
-        else:
-            continue
-        path = os.path.join(parent, entry)
+    for place in _staging_places(folder):
         try:
-            if not os.path.isdir(path) or os.path.islink(path):
-                continue
-            if time.time() - os.stat(path).st_mtime < STALE_AFTER_S:
-                continue
-            fd = os.open(path, os.O_RDONLY)
+            entries = os.listdir(place)
         except OSError:
             continue
-        try:
-            if not _lock(fd):
+        for entry in sorted(entries):
+            for mark in (STAGING_MARK, _OLD_MARK):
+                prefix = f".{name}{mark}"
+                if entry.startswith(prefix) and _SUFFIX.fullmatch(entry[len(prefix):]):
+                    break
+            else:
                 continue
-            if mark == _OLD_MARK and not os.path.lexists(folder):
-                os.rename(path, folder)  # the old set, put back where it was
+            path = os.path.join(place, entry)
+            try:
+                if not os.path.isdir(path) or os.path.islink(path):
+                    continue
+                if mark == STAGING_MARK and not os.path.isfile(os.path.join(path, _MARKER)):
+                    continue
+                if time.time() - os.stat(path).st_mtime < STALE_AFTER_S:
+                    continue
+                fd = os.open(path, os.O_RDONLY)
+            except OSError:
                 continue
-            shutil.rmtree(path, ignore_errors=True)
-            removed.append(path)
-        except OSError:
-            continue
-        finally:
-            os.close(fd)
+            try:
+                if not _lock(fd):
+                    continue
+                if mark == _OLD_MARK and not os.path.lexists(folder):
+                    os.rename(path, folder)  # the old set, put back where it was
+                    continue
+                shutil.rmtree(path, ignore_errors=True)
+                removed.append(path)
+            except OSError:
+                continue
+            finally:
+                os.close(fd)
     return removed
 
 
-def _new_folder_beside(folder: str, mark: str) -> str:
-    parent, name = os.path.split(os.path.abspath(folder))
+def _new_folder_in(place: str, folder: str, mark: str) -> str:
+    name = os.path.basename(folder)
     for _ in range(100):
-        path = os.path.join(parent, f".{name}{mark}{secrets.token_hex(6)}")
+        path = os.path.join(place, f".{name}{mark}{secrets.token_hex(6)}")
         try:
             os.mkdir(path)  # 0777 less the umask, as any new folder
             return path
         except FileExistsError:
             continue
         except OSError as exc:
-            raise ImageFileError(folder, f"cannot write beside it in {parent} ({exc.strerror or exc})") from None
+            raise ImageFileError(folder, f"cannot write beside it in {place} ({exc.strerror or exc})") from None
     raise ImageFileError(folder, "cannot find a free name beside it")  # pragma: no cover
 
 
@@ -294,25 +313,55 @@ def _refuse_protected(paths, protect) -> None:
                                     "choose another output folder")
 
 
+def _swappable(folder: str, present: set, owned: set, protect) -> bool:
+    """Whether the whole folder may be exchanged for the staging one: it holds only earlier outputs,
+    none of them an input, and it is not a link, a mount point or the working directory (whose
+    processes would be left in the removed folder)."""
+    if not present <= owned or os.path.islink(folder) or os.path.ismount(folder):
+        return False
+    with contextlib.suppress(OSError):
+        if os.path.samefile(folder, os.getcwd()):
+            return False
+    if any(_protected_match(os.path.join(folder, n), protect) is not None for n in present):
+        return False
+    if isinstance(protect, (str, bytes, os.PathLike)):
+        protect = [protect]
+    for q in protect or ():
+        real = os.path.realpath(os.fsdecode(os.fspath(q)))
+        if real == folder or real.startswith(folder + os.sep):
+            return False
+    return True
+
+
+def _take_attributes(stage: str, folder: str) -> None:
+    """Give the staging folder the mode (and, where allowed, the owner) of the folder it replaces."""
+    st = os.stat(folder)
+    os.chmod(stage, stat.S_IMODE(st.st_mode))
+    with contextlib.suppress(OSError, AttributeError):
+        os.chown(stage, st.st_uid, st.st_gid)
+
+
 @contextlib.contextmanager
 def staged_folder(folder, names, *, protect=(), owned=None):
     """Write the files ``names`` of ``folder`` as one set: the old set or the new one, never a mix.
 
     The block gets a new, empty staging folder beside ``folder`` (``.<name>.partial-<random>``,
-    locked while the process lives) to write every file of ``names`` into. When the block ends
-    without an exception the set goes in:
+    locked while the process lives; inside ``folder`` when it is a mount point) to write every file of
+    ``names`` into. When the block ends without an exception the set goes in:
 
-    - ``folder`` does not exist, or is empty, or holds only files of ``owned`` (default ``names``:
-      an earlier run's outputs): the staging folder takes its place whole (an empty or absent
-      ``folder`` by one rename; an earlier run's by one atomic exchange, :func:`exchange_paths`, after
-      which the old set is removed). A kill at any moment leaves the old set or the new one.
-    - ``folder`` holds other files too (a folder of the user's, such as the current one): the new
-      files are moved in one by one and the ones they replace are kept as hard links until all are
-      in, so an error part-way puts the old files back; a kill part-way can leave a mix there.
+    - ``folder`` does not exist: the staging folder is renamed to it. A folder that holds only files
+      of ``owned`` (default ``names``: an earlier run's outputs), none of them an input, and is not a
+      link, a mount point or the working directory, is exchanged for the staging folder in one atomic
+      step (:func:`exchange_paths`; the staging folder takes its mode and owner first), after which
+      the old set is removed. A kill at any moment leaves the old set or the new one.
+    - Any other folder (one that also holds other files, such as the current one, or is empty and
+      the working directory, a link or a mount point) gets the new files one by one, and the ones
+      they replace are kept as hard links until all are in, so an error part-way puts the old files
+      back; a kill part-way can leave a mix there.
 
     On an exception the staging folder is removed and ``folder`` is left as it was. No file of
     ``names`` may be one of the ``protect`` files (checked before the block and again before the
-    swap). Staging folders that killed runs left beside ``folder`` are removed first.
+    swap). Staging folders that killed runs left are removed first.
     """
     folder = os.path.abspath(os.fspath(folder))
     names = [os.fspath(n) for n in names]
@@ -321,34 +370,42 @@ def staged_folder(folder, names, *, protect=(), owned=None):
         raise ImageFileError(folder, "output directory exists and is not a directory")
     _refuse_protected([os.path.join(folder, n) for n in names] + [folder], protect)
     _remove_stale(folder)
-    stage = _new_folder_beside(folder, STAGING_MARK)
+    stage = _new_folder_in(_staging_places(folder)[0], folder, STAGING_MARK)
     fd = os.open(stage, os.O_RDONLY)
     _lock(fd)
+    marker = os.path.join(stage, _MARKER)
     try:
+        with open(marker, "xb"):
+            pass
         yield stage
         _refuse_protected([os.path.join(folder, n) for n in names], protect)
         missing = [n for n in names if not os.path.isfile(os.path.join(stage, n))]
         if missing:
             raise ImageFileError(folder, f"the job did not write {', '.join(missing)}")
+        os.unlink(marker)
         try:
             present = set(os.listdir(folder))
         except FileNotFoundError:
             present = None
-        if present is None:
-            os.rename(stage, folder)
-        elif not present:
-            os.replace(stage, folder)  # an empty folder is replaced by the rename itself
-        elif present <= owned:
-            if not exchange_paths(stage, folder):
-                old = _new_folder_beside(folder, _OLD_MARK)
-                os.rmdir(old)
-                os.rename(folder, old)
+        try:
+            if present is None:
                 os.rename(stage, folder)
-                stage = old
-            shutil.rmtree(stage, ignore_errors=True)  # the old set
-        else:
-            _replace_all([(os.path.join(stage, n), os.path.join(folder, n)) for n in names])
-            shutil.rmtree(stage, ignore_errors=True)
+            elif _swappable(folder, present, owned, protect):
+                _take_attributes(stage, folder)
+                if not exchange_paths(stage, folder):
+                    old = _new_folder_in(os.path.dirname(folder), folder, _OLD_MARK)
+                    os.rmdir(old)
+                    os.rename(folder, old)
+                    os.rename(stage, folder)
+                    stage = old
+                shutil.rmtree(stage, ignore_errors=True)  # the old set
+            else:
+                _replace_all([(os.path.join(stage, n), os.path.join(folder, n)) for n in names])
+                shutil.rmtree(stage, ignore_errors=True)
+        except ImageFileError:
+            raise
+        except OSError as exc:
+            raise ImageFileError(folder, f"the outputs could not be moved into it ({exc.strerror or exc})") from None
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise

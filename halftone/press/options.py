@@ -71,7 +71,7 @@ import numpy as np
 from colorproc.checks import check_choice, check_real
 from colorproc.memory import memory_limit, parse_bytes
 
-from ..screens import DEFAULT_ANGLES
+from ..screens import DEFAULT_ANGLES, SPOT_SHAPES
 from .overlap import check_overlap_name
 from .plates import PLATE_COMPRESSIONS
 
@@ -174,6 +174,19 @@ class PressOptions:
             put("equalize", check_choice(self.equalize, EQUALIZE_SPACES, "equalize"))
         put("separation", check_choice(self.separation, SEPARATIONS, "separation"))
         put("overlap", check_overlap_name(self.overlap))
+        if not isinstance(self.linearize_tone, (bool, np.bool_)):
+            raise ValueError(f"linearize_tone: expected True or False, got {self.linearize_tone!r}")
+        angles = self.angles
+        if isinstance(angles, (str, bytes)) or not hasattr(angles, "__len__") or len(angles) != 4 or not all(
+                isinstance(a, (int, float, np.integer, np.floating)) and not isinstance(a, bool) and math.isfinite(a)
+                for a in angles):
+            raise ValueError(f"angles: expected 4 finite screen angles in degrees (C, M, Y, K), got {angles!r}")
+        put("angles", tuple(float(a) for a in angles))
+        spots = (self.spot,) if isinstance(self.spot, str) else tuple(self.spot) if hasattr(self.spot, "__len__") else ()
+        if len(spots) not in (1, 4):
+            raise ValueError(f"spot: expected a spot shape or 4 of them (C, M, Y, K), got {self.spot!r}")
+        spots = tuple(check_choice(v, tuple(SPOT_SHAPES), "spot") for v in spots)
+        put("spot", spots[0] if isinstance(self.spot, str) else spots)
         put("screening", screening_method(self.screening))
         if self.profile is None and self.black_point_compensation:
             raise ValueError("black-point compensation applies to an ICC separation: give a profile")

@@ -436,14 +436,18 @@ WHOLE_BYTES_PER_DEVICE_PIXEL = 30
 
 def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
     """The bytes a job on a page of ``shape`` (input pixels) holds at its peak, beyond the interpreter
-    and its libraries: for a banded job the bands (and, when the input is ``held`` whole, the page);
-    for a step-by-step job the page's arrays at input and at device resolution."""
+    and its libraries: for a banded job the bands (and, when the input is ``held`` whole, the page;
+    with Group 4 plates, the packed plates); for a step-by-step job the page's arrays at input and at
+    device resolution."""
     H, W = int(shape[0]), int(shape[1])
     f2 = opts.factor ** 2
     fixed = COMPARE_PIXELS * 48 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
     if opts.banded:
         band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + 4 * f2)
-        return int(fixed + band + (H * W * 27 if held else 0))
+        # Group 4 plates are coded from the whole packed plate: the four of them kept, and a plate's
+        # inverted copy while it is coded
+        whole_plates = 0 if opts.plate_compression in STREAMED_COMPRESSIONS else H * W * f2 * 5 / 8
+        return int(fixed + band + whole_plates + (H * W * 27 if held else 0))
     return int(fixed + H * W * WHOLE_BYTES_PER_PIXEL + H * W * f2 * WHOLE_BYTES_PER_DEVICE_PIXEL)
 
 

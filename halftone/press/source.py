@@ -106,7 +106,7 @@ class StreamedSource(PageSource):
         if pyvips is None:
             return None
         try:
-            image = pyvips.Image.new_from_file(path, access="sequential")
+            image = pyvips.Image.new_from_file(path, access="sequential", fail_on="truncated")
             loader = image.get("vips-loader")
             fields = set(image.get_fields())
             bits = image.get("bits-per-sample") if "bits-per-sample" in fields else None
@@ -116,7 +116,8 @@ class StreamedSource(PageSource):
         depth = {"uchar": 8, "ushort": 16}.get(image.format)
         plain = (loader in _LOADERS and image.interpretation in _LOADERS[loader] and depth is not None
                  and bits in (None, depth) and orientation in (None, 1) and "palette" not in fields
-                 and image.bands in ((1, 2, 3, 4) if loader == "pngload" else (1, 3)))
+                 and image.bands in ((1, 2, 3, 4) if loader == "pngload" else (1, 3))
+                 and _same_channels(path, loader, image.bands))
         if not plain:
             return None
         if max_pixels is not None and image.width * image.height > max_pixels:
@@ -126,7 +127,8 @@ class StreamedSource(PageSource):
     def _read(self, rows):
         pyvips = _vips()
         try:
-            image = pyvips.Image.new_from_file(self.path, access="sequential")
+            # a truncated or damaged file is an error, as read_image makes it (libvips would fill the rows)
+            image = pyvips.Image.new_from_file(self.path, access="sequential", fail_on="truncated")
             region = pyvips.Region.new(image)
             for a in range(0, self.height, rows):
                 n = min(rows, self.height - a)
@@ -154,6 +156,26 @@ class StreamedSource(PageSource):
         if not np.all(np.isfinite(colour)):  # pragma: no cover - integers scale to finite values
             raise ImageValueError(f"{self.path}: contains NaN or infinite values (row {row})")
         return np.clip(colour, 0.0, 1.0)
+
+
+def _same_channels(path: str, loader: str, bands: int) -> bool:
+    """Whether libvips gives the channels :func:`colorproc.read_image` gives: a PNG's colour type
+    says how many it stores (libvips adds an alpha band for a transparent colour, ``tRNS``, which
+    read_image's 16-bit reader ignores); a TIFF must be RGB or BlackIsZero (WhiteIsZero is inverted
+    by integers in libvips and in floats in read_image)."""
+    if loader == "pngload":
+        with open(path, "rb") as fh:
+            header = fh.read(26)
+        return len(header) == 26 and {0: 1, 2: 3, 4: 2, 6: 4}.get(header[25]) == bands
+    if loader == "tiffload":
+        import tifffile
+
+        try:
+            with tifffile.TiffFile(path) as tif:
+                return int(tif.pages[0].photometric) in (1, 2)  # BlackIsZero, RGB
+        except Exception:  # noqa: BLE001 - read_image gives the reason
+            return False
+    return True
 
 
 def open_source(image, load, max_pixels) -> PageSource:

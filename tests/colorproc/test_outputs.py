@@ -189,3 +189,50 @@ def test_a_killed_run_leaves_the_old_set_and_the_next_run_cleans_up(tmp_path, mo
         _write_set(type(out)(stage), "new")
     assert _contents(out) == {n: f"new {n}" for n in NAMES}
     assert _siblings(tmp_path, out) == []
+
+
+def test_an_input_inside_the_folder_is_never_swapped_away(tmp_path):
+    out = tmp_path / "proofs"
+    out.mkdir()
+    (out / "soft-proof.png").write_text("the user's input")
+    with staged_folder(out, NAMES, protect=[out / "soft-proof.png"], owned=NAMES + ["soft-proof.png"]) as stage:
+        _write_set(type(out)(stage), "new")
+    assert (out / "soft-proof.png").read_text() == "the user's input"
+    assert _contents(out) == {**{n: f"new {n}" for n in NAMES}, "soft-proof.png": "the user's input"}
+
+
+def test_the_working_directory_a_link_and_the_folders_mode_are_kept(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    monkeypatch.chdir(out)
+    with staged_folder(".", NAMES) as stage:  # the working directory: its processes stay in it
+        _write_set(type(out)(stage), "new")
+    assert sorted(os.listdir(".")) == sorted(NAMES)
+    monkeypatch.chdir(tmp_path)
+    target = tmp_path / "real"
+    target.mkdir()
+    _write_set(target, "old")
+    (tmp_path / "link").symlink_to(target)
+    with staged_folder(tmp_path / "link", NAMES) as stage:
+        _write_set(type(out)(stage), "new")
+    assert (tmp_path / "link").is_symlink() and _contents(target) == {n: f"new {n}" for n in NAMES}
+    private = tmp_path / "private"
+    private.mkdir()
+    _write_set(private, "old")
+    private.chmod(0o700)
+    with staged_folder(private, NAMES) as stage:
+        _write_set(type(out)(stage), "new")
+    assert (private.stat().st_mode & 0o777) == 0o700 and _contents(private) == {n: f"new {n}" for n in NAMES}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "out", "private", "real"]
+
+
+def test_only_staging_folders_of_this_module_count_as_stale(tmp_path):
+    out = tmp_path / "out"
+    keep = [tmp_path / ".out.partial-keep", tmp_path / f".out{STAGING_MARK}0123456789ab", tmp_path / ".out.old-2024"]
+    for k in keep:  # a user's folders named alike, the second without the marker a staging folder holds
+        k.mkdir()
+        (k / "thesis.tex").write_text("mine")
+        os.utime(k, (time.time() - 7200,) * 2)
+    with staged_folder(out, NAMES) as stage:
+        _write_set(type(out)(stage), "new")
+    assert all((k / "thesis.tex").read_text() == "mine" for k in keep)

@@ -32,6 +32,11 @@ from halftone.press.pipeline import (check_page, compare, equalise, load_source,
     ("max_device_pixels", 0, "max_device_pixels: expected a positive integer or None"),
     ("print_width_mm", -5, "print width must be a positive number of millimetres"),
     ("max_memory", "lots", "max_memory: expected a positive number of bytes"),
+    ("spot", "bogus", "spot: expected one of round"),
+    ("spot", ("round",) * 3, "spot: expected a spot shape or 4 of them"),
+    ("angles", (15, 75), "angles: expected 4 finite screen angles"),
+    ("angles", "abc", "angles: expected 4 finite screen angles"),
+    ("linearize_tone", "no", "linearize_tone: expected True or False"),
     ("black_point_compensation", True, "black-point compensation applies to an ICC separation"),
 ])
 def test_each_bad_option_is_refused_when_the_options_are_made(field, value, message):
@@ -131,6 +136,8 @@ def test_a_job_over_its_memory_limit_is_refused_before_it_starts(tmp_path, monke
     # the estimate of a banded job follows the band's width, not the page's height
     assert estimate_memory((100_000, 2480), opts, held=False) == estimate_memory((1000, 2480), opts, held=False)
     assert estimate_memory((1000, 4960), opts, held=False) > estimate_memory((1000, 2480), opts, held=False)
+    g4 = opts.replace(plate_compression="group4")  # its plates are coded whole
+    assert estimate_memory((10_000, 2480), g4, held=False) > estimate_memory((10_000, 2480), opts, held=False) + 10**8
     fm = opts.replace(screening="fm")
     assert estimate_memory((1000, 1000), fm, held=True) > 16 * 1000 * 1000 * 30  # 16 device pixels a pixel
 

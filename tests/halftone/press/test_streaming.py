@@ -100,3 +100,27 @@ def test_a_page_streamed_from_its_file_equals_the_page_held_whole(tmp_path, opti
     np.testing.assert_allclose(list(streamed["ink"]["mean_ink"].values()), list(held["ink"]["mean_ink"].values()),
                                rtol=1e-12)
     assert json.loads((tmp_path / "a" / "report.json").read_text())["sizes"] == streamed["sizes"]
+
+
+def test_a_truncated_or_damaged_file_is_refused_as_read_image_refuses_it(tmp_path):
+    write_image(tmp_path / "whole.png", _photo(300, 200))
+    data = (tmp_path / "whole.png").read_bytes()
+    (tmp_path / "cut.png").write_bytes(data[:len(data) // 2])
+    write_image(tmp_path / "whole.jpg", _photo(300, 200))
+    jpeg = (tmp_path / "whole.jpg").read_bytes()
+    (tmp_path / "cut.jpg").write_bytes(jpeg[:len(jpeg) // 2])
+    for name in ("cut.png", "cut.jpg"):
+        with pytest.raises(ImageFileError):
+            load(tmp_path / name)
+        with pytest.raises(ImageFileError, match=name):
+            print_preview(str(tmp_path / name), tmp_path / "out")
+        assert not (tmp_path / "out").exists()
+
+
+def test_a_grey_png_with_a_transparent_colour_reads_one_way(tmp_path):
+    # libvips adds an alpha band for a tRNS colour that read_image's 16-bit reader ignores: such a
+    # file is decoded whole, so that every screening sees the same pixels
+    img = np.zeros((20, 30), np.uint16)
+    img[:, 15:] = 40000
+    Image.fromarray(img).save(tmp_path / "g16.png", transparency=0)
+    assert isinstance(open_source(tmp_path / "g16.png", load, None), ArraySource)
