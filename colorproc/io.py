@@ -95,6 +95,7 @@ __all__ = [
     "detect_format",
     "read_image",
     "read_raw_mosaic",
+    "image_size",
     "PngStripWriter",
     "write_image",
 ]
@@ -401,6 +402,23 @@ def _unknown_format(header: bytes) -> str:
         kind = "binary data of no image format"
     return (f"not a supported image format (its content is {kind}; supported are PNG, JPEG, TIFF, BMP and "
             "WebP, recognised by content, and camera RAW files, recognised by extension)")
+
+
+def image_size(path) -> tuple[int, int] | None:
+    """``(height, width)`` of an image file from its header, without decoding its pixels (before the
+    EXIF orientation is applied); None when the header does not say (camera RAW, an unknown format).
+    For jobs that check their memory before they read a page whole."""
+    p = _path(path)
+    header = _read_header(p)
+    if _sniff(header) is None:
+        return None
+    Image, _ = _pil()
+    try:
+        with Image.open(p) as im:
+            w, h = im.size
+    except Exception:  # noqa: BLE001 - read_image gives the reason
+        return None
+    return int(h), int(w)
 
 
 def detect_format(path) -> str | None:

@@ -60,7 +60,7 @@ import numpy as np
 import colorproc
 from colorproc.checks import check_choice, warn_if_narrow
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
-from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
+from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, image_size, read_image, write_image
 from colorproc.memory import check_memory, with_small_pages
 from colorproc.outputs import staged_folder
 
@@ -417,8 +417,17 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
                                           method=opts.render_method, allow_paths=opts.allow_paths)
         protect = protect + info["files"]  # every file the scene read is an input too
         return Source(original, ArraySource(original, "<scene>"), True, False, info, protect)
+    def check(shape):  # a page decoded whole: its job's memory checked from the file's header first
+        check_page(shape, opts)
+
     with steps.step("load"):
-        page = open_source(image, load, DEFAULT_MAX_PIXELS) if stream else ArraySource(load(image))
+        if stream:
+            page = open_source(image, load, DEFAULT_MAX_PIXELS, before_whole=check)
+        else:
+            shape = image_size(image) if path and os.path.isfile(image) else None
+            if shape is not None:
+                check(shape)
+            page = ArraySource(load(image))
     original = page.array if isinstance(page, ArraySource) else None
     return Source(original, page, False, _is_render_result(image), None, protect)
 

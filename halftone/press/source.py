@@ -178,14 +178,22 @@ def _same_channels(path: str, loader: str, bands: int) -> bool:
     return True
 
 
-def open_source(image, load, max_pixels) -> PageSource:
+def open_source(image, load, max_pixels, before_whole=None) -> PageSource:
     """The :class:`PageSource` of a print job's input: a :class:`StreamedSource` for a file that
-    qualifies, else an :class:`ArraySource` of ``load(image)``."""
+    qualifies, else an :class:`ArraySource` of ``load(image)``; ``before_whole(shape)`` is called
+    with the file's ``(height, width)`` from its header before it is decoded whole (a job checks its
+    memory there)."""
     if isinstance(image, (str, os.PathLike)):
         path = os.fsdecode(os.fspath(image))
         if os.path.isfile(path):
             src = StreamedSource.open(path, max_pixels)
             if src is not None:
                 return src
+            if before_whole is not None:
+                from colorproc.io import image_size
+
+                shape = image_size(path)
+                if shape is not None:
+                    before_whole(shape)
     name = os.fsdecode(os.fspath(image)) if isinstance(image, (str, os.PathLike)) else "image"
     return ArraySource(load(image), name)

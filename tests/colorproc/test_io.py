@@ -915,3 +915,15 @@ def test_png_strip_writer_leaves_nothing_when_aborted_or_short(tmp_path):
         c.write_rows(np.zeros((2, 5, 3)))
     c.abort()
     assert list(tmp_path.iterdir()) == []
+
+
+def test_image_size_reads_the_header_only(tmp_path):
+    from colorproc.io import image_size
+
+    for name in ("a.png", "a.jpg", "a.tif", "a.bmp", "a.webp"):
+        write_image(tmp_path / name, np.zeros((37, 53, 3)))
+        assert image_size(tmp_path / name) == (37, 53), name
+    (tmp_path / "notes.txt").write_text("not an image")
+    assert image_size(tmp_path / "notes.txt") is None
+    with pytest.raises(ImageFileError, match="is a directory"):
+        image_size(tmp_path)

@@ -176,3 +176,20 @@ def test_the_command_refuses_it_in_one_line_without_taking_the_memory(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("print-preview: error: ") and "more than the limit of 1.0 GiB" in lines[0]
     assert peak_kib < 600 * 1024  # refused from the estimate: the 6 GB were never taken
     assert sorted(p.name for p in tmp_path.iterdir()) == ["big.png"]
+
+
+@pytest.mark.parametrize("screening", ["fm", "am"])
+def test_a_page_decoded_whole_is_checked_from_its_header_first(tmp_path, monkeypatch, screening):
+    import halftone.press.pipeline as pipeline
+    from colorproc import write_image
+    from colorproc.memory import MemoryLimitError
+
+    src = tmp_path / "page.bmp"  # BMP: decoded whole in every screening
+    write_image(src, np.zeros((300, 400, 3), np.uint8))
+
+    def never(*args, **kwargs):
+        raise AssertionError("the page was decoded before its memory was checked")
+
+    monkeypatch.setattr(pipeline, "load", never)
+    with pytest.raises(MemoryLimitError, match="a 400 x 300 page"):
+        print_preview(str(src), tmp_path / "out", screening=screening, max_memory="1M")
