@@ -81,7 +81,7 @@ import numpy as np
 
 from .checks import as_float_image, check_choice
 from .errors import ImageFileError, ImageTypeError, ImageValueError
-from .outputs import check_output
+from .outputs import StagedFile, check_output
 
 __all__ = [
     "ALPHA_POLICIES",
@@ -1150,7 +1150,7 @@ def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
     return b"".join(out)
 
 
-class PngStripWriter:
+class PngStripWriter(StagedFile):
     """An 8- or 16-bit grey, RGB or RGBA PNG written band by band, for images too large to hold.
 
     ``write_rows`` takes the next rows in page order: floats in [0, 1] (clipped, warning with a count,
@@ -1168,19 +1168,16 @@ class PngStripWriter:
     def __init__(self, path, width: int, height: int, channels: int = 3, *, bits: int = 8, dpi=None,
                  icc_profile: bytes | None = None, compress_level: int = 6):
         from .deflate import compressor
-        from .outputs import _new_file_beside
 
         if channels not in (1, 3, 4) or bits not in (8, 16):
             raise ImageValueError(f"PngStripWriter: channels 1, 3 or 4 and bits 8 or 16, got {channels}, {bits}")
         if int(width) < 1 or int(height) < 1:
             raise ImageValueError(f"PngStripWriter: an image of {width} x {height} pixels is empty")
-        self.path = _path(path)
+        super().__init__(path, ".tmp.png")
         self.width, self.height, self.channels, self.bits = int(width), int(height), int(channels), int(bits)
         self.rows_written = 0
         self._z = compressor(compress_level)
         self._pending = bytearray()
-        self._tmp = _new_file_beside(self.path, ".tmp.png")
-        self._fh = open(self._tmp, "r+b")
         try:
             head = [_PNG_SIGNATURE, _png_chunk(b"IHDR", struct.pack(">IIBBBBB", self.width, self.height, bits,
                                                                     {1: 0, 3: 2, 4: 6}[channels], 0, 0, 0))]
@@ -1223,44 +1220,12 @@ class PngStripWriter:
             del self._pending[:self._CHUNK]
             self._fh.write(_png_chunk(b"IDAT", part))
 
-    def close(self) -> str:
-        """Finish the file and rename it into place; returns its path."""
-        if self._fh is None:
-            return self.path
-        try:
-            if self.rows_written != self.height:
-                raise ImageValueError(f"{self.path}: {self.rows_written} of its {self.height} rows were written")
-            self._pending += self._z.flush()
-            self._emit(final=True)
-            self._fh.write(_png_chunk(b"IEND", b""))
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._fh.close()
-            self._fh = None
-            os.replace(self._tmp, self.path)
-        except BaseException:
-            self.abort()
-            raise
-        return self.path
-
-    def abort(self) -> None:
-        """Remove the partial file."""
-        if self._fh is not None:
-            with contextlib.suppress(OSError):
-                self._fh.close()
-            self._fh = None
-        with contextlib.suppress(OSError):
-            os.unlink(self._tmp)
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-        return False
+    def _complete(self) -> None:
+        if self.rows_written != self.height:
+            raise ImageValueError(f"{self.path}: {self.rows_written} of its {self.height} rows were written")
+        self._pending += self._z.flush()
+        self._emit(final=True)
+        self._fh.write(_png_chunk(b"IEND", b""))
 
 
 def _pil_image(data: np.ndarray, mode: str):

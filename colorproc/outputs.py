@@ -24,7 +24,7 @@ import time
 
 from .errors import ImageFileError, ImageTypeError
 
-__all__ = ["check_output", "staged_outputs", "staged_folder", "exchange_paths", "STAGING_MARK"]
+__all__ = ["check_output", "staged_outputs", "staged_folder", "exchange_paths", "StagedFile", "STAGING_MARK"]
 
 
 def _path(path) -> str:
@@ -167,6 +167,61 @@ def _new_file_beside(path: str, suffix: str) -> str:
     """An empty new file beside ``path`` (mode 0666 less the umask, as for any new file)."""
     flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
     return _beside(path, suffix, lambda name: os.close(os.open(name, flags, 0o666)), "create a file beside it")
+
+
+class StagedFile:
+    """A file written in parts (a writer's base): into a new file beside ``path`` (named as
+    :func:`staged_outputs` names its temporaries; mode 0666 less the umask), completed by
+    :meth:`close`, which lets the subclass write the rest (:meth:`_complete`), makes it durable and
+    renames it into place; :meth:`abort`, or leaving the ``with`` block by an exception, removes it.
+    Subclasses write to ``self._fh`` and may drop work of their own in :meth:`_drop`."""
+
+    def __init__(self, path, suffix: str = ".tmp"):
+        self.path = _path(path)
+        self._tmp = _new_file_beside(self.path, suffix)
+        self._fh = open(self._tmp, "r+b")
+
+    def _complete(self) -> None:
+        """Check that every part came and write what ends the file (subclasses)."""
+
+    def _drop(self) -> None:
+        """Cancel work still pending (subclasses)."""
+
+    def close(self) -> str:
+        """Complete the file and rename it into place; returns its path."""
+        if self._fh is None:
+            return self.path
+        try:
+            self._complete()
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+            self._fh = None
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
+        return self.path
+
+    def abort(self) -> None:
+        """Remove the unfinished file."""
+        self._drop()
+        if self._fh is not None:
+            with contextlib.suppress(OSError):
+                self._fh.close()
+            self._fh = None
+        with contextlib.suppress(OSError):
+            os.unlink(self._tmp)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            self.abort()
+        return False
 
 
 def _link_beside(path: str) -> str:

@@ -26,7 +26,6 @@ the ``with`` block by an exception) removes it.
 from __future__ import annotations
 
 import os
-import secrets
 import struct
 from collections import deque
 from concurrent.futures import Future
@@ -36,6 +35,7 @@ import numpy as np
 from numba import njit
 
 from colorproc.deflate import compress as _deflate
+from colorproc.outputs import StagedFile
 
 __all__ = ["BilevelTiffWriter", "StripTiffWriter", "DEFLATE_LEVEL", "INK_NAMES", "PLATE_COMPRESSIONS",
            "unpack_plates", "write_packed_plate", "write_plate"]
@@ -104,7 +104,7 @@ def _rational(v: float) -> tuple[int, int]:
     return f.numerator, f.denominator
 
 
-class StripTiffWriter:
+class StripTiffWriter(StagedFile):
     """Write a ``width x height`` TIFF from rows, band by band, top to bottom.
 
     ``samples`` per pixel of ``bits`` each (1 for bilevel, 8 or 16), ``photometric`` (0 WhiteIsZero
@@ -147,9 +147,7 @@ class StripTiffWriter:
         self._pending: deque = deque()
         self._offsets: list[int] = []
         self._counts: list[int] = []
-        directory = os.path.dirname(os.path.abspath(self.path))
-        self._tmp = os.path.join(directory, f".{os.path.basename(self.path)[:180]}.{secrets.token_hex(4)}.tmp")
-        self._fh = open(self._tmp, "xb")
+        super().__init__(path)
         self._fh.write(b"II*\x00\x00\x00\x00\x00")  # the IFD offset is patched in by close()
         self._end = 8  # bytes written so far (tell() on a buffered file costs a system call)
 
@@ -214,38 +212,17 @@ class StripTiffWriter:
         self._end += len(blob)
 
     # -- file out ------------------------------------------------------------------------------
-    def close(self) -> str:
-        """Finish the file (all ``height`` rows must have been written) and move it into place."""
-        if self._fh is None:
-            return self.path
-        try:
-            if self._rows != self.height:
-                raise ValueError(f"TIFF writer: {self._rows} of {self.height} rows were written")
-            while self._pending:
-                self._write(self._pending.popleft().result())
-            self._finish()
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._fh.close()
-            self._fh = None
-            os.replace(self._tmp, self.path)
-        except BaseException:
-            self.abort()
-            raise
-        return self.path
+    def _complete(self) -> None:
+        if self._rows != self.height:
+            raise ValueError(f"TIFF writer: {self._rows} of {self.height} rows were written")
+        while self._pending:
+            self._write(self._pending.popleft().result())
+        self._finish()
 
-    def abort(self) -> None:
-        """Drop the unfinished file."""
+    def _drop(self) -> None:
         for job in self._pending:
             job.cancel()
         self._pending.clear()
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
-        try:
-            os.unlink(self._tmp)
-        except OSError:
-            pass
 
     def _finish(self) -> None:
         fh = self._fh
@@ -306,16 +283,6 @@ class StripTiffWriter:
         fh.write(bytes(out))
         fh.seek(4)
         fh.write(struct.pack("<I", ifd))
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, exc_type, exc, tb):
-        if exc_type is None:
-            self.close()
-        else:
-            self.abort()
-        return False
 
 
 class BilevelTiffWriter(StripTiffWriter):
