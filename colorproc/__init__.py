@@ -19,7 +19,7 @@ from .cie import (
     xyz_to_rgb,
     xyz_to_xyy,
 )
-from .difference import delta_e_2000
+from .difference import delta_e_2000, samples_per_degree, scielab
 from .convert import CHANNELS, SPACES, conversion_path, convert
 from .exposure import EQUALIZE_SPACES, EqualizeReport, Equalization, equalize, equalize_channel
 from .errors import ColorprocError, ImageFileError, ImageTypeError, ImageValueError, IntegerScaleWarning
@@ -57,6 +57,8 @@ __version__ = "0.1.0"
 
 __all__ = [
     "delta_e_2000",
+    "scielab",
+    "samples_per_degree",
     "ALPHA_POLICIES",
     "DEFAULT_MAX_PIXELS",
     "DEMOSAIC_METHODS",

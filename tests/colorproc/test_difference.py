@@ -1,9 +1,11 @@
-"""CIEDE2000 (colorproc.difference) against the published test data and colour-science."""
+"""Colour difference (colorproc.difference): CIEDE2000 against the published test data and
+colour-science; S-CIELAB against its published filters and the eye's known behaviour."""
 
 import numpy as np
 import pytest
 
-from colorproc import delta_e_2000
+import colorproc as cp
+from colorproc import delta_e_2000, scielab
 
 #: Sharma, Wu and Dalal (2005), "The CIEDE2000 color-difference formula: implementation notes,
 #: supplementary test data, and mathematical observations", Table 1: the 34 pairs (L1, a1, b1, L2,
@@ -77,3 +79,87 @@ def test_delta_e_2000_matches_colour_science():
     b[100:200, 1:] = [[-1e-3, 0.0]]
     ref = colour.delta_E(a, b, method="CIE 2000")
     np.testing.assert_allclose(delta_e_2000(a, b), ref, rtol=1e-9, atol=1e-9)
+
+
+# --------------------------------------------------------------------------------------------------
+# S-CIELAB
+
+
+def test_scielab_constants_are_the_published_ones():
+    from colorproc.difference import SCIELAB_FILTERS, SCIELAB_OPPONENT
+
+    # Zhang and Wandell (1997), the opponent transform and the filters' (weight, spread in degrees)
+    np.testing.assert_array_equal(SCIELAB_OPPONENT, [[0.279, 0.72, -0.107], [-0.449, 0.29, -0.077],
+                                                     [0.086, -0.59, 0.501]])
+    assert SCIELAB_FILTERS == {
+        "luminance": ((1.00327, 0.05), (0.114416, 0.225), (-0.117686, 7.0)),
+        "red-green": ((0.616725, 0.0685), (0.383275, 0.826)),
+        "blue-yellow": ((0.567885, 0.092), (0.432115, 0.6451)),
+    }
+    for parts in SCIELAB_FILTERS.values():  # each channel passes a flat field unchanged
+        assert sum(w for w, _ in parts) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_scielab_gaussian_spreads_are_the_published_ones():
+    # an impulse filtered at 100 samples per degree: the red-green channel alone is the weighted sum
+    # of two Gaussians exp(-r**2 / s**2) with s = spread * 100 samples
+    from colorproc.difference import SCIELAB_OPPONENT, scielab_filter
+
+    n = 512
+    opp = np.zeros((n, n, 3))
+    opp[0, 0, 1] = 1.0  # a red-green impulse at the corner of a periodic image
+    xyz = opp @ np.linalg.inv(SCIELAB_OPPONENT).T
+    out = scielab_filter(xyz, 100.0, boundary="wrap") @ SCIELAB_OPPONENT.T
+    r = np.minimum(np.arange(n), n - np.arange(n)).astype(float)
+    expected = 0.0
+    for w, spread in ((0.616725, 0.0685), (0.383275, 0.826)):
+        g = np.exp(-(r / (spread * 100)) ** 2)
+        expected = expected + w * np.outer(g, g) / np.outer(g, g).sum()
+    np.testing.assert_allclose(out[..., 1], expected, atol=1e-12)
+    np.testing.assert_allclose(out[..., [0, 2]], 0.0, atol=1e-12)
+
+
+def test_scielab_of_flat_fields_is_the_plain_difference():
+    a = np.full((40, 50, 3), [0.2, 0.5, 0.7])
+    b = np.full((40, 50, 3), [0.25, 0.45, 0.7])
+    de = scielab(a, b, 50.0)
+    plain = delta_e_2000(cp.rgb_to_lab(a[:1, :1]), cp.rgb_to_lab(b[:1, :1]))[0, 0]
+    np.testing.assert_allclose(de, plain, rtol=1e-9)
+    assert np.all(scielab(a, a, 50.0) == 0.0)
+
+
+@pytest.mark.parametrize("period, seen", [(4, False), (80, True)])
+def test_a_grating_beyond_the_eyes_cutoff_makes_no_difference_one_at_its_peak_does(period, seen):
+    spd = 200.0  # 50 and 2.5 cycles per degree
+    x = np.arange(400)
+    y = 0.3 + 0.15 * np.sin(2 * np.pi * x / period)
+    img = np.repeat(np.repeat(cp.linear_to_srgb(y)[None, :, None], 64, 0), 3, 2)
+    grey = np.full_like(img, float(cp.linear_to_srgb(np.array(0.3))))
+    de = float(scielab(grey, img, spd, boundary="wrap").mean())
+    assert (de > 5.0) if seen else (de < 0.01), de
+
+
+@pytest.mark.parametrize("lpi, limit", [(150, 1.0), (25, 3.0)])
+def test_a_screened_tint_at_300_mm_is_invisible_at_150_lpi_and_visible_at_25(lpi, limit):
+    import halftone
+
+    spd = cp.samples_per_degree(1200, 300)  # a 1200-dpi print held at 300 mm: 247 samples a degree
+    ink = halftone.am_screen(np.full((384, 384), 0.5, np.float32), 1200, lpi, 45.0)
+    reflectance = np.where(ink, 0.0, 1.0)
+    screened = np.repeat(cp.linear_to_srgb(reflectance)[..., None], 3, axis=2)
+    contone = np.full_like(screened, float(cp.linear_to_srgb(np.array(reflectance.mean()))))
+    de = float(scielab(contone, screened, spd).mean())
+    assert (de <= limit) if lpi == 150 else (de >= limit), de
+    # pixel by pixel, both differ by about 40: the texture, not what the eye sees
+    assert float(delta_e_2000(cp.rgb_to_lab(contone), cp.rgb_to_lab(screened)).mean()) > 30
+
+
+def test_scielab_arguments_are_checked():
+    img = np.zeros((4, 4, 3))
+    with pytest.raises(ValueError, match="boundary: expected one of reflect, wrap"):
+        scielab(img, img, 10.0, boundary="zero")
+    with pytest.raises(ValueError, match="samples_per_degree"):
+        scielab(img, img, -1.0)
+    with pytest.raises(ValueError, match="one shape"):
+        scielab(img, np.zeros((4, 5, 3)), 10.0)
+    assert cp.samples_per_degree(300, 300) == pytest.approx(300 / 25.4 * 600 * np.tan(np.radians(0.5)))
