@@ -295,10 +295,23 @@ _MARKER = ".printkit-staging"
 _SUFFIX = re.compile(r"[0-9a-f]{12}")
 
 
+def _is_cwd(folder: str) -> bool:
+    try:
+        return os.path.samefile(folder, os.getcwd())
+    except OSError:
+        return False
+
+
 def _staging_places(folder: str) -> list[str]:
-    """Where the staging folders of ``folder`` are made: beside it, or inside it when it is a mount
-    point (a rename cannot leave its file system)."""
-    return [folder] if os.path.ismount(folder) else [os.path.dirname(folder)]
+    """Where the staging folders of ``folder`` are made, first: beside it; inside it when it cannot
+    be exchanged whole anyway and its parent may not be writable (a mount point, whose files a
+    rename cannot take out of its file system; the working directory; a link) or when its parent is
+    not writable. Stale ones are looked for in both places."""
+    parent = os.path.dirname(folder)
+    if os.path.isdir(folder) and (os.path.ismount(folder) or os.path.islink(folder) or _is_cwd(folder)
+                                  or not os.access(parent, os.W_OK | os.X_OK)):
+        return [folder, parent]
+    return [parent] + ([folder] if os.path.isdir(folder) else [])
 
 
 def _remove_stale(folder: str) -> list[str]:
@@ -368,15 +381,14 @@ def _refuse_protected(paths, protect) -> None:
                                     "choose another output folder")
 
 
-def _swappable(folder: str, present: set, owned: set, protect) -> bool:
-    """Whether the whole folder may be exchanged for the staging one: it holds only earlier outputs,
-    none of them an input, and it is not a link, a mount point or the working directory (whose
-    processes would be left in the removed folder)."""
-    if not present <= owned or os.path.islink(folder) or os.path.ismount(folder):
+def _swappable(folder: str, stage: str, present: set, owned: set, protect) -> bool:
+    """Whether the whole folder may be exchanged for the staging one: the staging folder is beside
+    it, it holds only earlier outputs, none of them an input, and it is not a link, a mount point or
+    the working directory (whose processes would be left in the removed folder)."""
+    if os.path.dirname(stage) != os.path.dirname(folder) or not present <= owned:
         return False
-    with contextlib.suppress(OSError):
-        if os.path.samefile(folder, os.getcwd()):
-            return False
+    if os.path.islink(folder) or os.path.ismount(folder) or _is_cwd(folder):
+        return False
     if any(_protected_match(os.path.join(folder, n), protect) is not None for n in present):
         return False
     if isinstance(protect, (str, bytes, os.PathLike)):
@@ -401,8 +413,8 @@ def staged_folder(folder, names, *, protect=(), owned=None):
     """Write the files ``names`` of ``folder`` as one set: the old set or the new one, never a mix.
 
     The block gets a new, empty staging folder beside ``folder`` (``.<name>.partial-<random>``,
-    locked while the process lives; inside ``folder`` when it is a mount point) to write every file of
-    ``names`` into. When the block ends without an exception the set goes in:
+    locked while the process lives; inside ``folder`` when that is a mount point, a link or the
+    working directory, or its parent is not writable) to write every file of ``names`` into. When the block ends without an exception the set goes in:
 
     - ``folder`` does not exist: the staging folder is renamed to it. A folder that holds only files
       of ``owned`` (default ``names``: an earlier run's outputs), none of them an input, and is not a
@@ -445,7 +457,7 @@ def staged_folder(folder, names, *, protect=(), owned=None):
         try:
             if present is None:
                 os.rename(stage, folder)
-            elif _swappable(folder, present, owned, protect):
+            elif _swappable(folder, stage, present - {os.path.basename(stage)}, owned, protect):
                 _take_attributes(stage, folder)
                 if not exchange_paths(stage, folder):
                     old = _new_folder_in(os.path.dirname(folder), folder, _OLD_MARK)

@@ -236,3 +236,16 @@ def test_only_staging_folders_of_this_module_count_as_stale(tmp_path):
     with staged_folder(out, NAMES) as stage:
         _write_set(type(out)(stage), "new")
     assert all((k / "thesis.tex").read_text() == "mine" for k in keep)
+
+
+def test_a_folder_whose_parent_is_not_writable_stages_inside_itself(tmp_path, monkeypatch):
+    out = tmp_path / "out"
+    out.mkdir()
+    _write_set(out, "old")
+    real = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if os.fspath(p) == str(tmp_path) else real(p, mode, **kw))
+    with staged_folder(out, NAMES) as stage:
+        assert os.path.dirname(stage) == str(out)
+        _write_set(type(out)(stage), "new")
+    assert _contents(out) == {n: f"new {n}" for n in NAMES}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
