@@ -147,12 +147,11 @@ def _replace_all(moves) -> None:
                 os.unlink(b)
 
 
-def _beside(path: str, suffix: str, make, doing: str) -> str:
-    """``make(name)`` for a free name ``.<base>.<random><suffix>`` beside ``path``; returns the name."""
-    directory = os.path.dirname(os.path.abspath(path))
-    base = os.path.basename(path)[:180]
+def _free_name(directory: str, name_of, make, path: str, doing: str) -> str:
+    """``make(name)`` for the first free ``directory/name_of(random hex)``; returns the name. Errors
+    name ``path`` and say what could not be done (``doing``)."""
     for _ in range(100):
-        name = os.path.join(directory, f".{base}.{secrets.token_hex(4)}{suffix}")
+        name = os.path.join(directory, name_of(secrets.token_hex(6)))
         try:
             make(name)
             return name
@@ -161,6 +160,12 @@ def _beside(path: str, suffix: str, make, doing: str) -> str:
         except OSError as exc:
             raise ImageFileError(path, f"cannot {doing} ({exc.strerror or exc})") from None
     raise ImageFileError(path, "cannot find a free name beside it")  # pragma: no cover
+
+
+def _beside(path: str, suffix: str, make, doing: str) -> str:
+    """``make(name)`` for a free name ``.<base>.<random><suffix>`` beside ``path``; returns the name."""
+    base = os.path.basename(path)[:180]
+    return _free_name(os.path.dirname(os.path.abspath(path)), lambda h: f".{base}.{h}{suffix}", make, path, doing)
 
 
 def _new_file_beside(path: str, suffix: str) -> str:
@@ -360,17 +365,9 @@ def _remove_stale(folder: str) -> list[str]:
 
 
 def _new_folder_in(place: str, folder: str, mark: str) -> str:
+    """A new folder ``.<name><mark><random>`` in ``place`` (0777 less the umask, as any new folder)."""
     name = os.path.basename(folder)
-    for _ in range(100):
-        path = os.path.join(place, f".{name}{mark}{secrets.token_hex(6)}")
-        try:
-            os.mkdir(path)  # 0777 less the umask, as any new folder
-            return path
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise ImageFileError(folder, f"cannot write beside it in {place} ({exc.strerror or exc})") from None
-    raise ImageFileError(folder, "cannot find a free name beside it")  # pragma: no cover
+    return _free_name(place, lambda h: f".{name}{mark}{h}", os.mkdir, folder, f"write beside it in {place}")
 
 
 def _refuse_protected(paths, protect) -> None:

@@ -60,7 +60,7 @@ import numpy as np
 import colorproc
 from colorproc.checks import check_choice, warn_if_narrow
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
-from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, image_size, read_image, write_image
+from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
 from colorproc.memory import check_memory, with_small_pages
 from colorproc.outputs import staged_folder
 
@@ -421,13 +421,7 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
         check_page(shape, opts)
 
     with steps.step("load"):
-        if stream:
-            page = open_source(image, load, DEFAULT_MAX_PIXELS, before_whole=check)
-        else:
-            shape = image_size(image) if path and os.path.isfile(image) else None
-            if shape is not None:
-                check(shape)
-            page = ArraySource(load(image))
+        page = open_source(image, load, DEFAULT_MAX_PIXELS, before_whole=check, stream=stream)
     original = page.array if isinstance(page, ArraySource) else None
     return Source(original, page, False, _is_render_result(image), None, protect)
 
@@ -504,22 +498,37 @@ class Separated:
     ink_stats: tuple
 
 
+def _printer(opts: PressOptions):
+    """``(ink overlap, primaries)`` of the job's printer: the overlap of the dots of the screens that
+    will print (:func:`halftone.press.overlap.overlap_model`) and the ICC profile's Neugebauer
+    primaries (None: the standard ones)."""
+    ink_overlap = overlap_model(opts.overlap, opts.screening, opts.dpi, opts.lpi, opts.angles, opts.spot)
+    if opts.icc_profile is None:
+        return ink_overlap, None
+    from . import icc
+
+    return ink_overlap, icc.profile_primaries(opts.icc_profile)
+
+
+def _separate_rgb(rgb, opts: PressOptions, ink_overlap):
+    """``(cmyk, report)`` of encoded sRGB through the ICC profile when there is one, else the printer
+    model inverting ``ink_overlap``, or the naive GCR model."""
+    if opts.icc_profile is not None:
+        from . import icc
+
+        return icc.separate_icc(rgb, opts.icc_profile, intent=opts.intent, ink_limit=opts.ink_limit,
+                                black_point_compensation=opts.black_point_compensation)
+    return separate(rgb, gcr=opts.gcr, ink_limit=opts.ink_limit, method=opts.separation, intent=opts.intent,
+                    yn_n=opts.yn_n, overlap=ink_overlap)
+
+
 def separate_page(rgb, opts: PressOptions, steps: Steps | None = None) -> Separated:
     """Separate stage: through the ICC profile when there is one, else the printer model (with the
     ink overlap of the screens that will print, :func:`halftone.press.overlap.overlap_model`) or
     the naive GCR model."""
     with (steps or Steps()).step("separate"):
-        ink_overlap = overlap_model(opts.overlap, opts.screening, opts.dpi, opts.lpi, opts.angles, opts.spot)
-        primaries = None
-        if opts.icc_profile is not None:
-            from . import icc
-
-            primaries = icc.profile_primaries(opts.icc_profile)
-            cmyk, ink = icc.separate_icc(rgb, opts.icc_profile, intent=opts.intent, ink_limit=opts.ink_limit,
-                                         black_point_compensation=opts.black_point_compensation)
-        else:
-            cmyk, ink = separate(rgb, gcr=opts.gcr, ink_limit=opts.ink_limit, method=opts.separation,
-                                 intent=opts.intent, yn_n=opts.yn_n, overlap=ink_overlap)
+        ink_overlap, primaries = _printer(opts)
+        cmyk, ink = _separate_rgb(rgb, opts, ink_overlap)
     st = ink_totals(cmyk)
     return Separated(cmyk, ink, ink_overlap, primaries, (st["mean"], st["max_total"], st["mean_total"]))
 
@@ -551,6 +560,36 @@ class Screened:
     preview_shape: tuple
 
 
+class _PlateFiles:
+    """The four plate files of a banded pass: :attr:`sinks` take the packed rows band by band. Deflate,
+    PackBits and uncompressed plates are written strip by strip as the rows come (compressed on
+    ``pool``); Group 4 plates are kept packed and coded whole by :meth:`close`. ``writers`` collects
+    the open writers (to abort on failure)."""
+
+    def __init__(self, folder: Path, width: int, height: int, opts: PressOptions, pool, writers: list):
+        self._folder, self._width, self._opts, self._pool = folder, width, opts, pool
+        if opts.plate_compression in STREAMED_COMPRESSIONS:
+            self._bands = None
+            plates = [BilevelTiffWriter(folder / f"plate-{n}.tif", width, height, opts.dpi,
+                                        compression=opts.plate_compression, pool=pool, ink=n) for n in PLATE_NAMES]
+            writers.extend(plates)
+            self.sinks = [w.write_rows for w in plates]
+        else:
+            self._bands = [[] for _ in PLATE_NAMES]
+            self.sinks = [lambda rows, b=b: b.append(rows.copy()) for b in self._bands]  # the pass reuses its rows
+
+    def close(self) -> None:
+        """Write the plates kept whole (the streamed ones are closed with the other writers)."""
+        if self._bands is None:
+            return
+        opts = self._opts
+        jobs = [self._pool.submit(write_packed_plate, self._folder / f"plate-{n}.tif", np.concatenate(self._bands[i]),
+                                  self._width, opts.dpi, opts.plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
+        self._bands = self.sinks = None
+        for job in jobs:
+            job.result()
+
+
 def _loupe_window(Hd, Wd, size):
     s = min(int(size), Hd, Wd)
     return s, (Hd - s) // 2, (Wd - s) // 2
@@ -573,25 +612,13 @@ def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool,
             f = int(opts.factor)
             Hd, Wd = cmyk.shape[0] * f, cmyk.shape[1] * f
             s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
-            if opts.plate_compression in STREAMED_COMPRESSIONS:
-                writers.extend(BilevelTiffWriter(folder / f"plate-{n}.tif", Wd, Hd, dpi,
-                                                 compression=opts.plate_compression, pool=pool, ink=n)
-                               for n in PLATE_NAMES)
-                sinks = [w.write_rows for w in writers]
-            else:
-                bands = [[] for _ in PLATE_NAMES]
-                sinks = [lambda rows, b=b: b.append(rows.copy()) for b in bands]  # the pass reuses its rows
+            plates = _PlateFiles(folder, Wd, Hd, opts, pool, writers)
             sim, inked, kept = screen_simulate_bands(cmyk, dpi, opts.ppi, opts.lpi, opts.angles, opts.spot,
-                                                     yn_n=opts.yn_n, curves=curves, sinks=sinks,
+                                                     yn_n=opts.yn_n, curves=curves, sinks=plates.sinks,
                                                      keep_rows=(y0, y0 + s), primaries=primaries)
             for w in writers:
                 w.close()
-            if opts.plate_compression not in STREAMED_COMPRESSIONS:
-                jobs = [pool.submit(write_packed_plate, folder / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
-                                    dpi, opts.plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
-                del bands, sinks
-                for job in jobs:
-                    job.result()
+            plates.close()
         area = {n: float(inked[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
         crop = unpack_plates(kept, Wd, slice(None), slice(x0, x0 + s))
         return Screened(sim, area, (Hd, Wd), crop, (y0, x0), s, None, sim.srgb.shape[:2])
@@ -759,23 +786,10 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
             for _, band in source.bands():
                 eq.add(band)
     with steps.step("separate"):
-        ink_overlap = overlap_model(opts.overlap, opts.screening, opts.dpi, opts.lpi, opts.angles, opts.spot)
-        primaries = None
-        if opts.icc_profile is not None:
-            from . import icc
-
-            primaries = icc.profile_primaries(opts.icc_profile)
+        ink_overlap, primaries = _printer(opts)
     steps._say("separate + screen + simulate, in bands")
     srgb_profile = srgb_icc()
-    streamed = opts.plate_compression in STREAMED_COMPRESSIONS
-    if streamed:
-        plate_writers = [BilevelTiffWriter(folder / f"plate-{n}.tif", Wd, Hd, opts.dpi,
-                                           compression=opts.plate_compression, pool=pool, ink=n) for n in PLATE_NAMES]
-        writers.extend(plate_writers)
-        sinks = [w.write_rows for w in plate_writers]
-    else:
-        bands = [[] for _ in PLATE_NAMES]
-        sinks = [lambda rows, b=b: b.append(rows.copy()) for b in bands]  # the pass reuses its rows
+    plates = _PlateFiles(folder, Wd, Hd, opts, pool, writers)
     sep_writer = StripTiffWriter(folder / "separation.tif", W, H, opts.ppi, samples=4, bits=16, photometric=5,
                                  rows_per_strip=BAND_ROWS, pool=pool)
     writers.append(sep_writer)
@@ -788,7 +802,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
                                       compress_level=PNG_LEVEL)
         writers.append(proof_writer)
     screener = PageScreener(W, H, opts.dpi, opts.ppi, opts.lpi, opts.angles, opts.spot, yn_n=opts.yn_n,
-                            curves=curves, sinks=sinks, keep_rows=(y0, y0 + s), primaries=primaries,
+                            curves=curves, sinks=plates.sinks, keep_rows=(y0, y0 + s), primaries=primaries,
                             who="print_preview")
     separated = Separated(None, None, ink_overlap, primaries, None)
     comparison = BandComparison(H, W, separated, opts, equalised=eq is not None, proof=proof_writer is not None)
@@ -804,12 +818,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
             with steps.step("equalize", announce=False):
                 rgb = eq.apply(original).astype(np.float32, copy=False)
         with steps.step("separate", announce=False):
-            if primaries is not None:
-                cmyk, rep = icc.separate_icc(rgb, opts.icc_profile, intent=opts.intent, ink_limit=opts.ink_limit,
-                                             black_point_compensation=opts.black_point_compensation)
-            else:
-                cmyk, rep = separate(rgb, gcr=opts.gcr, ink_limit=opts.ink_limit, method=opts.separation,
-                                     intent=opts.intent, yn_n=opts.yn_n, overlap=ink_overlap)
+            cmyk, rep = _separate_rgb(rgb, opts, ink_overlap)
             report = merge_separation_reports(report, rep)
             ink.add(cmyk)
         with steps.step("screen_simulate", announce=False):
@@ -819,6 +828,8 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
             preview_writer.write_rows(srgb)
             proof = None
             if proof_writer is not None:
+                from . import icc
+
                 proof = icc.soft_proof(cmyk, opts.icc_profile, intent="absolute")
                 proof_writer.write_rows(proof)
         with steps.step("compare", announce=False):
@@ -826,12 +837,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     with steps.step("write", announce=False):
         for w in writers:
             w.close()
-        if not streamed:
-            jobs = [pool.submit(write_packed_plate, folder / f"plate-{n}.tif", np.concatenate(bands[i]), Wd,
-                                opts.dpi, opts.plate_compression, n) for i, n in enumerate(PLATE_NAMES)]
-            del bands, sinks
-            for job in jobs:
-                job.result()
+        plates.close()
     separated.report, separated.ink_stats = report, ink.stats()
     area = {n: float(screener.ink[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
     crop = unpack_plates(screener.kept, Wd, slice(None), slice(x0, x0 + s))

@@ -178,15 +178,15 @@ def _same_channels(path: str, loader: str, bands: int) -> bool:
     return True
 
 
-def open_source(image, load, max_pixels, before_whole=None) -> PageSource:
+def open_source(image, load, max_pixels, before_whole=None, *, stream: bool = True) -> PageSource:
     """The :class:`PageSource` of a print job's input: a :class:`StreamedSource` for a file that
-    qualifies, else an :class:`ArraySource` of ``load(image)``; ``before_whole(shape)`` is called
-    with the file's ``(height, width)`` from its header before it is decoded whole (a job checks its
-    memory there)."""
+    qualifies (and ``stream``), else an :class:`ArraySource` of ``load(image)``;
+    ``before_whole(shape)`` is called with the file's ``(height, width)`` from its header before it
+    is decoded whole (a job checks its memory there)."""
     if isinstance(image, (str, os.PathLike)):
         path = os.fsdecode(os.fspath(image))
         if os.path.isfile(path):
-            src = StreamedSource.open(path, max_pixels)
+            src = StreamedSource.open(path, max_pixels) if stream else None
             if src is not None:
                 return src
             if before_whole is not None:
