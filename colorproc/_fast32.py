@@ -31,9 +31,9 @@ transfer function is applied to every value alike (sRGB -> XYZ decodes before it
 encodes after it), it runs as one flat loop over the chunk's 3 x CHUNK values, which keeps the
 polynomial's constants in registers (1.1-1.2x faster than the three channels in one loop). Values
 outside a table's range (and NaN) are flagged by the vector loop and redone by the exact formula in a
-scalar pass over that chunk only. The sRGB <-> XYZ and HSI -> RGB kernels let the compiler fuse
-``a * b + c`` into one FMA (``fastmath={"contract"}``, one rounding instead of two, nothing else
-relaxed), which halves their polynomial work.
+scalar pass over that chunk only. Every kernel lets the compiler fuse ``a * b + c`` into one FMA
+(``fastmath={"contract"}``, one rounding instead of two, nothing else relaxed), which halves the
+polynomial work.
 """
 
 from __future__ import annotations
@@ -45,10 +45,11 @@ from numba import njit, prange
 
 from . import _kernels as K
 
-_OPTS = dict(cache=True, nogil=True)
-_POPTS = dict(cache=True, nogil=True, parallel=True)
-# a * b + c fused into one FMA (one rounding instead of two: never less accurate); nothing else relaxed
-_POPTS_FMA = dict(_POPTS, fastmath={"contract"})
+# a * b + c fused into one FMA (one rounding instead of two); nothing else relaxed. The scalar pieces
+# are compiled functions of their own that LLVM inlines, not copied into each caller by numba
+# (inline="always"): that copying doubled the kernels' compile time for the same speed
+_OPTS = dict(cache=True, nogil=True, fastmath={"contract"})
+_POPTS = dict(_OPTS, parallel=True)
 CHUNK = 1024
 
 def _fit_even(func, lo, hi, deg):
@@ -138,7 +139,7 @@ F_CIE_K = np.float32(K.CIE_K)
 # scalar pieces, branch-free (inlined into the vector loops)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _powm(x, c, tab, emin):
     """``x ** p`` by :func:`build_power_poly`'s pieces; ``x`` float64 within their range (any other
     value gives a wrong but finite-or-NaN result that the caller replaces)."""
@@ -153,7 +154,7 @@ def _powm(x, c, tab, emin):
     return p * f
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _mant(x):
     """``x`` float64 > 0 as (biased exponent, ``m - 1.5``) with ``x = m 2**e``, ``m`` in [1, 2)."""
     bits = np.float64(x).view(np.int64)
@@ -161,7 +162,7 @@ def _mant(x):
     return bits >> np.int64(52), t
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _mant32(x):
     """``x`` float32 > 0 as (biased exponent, ``m - 1.5``) with ``x = m 2**e``, ``m`` in [1, 2)."""
     bits = np.float32(x).view(np.int32)
@@ -169,7 +170,7 @@ def _mant32(x):
     return bits >> np.int32(23), t
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode5(v, c, f):
     """sRGB decoding of float32 ``v`` by POW_DECODE_XYZ in float32 (8 coefficients, 5 octave factors
     with 1.055 ** -2.4 folded in, of ``u' = v + 0.055``); right for ``v < 1.9`` (see
@@ -186,12 +187,12 @@ def _decode5(v, c, f):
     return v * np.float32(1.0 / 12.92) if v <= F_DECODE_T else pw
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode5_ok(v):
     return v < np.float32(1.9)  # False for NaN; u' = v + 0.055 < 2 stays in the five octaves
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _pow16(x, c, tab, emin):
     """``x ** p`` in float32 for float32 ``x`` > 0 over 16 octaves from ``2 ** emin``: a degree-7
     polynomial ``c`` on the mantissa times ``2 ** (p e)`` from the four factors ``tab`` selected by
@@ -205,7 +206,7 @@ def _pow16(x, c, tab, emin):
     return p * f
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _encode16(v, c, tab, emin):
     """sRGB encoding of float32 ``v`` by POW_ENCODE_XYZ in float32 (:func:`_pow16`, 1.055 folded into
     the first factor); right where :func:`_encode_ok` holds."""
@@ -213,70 +214,70 @@ def _encode16(v, c, tab, emin):
     return v * np.float32(12.92) if v <= F_ENCODE_T else pw
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _cbrt16(t, c, tab, emin):
     """The CIE function f of float32 ``t`` with the cube root by POW_CBRT_LAB in float32
     (:func:`_pow16`); right for ``t < _CB_HI``."""
     return _pow16(t, c, tab, emin) if t > F_CIE_E else (F_CIE_K * t + np.float32(16.0)) * np.float32(1.0 / 116.0)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode_v(v, pc, pt, prange_):
     u = (np.float64(v) + 0.055) * (1.0 / 1.055)
     pw = np.float32(_powm(u, pc, pt, prange_[0]))
     return v * np.float32(1.0 / 12.92) if v <= F_DECODE_T else pw
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode_ok(v):
     return v < np.float32(4096.0)  # False for NaN and values beyond the polynomial's 2**12 (u < 4096)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode_exact(v):
     if v <= F_DECODE_T:
         return v / np.float32(12.92)
     return np.float32(((np.float64(v) + 0.055) / 1.055) ** 2.4)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _encode_v(v, pc, pt, prange_):
     pw = np.float32(1.055 * _powm(np.float64(v), pc, pt, prange_[0]) - 0.055)
     return v * np.float32(12.92) if v <= F_ENCODE_T else pw
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _encode_ok(v, prange_):
     return v < prange_[1]  # False for NaN and values above the polynomial's range
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _encode_exact(v):
     if v <= F_ENCODE_T:
         return v * np.float32(12.92)
     return np.float32(1.055 * np.float64(v) ** (1.0 / 2.4) - 0.055)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_f_v(t, pc, pt, prange_):
     pw = np.float32(_powm(np.float64(t), pc, pt, prange_[0]))
     return pw if t > F_CIE_E else (F_CIE_K * t + np.float32(16.0)) * np.float32(1.0 / 116.0)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_f_exact(t):
     if t > F_CIE_E:
         return np.float32(np.cbrt(np.float64(t)))
     return (F_CIE_K * t + np.float32(16.0)) / np.float32(116.0)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_finv32(f):
     f3 = f * f * f
     return f3 if f3 > F_CIE_E else (np.float32(116.0) * f - np.float32(16.0)) / F_CIE_K
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _mul3(mm, a, b, c):
     """``mm @ (a, b, c)`` for a 3 x 3 float32 matrix."""
     return (
@@ -286,7 +287,7 @@ def _mul3(mm, a, b, c):
     )
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_out(fx, fy, fz):
     """L*, a*, b* from the three values of the CIE function f."""
     return (
@@ -296,7 +297,7 @@ def _lab_out(fx, fy, fz):
     )
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _load3(src, a, m, X, Y, Z):
     # through the flat view: 1-D indexing with stride 3 runs at copy speed, 2-D indexing 1.5x slower
     s = src.reshape(src.size)[3 * a: 3 * (a + m)]
@@ -306,7 +307,7 @@ def _load3(src, a, m, X, Y, Z):
         Z[j] = s[3 * j + 2]
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _chunk(src, c):
     """Chunk ``c`` of an (N, 3) array: its first pixel, its length and its three planes (copies)."""
     n = src.shape[0]
@@ -318,7 +319,7 @@ def _chunk(src, c):
     return a, cnt, X, Y, Z
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _store3(dst, a, m, X, Y, Z):
     d = dst.reshape(dst.size)[3 * a: 3 * (a + m)]
     for j in range(m):
@@ -327,7 +328,7 @@ def _store3(dst, a, m, X, Y, Z):
         d[3 * j + 2] = Z[j]
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _m3(m, scale_rows, scale_cols):
     """float32 copy of ``m`` with rows divided by ``scale_rows`` and columns multiplied by ``scale_cols``."""
     out = np.empty((3, 3), dtype=np.float32)
@@ -391,13 +392,13 @@ def srgb_encode(src, dst, ec, et, er):
                     dst[i] = _encode_exact(src[i])
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _m3_scalars(m):
     mm = _m3(m, np.ones(3), np.ones(3))
     return (mm[0, 0], mm[0, 1], mm[0, 2], mm[1, 0], mm[1, 1], mm[1, 2], mm[2, 0], mm[2, 1], mm[2, 2]), mm
 
 
-@njit(**_POPTS_FMA)
+@njit(**_POPTS)
 def srgb_to_xyz(src, dst, m):
     # the shorter POW_DECODE_XYZ, as module constants (numba folds them into the code). The decoding
     # runs over the chunk's interleaved values as one flat loop (one value per lane: the constants
@@ -426,7 +427,7 @@ def srgb_to_xyz(src, dst, m):
             d[3 * j + 2] = m20 * r + m21 * g + m22 * b
 
 
-@njit(**_POPTS_FMA)
+@njit(**_POPTS)
 def xyz_to_srgb(src, dst, m):
     # POW_ENCODE_XYZ, as module constants (numba folds them into the code). The matrix fills three
     # planes of the chunk; the encoding runs over them as one flat loop (one value per lane: the
@@ -460,7 +461,7 @@ def xyz_to_srgb(src, dst, m):
             d[3 * j], d[3 * j + 1], d[3 * j + 2] = buf[j], buf[CHUNK + j], buf[2 * CHUNK + j]
 
 
-@njit(**_POPTS_FMA)
+@njit(**_POPTS)
 def srgb_to_lab(src, dst, m, white):
     # POW_DECODE_XYZ and POW_CBRT_LAB in float32, as module constants (numba folds them into the code)
     chi = _CB_HI
@@ -555,7 +556,7 @@ def lab_to_srgb(src, dst, minv, white, ec, et, er):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS_FMA)
+@njit(**_POPTS)
 def rgb_to_hsi(src, dst, coef):
     c0, c1, c2, c3, c4 = coef[0], coef[1], coef[2], coef[3], coef[4]
     c5, c6, c7, c8 = coef[5], coef[6], coef[7], coef[8]
@@ -597,7 +598,7 @@ def rgb_to_hsi(src, dst, coef):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS_FMA)
+@njit(**_POPTS)
 def hsi_to_rgb(src, dst, c_sin, c_cos):
     s0, s1, s2, s3, s4 = c_sin[0], c_sin[1], c_sin[2], c_sin[3], c_sin[4]
     k0, k1, k2, k3, k4 = c_cos[0], c_cos[1], c_cos[2], c_cos[3], c_cos[4]

@@ -43,21 +43,21 @@ _POPTS = dict(cache=True, nogil=True, parallel=True)
 # scalar helpers (inlined)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode(v):
     if v <= SRGB_DECODE_T:
         return v / 12.92
     return ((v + 0.055) / 1.055) ** 2.4
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _encode(v):
     if v <= SRGB_ENCODE_T:
         return v * 12.92
     return 1.055 * v ** (1.0 / 2.4) - 0.055
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lut_eval(v, lut, lo, scale):
     # linear interpolation in a uniform table over [lo, lo + (len - 1) / scale]
     t = (v - lo) * scale
@@ -66,7 +66,7 @@ def _lut_eval(v, lut, lo, scale):
     return lut[k] + f * (lut[k + 1] - lut[k])
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _decode_fast(v, lut, lo, scale):
     if v <= SRGB_DECODE_T:
         return v / 12.92
@@ -75,14 +75,14 @@ def _decode_fast(v, lut, lo, scale):
     return ((v + 0.055) / 1.055) ** 2.4
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_f(t):
     if t > CIE_E:
         return np.cbrt(t)
     return (CIE_K * t + 16.0) / 116.0
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_finv(f):
     f3 = f * f * f
     if f3 > CIE_E:
@@ -90,20 +90,20 @@ def _lab_finv(f):
     return (116.0 * f - 16.0) / CIE_K
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _entries(m):
     """The nine entries of a 3 x 3 matrix as scalars (read once, before the loop)."""
     return (m[0, 0], m[0, 1], m[0, 2], m[1, 0], m[1, 1], m[1, 2], m[2, 0], m[2, 1], m[2, 2])
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _mul3(t, a, b, c):
     """``M @ (a, b, c)`` with ``t = _entries(M)``, each row summed left to right (the order
     :data:`colorproc.cie.D65_WHITE` is computed in, so RGB white maps onto it bit for bit)."""
     return (t[0] * a + t[1] * b + t[2] * c, t[3] * a + t[4] * b + t[5] * c, t[6] * a + t[7] * b + t[8] * c)
 
 
-@njit(inline="always", **_OPTS)
+@njit(**_OPTS)
 def _lab_inverse(L, a, b, wx, wy, wz):
     """XYZ of one L*a*b* triple for the white (wx, wy, wz): the exact inverse of the Lab formulas."""
     L = np.float64(L)

@@ -216,7 +216,7 @@ def _light(v):
 _LIGHT8 = np.arange(256, dtype=np.float64) / 255.0
 
 
-@overload(_light, inline="always")
+@overload(_light)
 def _light_overload(v):
     if isinstance(v, types.Integer):
         return lambda v: _LIGHT8[np.uint8(v)]  # unsigned index: no wraparound
@@ -275,7 +275,7 @@ def _fs_row(img, out, line, y, rev, mid, lo, hi):
     return flag
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _fs_edge_px(img, out, line, y, x, c7, p0, p1, mid, lo, hi):  # pragma: no cover - compiled
     """:func:`_fs_px` left to right where column ``x`` may be outside the image (nothing done); at
     the last column the row's carry is stored."""
@@ -288,7 +288,7 @@ def _fs_edge_px(img, out, line, y, x, c7, p0, p1, mid, lo, hi):  # pragma: no co
     return c7, p0, p1, f
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _fs_guarded(img, out, line, y, s, st, mid, lo, hi):  # pragma: no cover - compiled
     """Step ``s`` of a band of four rows (row ``j`` at column ``s - 2 j``), each row only where it is
     inside the image; a row at its last column stores its carry. ``st``: the rows' 12 carried values."""
@@ -300,7 +300,7 @@ def _fs_guarded(img, out, line, y, s, st, mid, lo, hi):  # pragma: no cover - co
     return (a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1), f0 | f1 | f2 | f3
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _fs_steady(img, out, line, y, t0, t1, st, mid, lo, hi):  # pragma: no cover - compiled
     """Steps ``t0 .. t1 - 1`` with all four rows inside the image and none at its last column."""
     a7, a0, a1, b7, b0, b1, c7, c0, c1, d7, d0, d1 = st
@@ -402,7 +402,7 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def mix64(z):  # pragma: no cover - compiled
     """SplitMix64's finaliser of a uint64 (wrapping arithmetic): a bijection with good avalanche."""
     z = (z ^ (z >> np.uint64(30))) * _M1
@@ -410,7 +410,7 @@ def mix64(z):  # pragma: no cover - compiled
     return z ^ (z >> np.uint64(31))
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def noise24(key, y, x):  # pragma: no cover - compiled
     """A 24-bit uniform integer for pixel ``(y, x)`` under ``key`` (uint64): :func:`mix64` of
     ``key + (y << 32 | x)``. Counter-based, so any pixel's value is known without the others'."""
@@ -462,7 +462,7 @@ def _vc_prepare(srow, wrow, lin, amp, key, y, mod, mid, zero, one, s255, vi, kk,
     return f
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _vc_row(orow, vi, kk, th, tab, R, d, mod, mid, white):  # pragma: no cover - compiled
     """One row of :func:`varcoeff_fixed` in direction ``d`` (a constant at each call site, as is
     ``mod``, so each of the four variants compiles to its own lean loop). ``white``: the bits of 1.0
@@ -608,7 +608,7 @@ def _g_decide(img, out, y, x, n1, mid, lo, hi, real):
     raise NotImplementedError
 
 
-@overload(_g_decide, inline="always")
+@overload(_g_decide)
 def _g_decide_ov(img, out, y, x, n1, mid, lo, hi, real):
     def impl(img, out, y, x, n1, mid, lo, hi, real):
         if real:
@@ -662,7 +662,7 @@ def _g_step6(img, out, R, Q, y, x, d, st, w, mid, lo, hi, real):
     return (n2 + e * w[0], R[i + 2 * d] + e * w[1], a2 + e * w[3], Q[i + d] + e * w[4]), f
 
 
-@overload(_g_step, inline="always")
+@overload(_g_step)
 def _g_step_ov(img, out, R, Q, y, x, d, st, w, mid, lo, hi, real):
     return {12: _g_step12, 7: _g_step7, 6: _g_step6, 4: _g_step4}[len(w)]
 
@@ -671,7 +671,7 @@ def _g_zero(w):
     raise NotImplementedError
 
 
-@overload(_g_zero, inline="always")
+@overload(_g_zero)
 def _g_zero_ov(w):
     n = {12: 10, 7: 6, 6: 4, 4: 3}[len(w)]
     if n == 4:
@@ -719,7 +719,7 @@ def _g_row(img, out, R, Q, y, d, w, mid, lo, hi):
     return flag
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi):  # pragma: no cover - compiled
     """Step ``s`` of a band of four rows (row ``j`` at column ``s - 4 j``), real or virtual per row."""
     L = _GLAG
@@ -730,7 +730,7 @@ def _g_guarded(img, out, R, Q, y, s, sa, sb, sc, sd, w, mid, lo, hi):  # pragma:
     return sa, sb, sc, sd, f0 | f1 | f2 | f3
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _g_steady(img, out, R, Q, y, t0, t1, sa, sb, sc, sd, w, mid, lo, hi):  # pragma: no cover - compiled
     """Steps ``t0 .. t1 - 1`` with all four rows inside the image."""
     L = _GLAG

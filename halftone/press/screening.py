@@ -32,7 +32,7 @@ from .printer import Simulation, _check_n, check_primaries
 
 __all__ = ["PageScreener", "screen_and_simulate", "screen_simulate_bands"]
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _table_value(r, N):  # pragma: no cover - compiled
     """``(r + 1/2) / N`` as the table computes it (a power-of-two N divides exactly by multiplying)."""
     if N & (N - 1) == 0:
@@ -40,7 +40,7 @@ def _table_value(r, N):  # pragma: no cover - compiled
     return (r + 0.5) / N
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _level(v, N):  # pragma: no cover - compiled
     """How many of the table values ``(r + 1/2) / N``, r = 0 .. N-1, lie below ``v``, computed with
     the table's own float64 expression, so that ``v > T[j, i]`` exactly when ``_level(v) > rank[j, i]``."""
@@ -59,7 +59,7 @@ def _level(v, N):  # pragma: no cover - compiled
 _ENC_T32 = np.float32(SRGB_ENCODE_T)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _encode32(v):  # pragma: no cover - compiled
     """The sRGB encoding of a float32 linear value, in float32 arithmetic."""
     if v <= _ENC_T32:
@@ -93,10 +93,10 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
         for c in range(W):
             v0, v1, v2, v3 = cov[r, c, 0], cov[r, c, 1], cov[r, c, 2], cov[r, c, 3]
             if curved:
-                v0 = np.float32(_interp_one(np.float64(v0), xp, fp, sl, kn[0], seg, 0))
-                v1 = np.float32(_interp_one(np.float64(v1), xp, fp, sl, kn[1], seg, 1))
-                v2 = np.float32(_interp_one(np.float64(v2), xp, fp, sl, kn[2], seg, 2))
-                v3 = np.float32(_interp_one(np.float64(v3), xp, fp, sl, kn[3], seg, 3))
+                v0 = np.float32(_interp_one(np.float64(v0), xp, fp, sl, kn[0], seg, np.int64(0)))
+                v1 = np.float32(_interp_one(np.float64(v1), xp, fp, sl, kn[1], seg, np.int64(1)))
+                v2 = np.float32(_interp_one(np.float64(v2), xp, fp, sl, kn[2], seg, np.int64(2)))
+                v3 = np.float32(_interp_one(np.float64(v3), xp, fp, sl, kn[3], seg, np.int64(3)))
             lev[c, 0] = _level(v0, N0)
             lev[c, 1] = _level(v1, N1)
             lev[c, 2] = _level(v2, N2)

@@ -177,7 +177,7 @@ def plate_angles_spots(angles, spot) -> tuple[tuple, tuple]:
 _BUCKETS = 4096
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True)
 def _interp_one(x, xp, fp, sl, m, seg, k):  # pragma: no cover - compiled
     """np.interp of ``x`` on plate ``k``'s knots (same formula, same exact-knot rule).
     ``seg[k, g]``: the last knot of plate k at or below ``g / G`` (-1 if none), so that a value in
