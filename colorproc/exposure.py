@@ -30,11 +30,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import cie, models
 from .checks import as_float_image, check_choice, check_int, check_real
 from .errors import ImageValueError
+from .parallel import run_in_batches
 
 __all__ = ["equalize", "equalize_channel", "Equalization", "EqualizeReport", "EQUALIZE_SPACES"]
 
@@ -75,38 +76,41 @@ class EqualizeReport:
 # kernels
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _luma_histogram(rgb, w, bins):
-    """Histogram of Y = w . rgb over ``bins`` levels centred on k / (bins - 1); (N, 3) input."""
-    n = rgb.shape[0]
-    nchunks = 64
-    hists = np.zeros((nchunks, bins), dtype=np.int64)
-    step = (n + nchunks - 1) // nchunks
+@njit(cache=True, nogil=True)
+def _histogram_range(rgb, w, bins, lo, hi):  # pragma: no cover - compiled
+    """Histogram of Y = w . rgb over ``bins`` levels centred on k / (bins - 1), pixels ``lo .. hi - 1``
+    of an (N, 3) input."""
+    hist = np.zeros(bins, dtype=np.int64)
     top = bins - 1
-    for c in prange(nchunks):
-        lo = c * step
-        hi = min(n, lo + step)
-        for i in range(lo, hi):
-            y = w[0] * rgb[i, 0] + w[1] * rgb[i, 1] + w[2] * rgb[i, 2]
-            k = int(y * top + 0.5)
-            k = min(max(k, 0), top)
-            hists[c, k] += 1
-    return hists.sum(axis=0)
+    for i in range(lo, hi):
+        y = w[0] * rgb[i, 0] + w[1] * rgb[i, 1] + w[2] * rgb[i, 2]
+        k = int(y * top + 0.5)
+        k = min(max(k, 0), top)
+        hist[k] += 1
+    return hist
 
 
-@njit(cache=True, nogil=True, parallel=True)
+#: Pixels per kernel call of the equalisation's two passes (run on numba's thread count of threads,
+#: :func:`colorproc.parallel.run_in_batches`).
+_BATCH = 1 << 18
+
+
+def _luma_histogram(rgb, w, bins):
+    """Histogram of Y = w . rgb over ``bins`` levels (see :func:`_histogram_range`), over threads."""
+    parts = []
+    run_in_batches(rgb.shape[0], lambda a, b: parts.append(_histogram_range(rgb, w, bins, a, b)), _BATCH)
+    return np.sum(parts, axis=0) if parts else np.zeros(bins, np.int64)
+
+
 def _apply_luma_shift(rgb, out, w, scale, lut, gamut):
     """out = rgb + (T(Y) - Y) (1, 1, 1), T the piecewise-linear map through ``lut``; ``rgb`` is
     multiplied by ``scale`` on load (``w`` already includes it); gamut handling 0 scale, 1 clip,
-    2 none. Returns the number of pixels that left [0, 1]."""
-    n = rgb.shape[0]
+    2 none (:func:`_shift_range`, over threads). Returns the number of pixels that left [0, 1]."""
     top = lut.shape[0] - 1
-    nchunks = 64  # a count per chunk: no per-pixel flag array to write and sum
-    counts = np.zeros(nchunks, dtype=np.int64)
-    step = (n + nchunks - 1) // nchunks
-    for c in prange(nchunks):
-        counts[c] = _shift_range(rgb, out, w, scale, lut, gamut, top, c * step, min(n, (c + 1) * step))
-    return int(counts.sum())
+    counts = []
+    run_in_batches(rgb.shape[0], lambda a, b: counts.append(_shift_range(rgb, out, w, scale, lut, gamut, top, a, b)),
+                   _BATCH)
+    return int(sum(counts))
 
 
 @njit(cache=True, nogil=True)

@@ -75,7 +75,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--exposure", default="1", help="multiplier of the linear image, or auto (default 1)")
     p.add_argument("--bit-depth", type=int, choices=(8, 16, 32), default=8, help="bits per sample (32: float TIFF)")
     p.add_argument("--buffers", help="also write primitive ids and depths to this .npz file")
-    p.add_argument("--spp", type=int, help="samples per pixel (whole-image methods)")
+    p.add_argument("--spp", type=int, help="samples per pixel (whole-image methods; ray tracing: at most 65,536)")
     p.add_argument("--max-depth", type=int, help="ray depth (ray tracing)")
     p.add_argument("--seed", type=int, help="random seed (sampling methods)")
     p.add_argument("--allow-path", action="append", default=[], metavar="DIR",

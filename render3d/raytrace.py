@@ -4,9 +4,11 @@
 :class:`render3d.accel.BVH` of the scene's triangles and analytic spheres; at each hit it adds the
 emission seen, the direct light of every light (one shadow ray per point / directional light,
 ``light_samples`` per area light) and, while the depth and weight allow, spawns a mirror ray and a
-refracted ray (and, with ``indirect=True``, one diffuse bounce). Everything is one numba kernel,
-parallel over 16 x 16 pixel tiles; each pixel is computed by one thread alone from counter-based
-random numbers, so the image is bit-identical for any thread count.
+refracted ray (and, with ``indirect=True``, one diffuse bounce). Everything is one numba kernel
+over a batch of 16 x 16 pixel tiles (smaller ones when a pixel takes many samples), the batches
+handed to numba's thread count of threads (:func:`colorproc.parallel.run_in_batches`), so a render
+stops within one batch of a signal; each pixel is computed by one thread alone from counter-based
+random numbers, so the image is bit-identical for any thread count and any batching.
 
 Units: radiometric
 ------------------
@@ -155,13 +157,15 @@ only). Where ``spp == 1`` those are the rays traced; otherwise one extra ray per
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import get_num_threads, njit, prange, set_parallel_chunksize
+from numba import njit, prange
 
 from colorproc.checks import check_choice
+from colorproc.parallel import run_in_batches, thread_count
 
 from .accel import BVH, _closest, _sphere_hit, new_stack
 from .camera import _depth_coefficients, frustum_half_extents, generate_rays
@@ -172,16 +176,25 @@ from .scene import Camera, Scene
 from .texture import _bilinear_cell, _bilinear_channel
 
 __all__ = ["raytrace", "direct_radiance_at", "RaytraceResult", "fresnel_dielectric", "refract_direction", "POINT_FALLOFFS",
-           "OFFSETS", "TEXTURE_MODES", "TILE", "STATS"]
+           "OFFSETS", "TEXTURE_MODES", "TILE", "STATS", "MAX_SPP", "MAX_LIGHT_SAMPLES"]
 
 POINT_FALLOFFS = ("inverse-square", "syllabus")
 OFFSETS = ("ulp", "none")
 #: Tile edge in pixels (the unit of parallel work and of the progress bar).
 TILE = 16
+#: Most samples per pixel (``spp``): the noise of a pixel's mean falls as 1 / sqrt(spp), so at 65,536
+#: samples it is 1/256 of one sample's, under one step of the 8-bit output for any pixel whose samples
+#: stay within its range; more only costs time (about 0.1 s a pixel at this count).
+MAX_SPP = 1 << 16
+#: Most shadow rays per area light and shading point, for the same reason.
+MAX_LIGHT_SAMPLES = 1 << 12
 #: Counters in ``RaytraceResult.stats`` (besides the derived totals).
 STATS = ("primary_rays", "shadow_rays", "reflection_rays", "refraction_rays", "diffuse_rays",
          "buffer_rays", "intersection_tests", "shadow_rays_blocked", "adaptive_pixels", "samples")
 _S_PRIM, _S_SHADOW, _S_REFL, _S_REFR, _S_DIFF, _S_BUF, _S_TESTS, _S_BLOCK, _S_ADAPT, _S_SAMP = range(10)
+# Constant arguments of compiled calls as numpy scalars: numba types a Python constant as a literal
+# and compiles the callee once more for each literal value it is given; these keep one signature
+_NO, _YES, _NONE = np.bool_(False), np.bool_(True), np.int64(-1)
 
 _GOLD = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -331,7 +344,7 @@ def _occluded(geo, ox, oy, oz, tx, ty, tz, far, ign_lo, ign_hi, stack, st):
         if not tmax > 0.0:
             return False
         dx, dy, dz = dx / tmax, dy / tmax, dz / tmax
-    hit, _, _, _ = _intersect(geo, ox, oy, oz, dx, dy, dz, 0.0, tmax, False, True, ign_lo, ign_hi, stack, st)
+    hit, _, _, _ = _intersect(geo, ox, oy, oz, dx, dy, dz, 0.0, tmax, _NO, _YES, ign_lo, ign_hi, stack, st)
     if hit >= 0:
         st[_S_BLOCK] += 1
         return True
@@ -363,13 +376,13 @@ def _tex_mip(data, loff, lh, lw, nlev, k, C, u, v, c, lam):
     the two levels around lam blended linearly."""
     L = nlev[k]
     if not lam > 0.0:
-        return _tex_value(data, loff[k, 0], lh[k, 0], lw[k, 0], C, u, v, c, False)
+        return _tex_value(data, loff[k, 0], lh[k, 0], lw[k, 0], C, u, v, c, _NO)
     if lam >= L - 1:
-        return _tex_value(data, loff[k, L - 1], lh[k, L - 1], lw[k, L - 1], C, u, v, c, False)
+        return _tex_value(data, loff[k, L - 1], lh[k, L - 1], lw[k, L - 1], C, u, v, c, _NO)
     l0 = int(math.floor(lam))
     f = lam - l0
-    a = _tex_value(data, loff[k, l0], lh[k, l0], lw[k, l0], C, u, v, c, False)
-    b = _tex_value(data, loff[k, l0 + 1], lh[k, l0 + 1], lw[k, l0 + 1], C, u, v, c, False)
+    a = _tex_value(data, loff[k, l0], lh[k, l0], lw[k, l0], C, u, v, c, _NO)
+    b = _tex_value(data, loff[k, l0 + 1], lh[k, l0 + 1], lw[k, l0 + 1], C, u, v, c, _NO)
     return (1.0 - f) * a + f * b
 
 
@@ -381,10 +394,10 @@ def _bump_normal(data, off, h, w, scale, u, v, nx, ny, nz, pux, puy, puz, pvx, p
     frame."""
     du = 1.0 / w
     dv = 1.0 / h
-    hp = _tex_value(data, off, h, w, 1, u + du, v, 0, False)
-    hm = _tex_value(data, off, h, w, 1, u - du, v, 0, False)
-    vp = _tex_value(data, off, h, w, 1, u, v + dv, 0, False)
-    vm = _tex_value(data, off, h, w, 1, u, v - dv, 0, False)
+    hp = _tex_value(data, off, h, w, 1, u + du, v, np.int64(0), _NO)
+    hm = _tex_value(data, off, h, w, 1, u - du, v, np.int64(0), _NO)
+    vp = _tex_value(data, off, h, w, 1, u, v + dv, np.int64(0), _NO)
+    vm = _tex_value(data, off, h, w, 1, u, v - dv, np.int64(0), _NO)
     bu = scale * (hp - hm) / (2.0 * du)
     bv = scale * (vp - vm) / (2.0 * dv)
     if bu == 0.0 and bv == 0.0:
@@ -425,13 +438,13 @@ def _surface_maps(tex, tex_mode, hid, m, uu, vv, cos_g, width, sx, sy, sz, gx, g
             rho = width / max(cos_g, 1e-6) * tex[13][hid] * math.sqrt(float(x_h[ti] * x_w[ti]))
             lam = math.log2(rho) if rho > 0.0 else -1.0
             l_off, l_h, l_w, l_n = tex[14], tex[15], tex[16], tex[17]
-            tc0 = _tex_mip(x_data, l_off, l_h, l_w, l_n, ti, c_, uu, vv, 0, lam)
+            tc0 = _tex_mip(x_data, l_off, l_h, l_w, l_n, ti, c_, uu, vv, np.int64(0), lam)
             tc1 = _tex_mip(x_data, l_off, l_h, l_w, l_n, ti, c_, uu, vv, min(1, c_ - 1), lam)
             tc2 = _tex_mip(x_data, l_off, l_h, l_w, l_n, ti, c_, uu, vv, min(2, c_ - 1), lam)
         else:
             o_, h_, w_ = x_off[ti], x_h[ti], x_w[ti]
             nearest = tex_mode == 1
-            tc0 = _tex_value(x_data, o_, h_, w_, c_, uu, vv, 0, nearest)
+            tc0 = _tex_value(x_data, o_, h_, w_, c_, uu, vv, np.int64(0), nearest)
             tc1 = _tex_value(x_data, o_, h_, w_, c_, uu, vv, min(1, c_ - 1), nearest)
             tc2 = _tex_value(x_data, o_, h_, w_, c_, uu, vv, min(2, c_ - 1), nearest)
     bi = m_bump[m]
@@ -498,7 +511,7 @@ def _direct(geo, mats, lights, px, py, pz, ngx, ngy, ngz, nx, ny, nz, vx, vy, vz
         nl = nx * lx + ny * ly + nz * lz
         if nl <= 0.0 or ngx * lx + ngy * ly + ngz * lz <= 0.0:
             continue
-        if _occluded(geo, ox, oy, oz, pp[i, 0], pp[i, 1], pp[i, 2], False, -1, -1, stack, st):
+        if _occluded(geo, ox, oy, oz, pp[i, 0], pp[i, 1], pp[i, 2], _NO, _NONE, _NONE, stack, st):
             continue
         fall = 1.0 / d2 if falloff == 0 else 1.0 / max(d + pk[i], _MIN_DEN)
         for c in range(3):
@@ -510,7 +523,7 @@ def _direct(geo, mats, lights, px, py, pz, ngx, ngy, ngz, nx, ny, nz, vx, vy, vz
         nl = nx * lx + ny * ly + nz * lz
         if nl <= 0.0 or ngx * lx + ngy * ly + ngz * lz <= 0.0:
             continue
-        if _occluded(geo, ox, oy, oz, lx, ly, lz, True, -1, -1, stack, st):
+        if _occluded(geo, ox, oy, oz, lx, ly, lz, _YES, _NONE, _NONE, stack, st):
             continue
         for c in range(3):
             out[c] += drgb[i, c] * nl * _brdf(kd, ks, shin, m, c, tcol[c], nx, ny, nz, lx, ly, lz, vx, vy, vz, nl)
@@ -579,7 +592,7 @@ def _direct(geo, mats, lights, px, py, pz, ngx, ngy, ngz, nx, ny, nz, vx, vy, vz
             nl = nx * lx + ny * ly + nz * lz
             if nl <= 0.0 or ngx * lx + ngy * ly + ngz * lz <= 0.0:
                 continue
-            if _occluded(geo, ox, oy, oz, qx, qy, qz, False, a_lo[a], a_hi[a], stack, st):
+            if _occluded(geo, ox, oy, oz, qx, qy, qz, _NO, a_lo[a], a_hi[a], stack, st):
                 continue
             for c in range(3):
                 out[c] += (a_rgb[a, c] * weight * inv_n * nl
@@ -627,7 +640,7 @@ def _radiance(geo, mats, lights, env, tex, tex_mode, ox, oy, oz, dx, dy, dz, t_l
         depth, rkey, flag = sdep[sp], skey[sp], sflag[sp]
         cw, cspread = srange[sp, 2], srange[sp, 3]
         hid, ht, hb1, hb2 = _intersect(geo, rox, roy, roz, rdx, rdy, rdz, srange[sp, 0], srange[sp, 1],
-                                       cull and flag == 0, False, -1, -1, tstack, st)
+                                       cull and flag == 0, _NO, _NONE, _NONE, tstack, st)
         if flag == 0:
             prim_hit = (hid, ht, hb1, hb2)
         if hid < 0:
@@ -837,7 +850,7 @@ def _camera_cone(cam, dx, dy, dz, height):
     return pix, 0.0
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, crange, width, height, spp, adaptive,
                   adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples, seed, falloff,
                   use_offset, cull, indirect, bvh_depth, image, buf_id, buf_t, buf_b, stats):
@@ -846,7 +859,7 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
     base = _mix64(np.uint64(seed) ^ _GOLD)
     gx, gy = _grid(spp)
     ax, ay = _grid(max(adaptive_spp, 1))
-    for k in prange(n_tiles):
+    for k in range(n_tiles):
         st = stats[k]
         tstack = new_stack(bvh_depth)
         rs = (np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty(k_stack, np.int64),
@@ -855,9 +868,9 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
         ibuf = fbuf.view(np.int64)
         tmp = np.empty(3)
         res = np.empty(3)
-        x0, y0 = tiles[k, 0], tiles[k, 1]
-        for j in range(y0, min(y0 + TILE, height)):
-            for i in range(x0, min(x0 + TILE, width)):
+        x0, y0, x1, y1 = tiles[k, 0], tiles[k, 1], tiles[k, 2], tiles[k, 3]
+        for j in range(y0, y1):
+            for i in range(x0, x1):
                 pkey = _mix64(base + np.uint64(j * width + i + 1) * _GOLD)
                 acc0, acc1, acc2 = 0.0, 0.0, 0.0
                 ymin, ymax = np.inf, -np.inf
@@ -907,9 +920,37 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
                 if spp != 1:
                     st[_S_BUF] += 1
                     h2 = _intersect(geo, co[j, i, 0], co[j, i, 1], co[j, i, 2], cd[j, i, 0], cd[j, i, 1],
-                                    cd[j, i, 2], crange[j, i, 0], crange[j, i, 1], cull, False, -1, -1, tstack, st)
+                                    cd[j, i, 2], crange[j, i, 0], crange[j, i, 1], cull, _NO, _NONE, _NONE, tstack, st)
                     buf_id[j, i], buf_t[j, i], buf_b[j, i, 0], buf_b[j, i, 1] = h2
 
+
+
+def _limited(value: int, name: str, most: int) -> int:
+    if value > most:
+        raise ValueError(f"{name} must be at most {most:,}, got {value:,}: beyond that the noise is already "
+                         f"below one 8-bit step and more samples only cost time")
+    return value
+
+
+def _tiles(width: int, height: int, samples: int) -> np.ndarray:
+    """The image cut into tiles ``(x0, y0, x1, y1)``, row by row: :data:`TILE` x :data:`TILE` pixels,
+    or, when a pixel takes many samples (``samples`` per pixel at most), fewer pixels (whole rows of
+    a tile, then runs along a row, down to one pixel), about ``TILE**2`` samples a tile, so that one
+    kernel call ends soon after a stop request whatever ``spp`` is."""
+    px = max(1, TILE * TILE // max(1, samples))
+    tw, th = (TILE, max(1, px // TILE)) if px >= TILE else (px, 1)
+    ys, xs = np.meshgrid(np.arange(0, height, th, dtype=np.int64), np.arange(0, width, tw, dtype=np.int64),
+                         indexing="ij")
+    x0, y0 = xs.ravel(), ys.ravel()
+    return np.ascontiguousarray(np.stack([x0, y0, np.minimum(x0 + tw, width), np.minimum(y0 + th, height)], axis=1))
+
+
+def _tile_batch(n_tiles: int, spp: int, max_depth: int) -> int:
+    """Tiles per kernel call of the render: enough to make a call's overhead (about 20 us) negligible,
+    few enough for the threads to share the image evenly (8 calls a thread at least) and for a call
+    to end soon after a stop request (fewer tiles the deeper the paths go)."""
+    even = max(1, n_tiles // (8 * thread_count()))
+    return max(1, min(even, 16, 64 // max(1, max_depth)))
 
 # --------------------------------------------------------------------------- Python API
 
@@ -1182,8 +1223,8 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     if max_depth > 10_000:
         raise ValueError(f"max_depth must be <= 10000, got {max_depth}")
     min_contribution = _float_arg(min_contribution, "min_contribution", 0.0)
-    spp = _int_arg(spp, "spp", 1)
-    light_samples = _int_arg(light_samples, "light_samples", 1)
+    spp = _limited(_int_arg(spp, "spp", 1), "spp", MAX_SPP)
+    light_samples = _limited(_int_arg(light_samples, "light_samples", 1), "light_samples", MAX_LIGHT_SAMPLES)
     seed = _int_arg(seed, "seed", 0)
     if seed >= 2**63:
         raise ValueError(f"seed must be < 2**63, got {seed}")
@@ -1191,7 +1232,8 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     adaptive_threshold = _float_arg(adaptive_threshold, "adaptive_threshold", 0.0, exclusive=True)
     if adaptive and spp < 2:
         raise ValueError(f"adaptive sampling needs spp >= 2 (the contrast of one sample is 0), got spp={spp}")
-    adaptive_spp = 3 * spp if adaptive_spp is None else _int_arg(adaptive_spp, "adaptive_spp", 1)
+    adaptive_spp = _limited(3 * spp if adaptive_spp is None else _int_arg(adaptive_spp, "adaptive_spp", 1),
+                            "adaptive_spp", 3 * MAX_SPP)
     falloff = POINT_FALLOFFS.index(_choice_arg(point_falloff, "point_falloff", POINT_FALLOFFS))
     use_offset = _choice_arg(offset, "offset", OFFSETS) == "ulp"
     tex_mode = _texture_mode(textures)
@@ -1219,36 +1261,38 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     tex = _texture_arrays(flat, tex_mode is not None, bump_maps, tex_mode == "trilinear")
     tex_mode_i = 0 if tex_mode is None else TEXTURE_MODES.index(tex_mode)
 
-    tiles = np.array([(x, y) for y in range(0, height, TILE) for x in range(0, width, TILE)], np.int64)
+    tiles = _tiles(width, height, spp + (adaptive_spp if adaptive else 0))
     image = np.zeros((height, width, 3))
     buf_id = np.full((height, width), -1, np.int64)
     buf_t = np.full((height, width), np.inf)
     buf_b = np.zeros((height, width, 2))
-    stats = np.zeros((len(tiles), len(STATS)), np.int64)
-    # one call for the whole image (a batch per progress-bar update), tiles handed out one at a time
-    batch = max(8, 4 * get_num_threads()) if progress else len(tiles)
+    total = np.zeros(len(STATS), np.int64)
+    lock = threading.Lock()
     bar = None
     if progress:
         from tqdm import tqdm
 
         bar = tqdm(total=len(tiles), unit="tile", desc="raytrace")
+
+    def run(a, b):
+        st = np.zeros((b - a, len(STATS)), np.int64)
+        _render_tiles(tiles[a:b], geo, mats, lights, env, tex, tex_mode_i, cam_arr, co, cd, crange, width, height,
+                      spp, adaptive, adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples,
+                      seed, falloff, use_offset, bool(backface), bool(indirect), int(bvh.max_depth), image, buf_id,
+                      buf_t, buf_b, st)
+        with lock:
+            total[:] += st.sum(axis=0)
+
     t0 = time.perf_counter()
-    old_chunk = set_parallel_chunksize(1)
     try:
-        for b in range(0, len(tiles), batch):
-            _render_tiles(tiles[b:b + batch], geo, mats, lights, env, tex, tex_mode_i, cam_arr, co, cd, crange, width,
-                          height, spp, adaptive, adaptive_spp, adaptive_threshold, max_depth, min_contribution,
-                          light_samples, seed, falloff, use_offset, bool(backface), bool(indirect), int(bvh.max_depth),
-                          image, buf_id, buf_t, buf_b, stats[b:b + batch])
-            if bar is not None:
-                bar.update(min(batch, len(tiles) - b))
+        run_in_batches(len(tiles), run, _tile_batch(len(tiles), spp, max_depth),
+                       progress=None if bar is None else bar.update)
     finally:
-        set_parallel_chunksize(old_chunk)
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0
 
-    tot = stats.sum(axis=0)
+    tot = total
     out = {name: int(v) for name, v in zip(STATS, tot)}
     out["rays"] = sum(out[k] for k in ("primary_rays", "shadow_rays", "reflection_rays", "refraction_rays",
                                        "diffuse_rays", "buffer_rays"))

@@ -1,0 +1,75 @@
+"""Work split into batches and run on a few threads, stoppable between batches.
+
+Compiled kernels that release the GIL (``nogil=True``) run in parallel on Python threads. A long job
+is cut into batches, one kernel call each, handed to whichever thread is free; between batches the
+threads look for a stop request, so a job ends within one batch of a signal, an error, or a progress
+callback, and its progress can be shown. Used instead of numba's ``prange`` where the loop body is a
+large kernel: a parallel loop makes numba compile that body a second time, inside its own function,
+which cost the ray tracer about a quarter of its compile time.
+"""
+
+from __future__ import annotations
+
+import threading
+
+__all__ = ["run_in_batches", "thread_count"]
+
+
+def thread_count() -> int:
+    """Threads for parallel work: numba's current count (``NUMBA_NUM_THREADS``, or
+    ``numba.set_num_threads``), at least 1."""
+    import numba
+
+    return max(1, int(numba.get_num_threads()))
+
+
+def run_in_batches(n: int, run, batch: int, *, threads: int | None = None, progress=None) -> None:
+    """Call ``run(a, b)`` for consecutive ranges ``[a, b)`` of ``batch`` items covering ``range(n)``,
+    on ``threads`` threads (default :func:`thread_count`), each range to the next free thread.
+
+    ``progress(k)``, when given, is called (under a lock) after each range of ``k`` items. When any
+    call raises, or the calling thread is interrupted (``KeyboardInterrupt``, or ``SystemExit`` from a
+    signal handler), the other threads finish the call they are in, take no more, and the exception
+    is raised here. ``run`` must be safe to call from several threads at once on distinct ranges."""
+    n, batch = int(n), max(1, int(batch))
+    threads = thread_count() if threads is None else max(1, int(threads))
+    threads = min(threads, -(-n // batch)) if n > 0 else 1
+    starts = iter(range(0, n, batch))
+    lock = threading.Lock()
+    stop = threading.Event()
+    errors: list[BaseException] = []
+
+    def work():
+        while not stop.is_set():
+            with lock:
+                a = next(starts, None)
+            if a is None:
+                return
+            b = min(n, a + batch)
+            try:
+                run(a, b)
+                if progress is not None:
+                    with lock:
+                        progress(b - a)
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller below
+                errors.append(exc)
+                stop.set()
+                return
+
+    if threads == 1:
+        work()
+    else:
+        workers = [threading.Thread(target=work, name=f"printkit-batch-{i}", daemon=True) for i in range(threads)]
+        for t in workers:
+            t.start()
+        try:
+            for t in workers:
+                while t.is_alive():
+                    t.join(0.05)  # short waits keep the main thread responsive to signals
+        except BaseException:
+            stop.set()
+            for t in workers:
+                t.join()
+            raise
+    if errors:
+        raise errors[0]

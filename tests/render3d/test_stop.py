@@ -1,0 +1,66 @@
+"""A long render stops at once: the ray tracer works in short kernel calls and looks for a stop
+request between them, so the command exits within 2 s of SIGTERM or SIGINT, leaving nothing."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import render3d
+from render3d import raytrace as rt
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
+def test_a_long_ray_traced_render_exits_within_2_s_of_a_signal(tmp_path, sig, status):
+    # the kernels compiled (or loaded) here first, so the child spends its time rendering
+    render3d.render(render3d.scenes.load("cornell-box"), 8, 8, method="raytrace", spp=2)
+    out = tmp_path / "render.png"
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    child = subprocess.Popen([sys.executable, "-m", "render3d", "cornell-box", "--method", "raytrace",
+                              "--spp", str(rt.MAX_SPP), "--size", "64", "-o", str(out), "--quiet"],
+                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(6.0)  # start-up and the kernels loaded from the cache: rendering by now
+        assert child.poll() is None, child.communicate()
+        sent = time.perf_counter()
+        child.send_signal(sig)
+        _, err = child.communicate(timeout=30)
+        took = time.perf_counter() - sent
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == status, err
+    assert took < 2.0, f"exited {took:.2f} s after the signal"
+    assert err.strip().splitlines()[-1] in ("render3d: terminated", "render3d: interrupted")
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+
+
+def test_samples_per_pixel_have_an_upper_limit_that_says_why():
+    scene = render3d.scenes.load("cornell-box")
+    with pytest.raises(ValueError, match=r"spp must be at most 65,536, got 100,000,000: beyond that the noise"):
+        rt.raytrace(scene, 4, 4, spp=100_000_000)
+    with pytest.raises(ValueError, match=r"light_samples must be at most 4,096"):
+        rt.raytrace(scene, 4, 4, light_samples=5000)
+
+
+def test_tiles_cover_the_image_once_whatever_the_samples():
+    import numpy as np
+
+    for w, h, samples in ((37, 21, 1), (37, 21, 4), (37, 21, 300), (5, 3, 1 << 16), (16, 16, 17)):
+        tiles = rt._tiles(w, h, samples)
+        cover = np.zeros((h, w), int)
+        for x0, y0, x1, y1 in tiles:
+            assert 0 <= x0 < x1 <= w and 0 <= y0 < y1 <= h
+            cover[y0:y1, x0:x1] += 1
+        assert (cover == 1).all()
+        per_tile = max((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in tiles)
+        assert per_tile * samples <= max(rt.TILE ** 2, samples)
