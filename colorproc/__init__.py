@@ -4,7 +4,11 @@ Conversions take arrays with channels last and keep float32 and float64; see :fu
 spaces. RGB means gamma-encoded sRGB unless a name says ``linear``.
 """
 
-from .cie import (
+from .jit import ensure_cache as _ensure_cache
+
+_ensure_cache()  # before any kernel is defined: numba must have a folder to cache them in
+
+from .cie import (  # noqa: E402
     D65_WHITE,
     LINEAR_RGB_FROM_XYZ,
     XYZ_FROM_LINEAR_RGB,

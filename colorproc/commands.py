@@ -72,18 +72,26 @@ def _sigterm_as_interrupt():
             signal.signal(signal.SIGTERM, previous)
 
 
-def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_input=()) -> int:
+def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_input=(), compile_estimate=None) -> int:
     """Parse ``argv`` with ``parser`` and return the exit status of ``body(args)``.
 
     Exceptions of the types in ``bad_input`` (besides :class:`UsageError`, ``ValueError``,
     ``TypeError`` and ``OSError``) are bad input: one line ``PROG: error: ...`` and status 2.
+    When ``body`` is about to compile kernels (a first use), the user is told so once on stderr
+    (:func:`colorproc.jit.compile_notice`; not with ``--quiet``), with ``compile_estimate(args)``
+    seconds as the expected time (None: no figure).
     """
     bad = (UsageError, ValueError, TypeError, OSError) + tuple(bad_input)
     args = None
     with _sigterm_as_interrupt():
         try:
             args = parser.parse_args(argv)
-            return int(body(args) or 0)
+            if getattr(args, "quiet", False):
+                return int(body(args) or 0)
+            from .jit import compile_notice
+
+            with compile_notice(prog, compile_estimate(args) if compile_estimate else None, _say_above_bars):
+                return int(body(args) or 0)
         except bad as exc:
             if getattr(args, "debug", False):
                 traceback.print_exc()
@@ -100,6 +108,16 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
             hint = " (run with --debug for the traceback)" if has_debug else ""
             print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)}{hint}", file=sys.stderr)
             return 1
+
+
+def _say_above_bars(text: str) -> None:
+    """A line on stderr that leaves a progress bar (tqdm) being drawn intact."""
+    if "tqdm" in sys.modules:
+        from tqdm import tqdm
+
+        tqdm.write(text, file=sys.stderr)
+    else:
+        print(text, file=sys.stderr, flush=True)
 
 
 #: ``--ink-limit`` (percent of total ink) lies above this and at most 400 (four solid inks); 4 or

@@ -4,6 +4,7 @@ Images are LIGHT intensities in [0, 1] (0 = black, 1 = white paper), grey ``(H, 
 ``(H, W, C)``; outputs hold exactly the output levels (0 = black dot, 1 = white, no ink).
 """
 
+import colorproc as _colorproc  # first: it settles numba's cache folder before any kernel is defined
 import re as _re
 
 from ._validate import unknown_name as _unknown_name

@@ -22,6 +22,7 @@
 36
 """
 
+import colorproc as _colorproc  # first: it settles numba's cache folder before any kernel is defined
 from . import camera, scenes, shading, visibility
 from .errors import Render3dError, SceneError, SceneFileError, SceneWarning
 from .flatten import FlatScene, flatten

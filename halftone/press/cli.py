@@ -122,14 +122,15 @@ def _options(args, angles) -> dict:
                 max_memory=args.max_memory, allow_paths=tuple(args.allow_path))
 
 
-def _step_bar(quiet: bool):
-    """A progress bar over the pipeline's steps (stderr), or nothing."""
+def _step_bar(quiet: bool, steps):
+    """A progress bar over the pipeline's ``steps`` (stderr): the step running, its number of the
+    total, the time so far; or nothing."""
     if quiet:
         return None, None
     from tqdm import tqdm
 
-    bar = tqdm(total=None, desc="print-preview", unit=" step", file=sys.stderr, leave=False,
-               bar_format="{desc}: {n_fmt} steps [{elapsed}] {postfix}")
+    bar = tqdm(total=len(steps), desc="print-preview", unit=" step", file=sys.stderr, leave=False,
+               bar_format="{desc}: step {n_fmt}/{total_fmt} [{elapsed}] {postfix}")
 
     def progress(step):
         bar.set_postfix_str(step)
@@ -152,7 +153,8 @@ def _single(args, angles) -> int:
     from colorproc.errors import ColorprocError
     from render3d.errors import Render3dError
 
-    from .pipeline import print_preview
+    from .options import PressOptions
+    from .pipeline import planned_steps, print_preview
     from .scene_input import is_scene_input
 
     src = args.inputs[0]
@@ -162,9 +164,13 @@ def _single(args, angles) -> int:
         _scene_options_unused(args, src)
     stem = "demo" if src == "demo" else os.path.splitext(os.path.basename(os.path.normpath(src)))[0]
     outdir = args.outdir or f"{stem}-preview"
-    bar, progress = _step_bar(args.quiet)
     try:
-        report = print_preview(src, outdir, progress=progress, **_options(args, angles))
+        options = PressOptions(**_options(args, angles))
+    except (ValueError, TypeError) as exc:
+        raise _Usage(str(exc)) from None
+    bar, progress = _step_bar(args.quiet, planned_steps(src, options))
+    try:
+        report = print_preview(src, outdir, options, progress=progress)
     except (ColorprocError, Render3dError, ValueError, OSError, TypeError) as exc:
         raise _Usage(str(exc)) from None
     finally:
@@ -228,7 +234,19 @@ def main(argv=None) -> int:
             args.inputs[0] != "demo" and os.path.isdir(args.inputs[0]))
         return _batch(args, angles) if many else _single(args, angles)
 
-    return run("print-preview", _parser(), body, argv)
+    return run("print-preview", _parser(), body, argv, compile_estimate=_compile_estimate)
+
+
+#: Seconds a first run spends compiling on a 2-core machine with an empty numba cache, from
+#: ``python -m benchmarks compile`` (``benchmarks/results/compile.json``): a scene (rendered first)
+#: and an image.
+COLD_START_S = {"scene": 60.0, "image": 30.0}
+
+
+def _compile_estimate(args) -> float:
+    from .scene_input import is_scene_input
+
+    return COLD_START_S["scene" if any(is_scene_input(i) for i in args.inputs) else "image"]
 
 
 if __name__ == "__main__":

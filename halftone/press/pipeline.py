@@ -381,6 +381,19 @@ class Steps:
         return self.times["total"]
 
 
+def planned_steps(image, opts: PressOptions) -> tuple[str, ...]:
+    """The steps :func:`print_preview` announces to its ``progress`` callback for ``image`` with
+    ``opts``, in order (a progress bar's total and labels)."""
+    from .scene_input import is_scene_input
+
+    first = "render" if is_scene_input(image) else "load"
+    eq = ("equalize",) if opts.equalize is not None else ()
+    tone = ("tone curves",) if opts.linearize_tone and opts.am else ()  # as tone_stage
+    if opts.banded:
+        return (first,) + tone + eq + ("separate", "separate + screen + simulate, in bands", "write")
+    return (first,) + eq + ("separate",) + tone + ("screen", "simulate", "compare", "write")
+
+
 @dataclass
 class Source:
     """The loaded input: ``page`` the :class:`halftone.press.source.PageSource` to read in bands,
@@ -880,7 +893,8 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
     rendered with ``render_method`` at ``print_width_mm`` millimetres wide at ``ppi`` (default: the
     scene camera's resolution). The options are a :class:`halftone.press.options.PressOptions`, or
     its fields as keywords (``dpi=1200, lpi=150``...), checked before anything is loaded.
-    ``progress``: optional callable ``progress(step_name)`` called before each step.
+    ``progress``: optional callable ``progress(step_name)`` called before each step (the steps of
+    :func:`planned_steps`).
 
     Outputs, written into a staging folder beside ``outdir`` and swapped in whole only when
     everything succeeded (:func:`colorproc.outputs.staged_folder`: the earlier run's set or the new

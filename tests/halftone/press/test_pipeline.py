@@ -247,6 +247,27 @@ def test_intent_and_linearisation_options(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.parametrize("options", [
+    {},  # banded AM
+    {"equalize": "yiq"},  # banded, with the first pass
+    {"screening": "fm"},  # the whole page, step by step
+    {"screening": "fm", "equalize": "lab"},
+    {"linearize_tone": False},
+])
+def test_the_announced_steps_are_the_planned_ones(tmp_path, options):
+    """The progress bar's total and labels (planned_steps) are the steps print_preview announces."""
+    from halftone.press.options import PressOptions
+    from halftone.press.pipeline import planned_steps
+
+    img = _smooth_image()[:16, :16]
+    opts = PressOptions(dpi=300, lpi=60, ppi=75, **options)
+    seen = []
+    print_preview(img, tmp_path / "o", opts, progress=seen.append)
+    assert tuple(seen) == planned_steps(img, opts)
+    assert seen[0] == "load" and seen[-1] == "write"
+    assert planned_steps("demo", opts)[0] == "render"
+
+
 def test_pipeline_never_overwrites_input(tmp_path):
     from colorproc import write_image
     from colorproc.errors import ImageFileError

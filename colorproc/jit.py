@@ -1,0 +1,184 @@
+"""The compiled kernels' first use: where numba caches them, what compiling costs, and telling the user.
+
+Every kernel of the toolkit is compiled by numba the first time a call needs it (seconds per kernel)
+and cached on disk, so later runs load it in milliseconds. This module is the one place that deals
+with that:
+
+- :func:`ensure_cache` (run when :mod:`colorproc` is imported, before any kernel is defined) makes
+  sure numba has somewhere to write its cache. numba writes next to the sources when it can, else
+  into the user's cache folder (``$XDG_CACHE_HOME/numba`` or ``~/.cache/numba``); when neither is
+  writable (a read-only install run by a user without a home, as containers often are) it would
+  refuse to define the kernels at all, so a private folder under the system's temporary folder is
+  used instead.
+- :class:`CompileLog` records which kernels compile and how long each takes (exclusive of the kernels
+  it calls), for ``python -m benchmarks compile``.
+- :func:`compile_notice` tells the user once, when a command is about to compile, that it is doing so
+  and about how long it takes.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import stat
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+__all__ = ["CompileLog", "compile_notice", "ensure_cache", "cache_folder", "PACKAGES"]
+
+#: The packages whose kernels numba caches (their folders sit side by side in an install).
+PACKAGES = ("colorproc", "halftone", "render3d")
+
+_ROOT = Path(__file__).resolve().parent.parent
+
+
+def _writable_folder(path: Path) -> bool:
+    """Whether a file can be created in ``path`` (created if missing), as numba itself tests it."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        tempfile.TemporaryFile(dir=path).close()
+    except OSError:
+        return False
+    return True
+
+
+def _private_folder(path: Path) -> bool:
+    """Whether ``path`` is (or was just made) a folder of this user's alone: numba's cache files are
+    pickles, so a folder another user could write to must never be loaded from."""
+    try:
+        path.mkdir(mode=0o700)
+    except FileExistsError:
+        pass
+    except OSError:
+        return False
+    try:
+        st = os.lstat(path)
+    except OSError:
+        return False
+    owner_ok = not hasattr(os, "getuid") or st.st_uid == os.getuid()
+    return stat.S_ISDIR(st.st_mode) and owner_ok and not st.st_mode & 0o077 and _writable_folder(path)
+
+
+def _user_cache_root() -> Path:
+    from numba.misc.appdirs import AppDirs
+
+    return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
+
+
+def cache_folder() -> str:
+    """Where this process's kernels are cached: ``NUMBA_CACHE_DIR`` when set (by the user, or by
+    :func:`ensure_cache`), the packages' own ``__pycache__`` folders when they are writable, else
+    the user's cache folder."""
+    import numba
+
+    if numba.config.CACHE_DIR:
+        return str(numba.config.CACHE_DIR)
+    if all(_writable_folder(_ROOT / p / "__pycache__") for p in PACKAGES if (_ROOT / p).is_dir()):
+        return "__pycache__ beside the sources"
+    return str(_user_cache_root())
+
+
+def ensure_cache() -> str | None:
+    """Make sure numba can cache the kernels; returns the folder chosen here, or None when numba's
+    own choice (beside the sources, or the user's cache folder) works or the user set
+    ``NUMBA_CACHE_DIR``. Called once, when :mod:`colorproc` is imported."""
+    import numba
+
+    if numba.config.CACHE_DIR:
+        return None
+    if all(_writable_folder(_ROOT / p / "__pycache__") for p in PACKAGES if (_ROOT / p).is_dir()):
+        return None
+    if _writable_folder(_user_cache_root()):
+        return None
+    uid = os.getuid() if hasattr(os, "getuid") else "user"
+    folder = Path(tempfile.gettempdir()) / f"printkit-numba-{uid}"
+    if not _private_folder(folder):
+        folder = Path(tempfile.mkdtemp(prefix="printkit-numba-"))  # this run only: nothing else is safe
+    numba.config.CACHE_DIR = str(folder)
+    return str(folder)
+
+
+def _kernel_name(event) -> str:
+    func = event.data["dispatcher"].py_func
+    return f"{func.__module__}.{func.__qualname__}"
+
+
+class CompileLog:
+    """Records the kernels numba compiles while it is active (``with CompileLog() as log:``).
+
+    ``kernels``: name -> ``{"compiles": n, "seconds": s, "seconds_inclusive": s}``, where ``seconds``
+    excludes the time spent compiling the kernels it calls (a caller compiles its callees as it is
+    typed) and ``compiles`` counts signatures. ``total_s`` is the wall time of the outermost compiles.
+    """
+
+    def __init__(self):
+        self.kernels: dict[str, dict] = {}
+        self.total_s = 0.0
+        self._stack: list[list[float]] = []
+        self._listener = None
+
+    def __enter__(self):
+        from numba.core import event
+
+        log = self
+
+        class _Listener(event.Listener):
+            def on_start(self, ev):
+                log._stack.append([time.perf_counter(), 0.0])
+
+            def on_end(self, ev):
+                t0, inner = log._stack.pop()
+                dt = time.perf_counter() - t0
+                if log._stack:
+                    log._stack[-1][1] += dt
+                else:
+                    log.total_s += dt
+                rec = log.kernels.setdefault(_kernel_name(ev), {"compiles": 0, "seconds": 0.0,
+                                                                "seconds_inclusive": 0.0})
+                rec["compiles"] += 1
+                rec["seconds"] += dt - inner
+                rec["seconds_inclusive"] += dt
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)
+        return self
+
+    def __exit__(self, *exc):
+        from numba.core import event
+
+        event.unregister("numba:compile", self._listener)
+        return False
+
+
+@contextlib.contextmanager
+def compile_notice(prog: str, estimate_s: float | None = None, say=None):
+    """While active, the first time numba starts compiling, ``say`` (default: a line on stderr) is
+    told once: ``"{prog}: compiling kernels for first use, about N s; later runs skip this"``
+    (``estimate_s``: the measured cold time of the command's usual job, rounded; None leaves the
+    figure out)."""
+    from numba.core import event
+
+    if say is None:
+        def say(text):
+            print(text, file=sys.stderr, flush=True)
+
+    about = f", about {max(1, round(estimate_s))} s" if estimate_s else ""
+    told = []
+
+    class _Notice(event.Listener):
+        def on_start(self, ev):
+            if not told:
+                told.append(True)
+                say(f"{prog}: compiling kernels for first use{about}; later runs skip this")
+
+        def on_end(self, ev):
+            pass
+
+    listener = _Notice()
+    event.register("numba:compile", listener)
+    try:
+        yield
+    finally:
+        event.unregister("numba:compile", listener)
