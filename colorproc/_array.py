@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["float_dtype_of", "apply_pixelwise", "apply_elementwise", "transform3"]
+__all__ = ["float_dtype_of", "run_kernel", "apply_pixelwise", "apply_elementwise", "transform3"]
 
 
 def float_dtype_of(*arrays: np.ndarray) -> np.dtype:
@@ -14,8 +14,21 @@ def float_dtype_of(*arrays: np.ndarray) -> np.dtype:
     return np.result_type(*[a.dtype for a in arrays])
 
 
+#: Items (pixels or values) per kernel call at least; a multiple of the float32 kernels' chunk
+#: (:data:`colorproc._fast32.CHUNK`), which they require of every range but the last.
+BATCH = 1 << 16
+
+
+def run_kernel(kernel, src: np.ndarray, dst: np.ndarray, *args) -> None:
+    """``kernel(src, dst, *args, i0, i1)`` over the rows ``i0 .. i1 - 1`` of ``src`` in ranges of at
+    least :data:`BATCH` rows, on numba's threads (:func:`colorproc.parallel.run_over`)."""
+    from .parallel import run_over
+
+    run_over(src.shape[0], lambda a, b: kernel(src, dst, *args, a, b), smallest=BATCH, multiple=BATCH)
+
+
 def apply_pixelwise(kernel, image: np.ndarray, out_channels: int, *args) -> np.ndarray:
-    """Run a ``(N, C_in) -> (N, C_out)`` kernel over an image with channels last.
+    """Run a ``(N, C_in) -> (N, C_out)`` kernel over an image with channels last (:func:`run_kernel`).
 
     ``image`` must already be validated (float32 or float64); the result has its dtype and its
     leading shape.
@@ -23,15 +36,15 @@ def apply_pixelwise(kernel, image: np.ndarray, out_channels: int, *args) -> np.n
     lead = image.shape[:-1]
     flat = np.ascontiguousarray(image).reshape(-1, image.shape[-1])
     out = np.empty((flat.shape[0], out_channels), dtype=image.dtype)
-    kernel(flat, out, *args)
+    run_kernel(kernel, flat, out, *args)
     return out.reshape(lead + (out_channels,))
 
 
 def apply_elementwise(kernel, image: np.ndarray, *args) -> np.ndarray:
-    """Run a flat elementwise kernel ``(N,) -> (N,)`` over an array of any shape."""
+    """Run a flat elementwise kernel ``(N,) -> (N,)`` over an array of any shape (:func:`run_kernel`)."""
     flat = np.ascontiguousarray(image).reshape(-1)
     out = np.empty_like(flat)
-    kernel(flat, out, *args)
+    run_kernel(kernel, flat, out, *args)
     return out.reshape(image.shape)
 
 

@@ -24,7 +24,9 @@ memory traffic. Every approximation is bounded and tested against the float64 ke
 - ``sin``/``cos`` on [-pi/3, pi/3] by polynomials of degree 4 in ``v^2`` with float32 coefficients
   (error below 9e-9 and 1.5e-9, as low as degree 7 gets once its coefficients are float32).
 
-Layout: the pixels are cut into chunks of :data:`CHUNK` run in parallel; each chunk is copied into
+Layout: the pixels are cut into chunks of :data:`CHUNK`; a kernel call takes the chunks of the pixel
+range ``i0 .. i1 - 1`` (``i0`` a multiple of :data:`CHUNK`), and ranges run on numba's threads
+(:func:`colorproc._array.run_kernel`); each chunk is copied into
 three planar buffers (structure of arrays), transformed there by a branch-free loop that the compiler
 vectorises (selects instead of branches, no table reads), and copied back interleaved. Where the
 transfer function is applied to every value alike (sRGB -> XYZ decodes before its matrix, XYZ -> sRGB
@@ -41,15 +43,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from . import _kernels as K
 
 # a * b + c fused into one FMA (one rounding instead of two); nothing else relaxed. The scalar pieces
 # are compiled functions of their own that LLVM inlines, not copied into each caller by numba
 # (inline="always"): that copying doubled the kernels' compile time for the same speed
-_OPTS = dict(cache=True, nogil=True, fastmath={"contract"})
-_POPTS = dict(_OPTS, parallel=True)
+_OPTS = dict(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy")  # x / 0: inf or NaN, as numpy
 CHUNK = 1024
 
 def _fit_even(func, lo, hi, deg):
@@ -342,13 +343,13 @@ def _m3(m, scale_rows, scale_cols):
 # kernels over C-contiguous (N, 3) float32, or flat (N,) for the transfer functions
 
 
-@njit(**_POPTS)
-def matrix3(src, dst, m):
+@njit(**_OPTS)
+def matrix3(src, dst, m, i0, i1):
     m00, m01, m02 = np.float32(m[0, 0]), np.float32(m[0, 1]), np.float32(m[0, 2])
     m10, m11, m12 = np.float32(m[1, 0]), np.float32(m[1, 1]), np.float32(m[1, 2])
     m20, m21, m22 = np.float32(m[2, 0]), np.float32(m[2, 1]), np.float32(m[2, 2])
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         for i in range(c * CHUNK, min(n, c * CHUNK + CHUNK)):
             a = src[i, 0]
             b = src[i, 1]
@@ -358,10 +359,10 @@ def matrix3(src, dst, m):
             dst[i, 2] = m20 * a + m21 * b + m22 * d
 
 
-@njit(**_POPTS)
-def srgb_decode(src, dst, dc, dt, dr):
+@njit(**_OPTS)
+def srgb_decode(src, dst, dc, dt, dr, i0, i1):
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a = c * CHUNK
         b = min(n, a + CHUNK)
         ok = True
@@ -375,10 +376,10 @@ def srgb_decode(src, dst, dc, dt, dr):
                     dst[i] = _decode_exact(src[i])
 
 
-@njit(**_POPTS)
-def srgb_encode(src, dst, ec, et, er):
+@njit(**_OPTS)
+def srgb_encode(src, dst, ec, et, er, i0, i1):
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a = c * CHUNK
         b = min(n, a + CHUNK)
         ok = True
@@ -398,14 +399,14 @@ def _m3_scalars(m):
     return (mm[0, 0], mm[0, 1], mm[0, 2], mm[1, 0], mm[1, 1], mm[1, 2], mm[2, 0], mm[2, 1], mm[2, 2]), mm
 
 
-@njit(**_POPTS)
-def srgb_to_xyz(src, dst, m):
+@njit(**_OPTS)
+def srgb_to_xyz(src, dst, m, i0, i1):
     # the shorter POW_DECODE_XYZ, as module constants (numba folds them into the code). The decoding
     # runs over the chunk's interleaved values as one flat loop (one value per lane: the constants
     # stay in registers), the matrix as the chunk is written back
     (m00, m01, m02, m10, m11, m12, m20, m21, m22), mm = _m3_scalars(m)
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a = c * CHUNK
         cnt = min(n, a + CHUNK) - a
         buf = np.empty(3 * CHUNK, dtype=np.float32)
@@ -427,14 +428,14 @@ def srgb_to_xyz(src, dst, m):
             d[3 * j + 2] = m20 * r + m21 * g + m22 * b
 
 
-@njit(**_POPTS)
-def xyz_to_srgb(src, dst, m):
+@njit(**_OPTS)
+def xyz_to_srgb(src, dst, m, i0, i1):
     # POW_ENCODE_XYZ, as module constants (numba folds them into the code). The matrix fills three
     # planes of the chunk; the encoding runs over them as one flat loop (one value per lane: the
     # constants stay in registers); values outside the polynomial's range take the exact formula
     (m00, m01, m02, m10, m11, m12, m20, m21, m22), mm = _m3_scalars(m)
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a = c * CHUNK
         cnt = min(n, a + CHUNK) - a
         buf = np.empty(3 * CHUNK, dtype=np.float32)
@@ -461,13 +462,13 @@ def xyz_to_srgb(src, dst, m):
             d[3 * j], d[3 * j + 1], d[3 * j + 2] = buf[j], buf[CHUNK + j], buf[2 * CHUNK + j]
 
 
-@njit(**_POPTS)
-def srgb_to_lab(src, dst, m, white):
+@njit(**_OPTS)
+def srgb_to_lab(src, dst, m, white, i0, i1):
     # POW_DECODE_XYZ and POW_CBRT_LAB in float32, as module constants (numba folds them into the code)
     chi = _CB_HI
     mm = _m3(m, white, np.ones(3))  # X / Xn directly
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a, cnt, X, Y, Z = _chunk(src, c)
         ok = True
         for j in range(cnt):
@@ -494,14 +495,14 @@ def srgb_to_lab(src, dst, m, white):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
-def xyz_to_lab(src, dst, white, cc, ct, cr):
+@njit(**_OPTS)
+def xyz_to_lab(src, dst, white, cc, ct, cr, i0, i1):
     chi = cr[1]
     iw = np.empty(3, dtype=np.float32)
     for k in range(3):
         iw[k] = np.float32(1.0 / white[k])
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a, cnt, X, Y, Z = _chunk(src, c)
         ok = True
         for j in range(cnt):
@@ -520,12 +521,12 @@ def xyz_to_lab(src, dst, white, cc, ct, cr):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
-def lab_to_srgb(src, dst, minv, white, ec, et, er):
+@njit(**_OPTS)
+def lab_to_srgb(src, dst, minv, white, ec, et, er, i0, i1):
     mm = _m3(minv, np.ones(3), white)  # X / Xn in directly
     ke = np.float32(K.CIE_K * K.CIE_E)
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a, cnt, X, Y, Z = _chunk(src, c)
         ok = True
         for j in range(cnt):
@@ -556,8 +557,8 @@ def lab_to_srgb(src, dst, minv, white, ec, et, er):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
-def rgb_to_hsi(src, dst, coef):
+@njit(**_OPTS)
+def rgb_to_hsi(src, dst, coef, i0, i1):
     c0, c1, c2, c3, c4 = coef[0], coef[1], coef[2], coef[3], coef[4]
     c5, c6, c7, c8 = coef[5], coef[6], coef[7], coef[8]
     sqrt3 = np.float32(math.sqrt(3.0))
@@ -568,7 +569,7 @@ def rgb_to_hsi(src, dst, coef):
     zero = np.float32(0.0)
     one = np.float32(1.0)
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a, cnt, X, Y, Z = _chunk(src, c)
         for j in range(cnt):
             r, g, b = X[j], Y[j], Z[j]
@@ -598,8 +599,8 @@ def rgb_to_hsi(src, dst, coef):
         _store3(dst, a, cnt, X, Y, Z)
 
 
-@njit(**_POPTS)
-def hsi_to_rgb(src, dst, c_sin, c_cos):
+@njit(**_OPTS)
+def hsi_to_rgb(src, dst, c_sin, c_cos, i0, i1):
     s0, s1, s2, s3, s4 = c_sin[0], c_sin[1], c_sin[2], c_sin[3], c_sin[4]
     k0, k1, k2, k3, k4 = c_cos[0], c_cos[1], c_cos[2], c_cos[3], c_cos[4]
     third = np.float32(1.0 / 3.0)
@@ -610,7 +611,7 @@ def hsi_to_rgb(src, dst, c_sin, c_cos):
     one = np.float32(1.0)
     zero = np.float32(0.0)
     n = src.shape[0]
-    for c in prange((n + CHUNK - 1) // CHUNK):
+    for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a, cnt, X, Y, Z = _chunk(src, c)
         for j in range(cnt):
             h, s, inten = X[j], Y[j], Z[j]

@@ -1,7 +1,8 @@
 """numba inner loops of the colour conversions.
 
 Every kernel reads a C-contiguous ``(N, 3)`` array and writes a preallocated ``(N, C)`` array of the
-same float dtype. Arithmetic is done in float64 whatever the storage dtype (float32 data are widened on
+same float dtype, rows ``i0 .. i1 - 1`` per call (the last two arguments; the ranges run on numba's
+threads, :func:`colorproc._array.run_kernel`). Arithmetic is done in float64 whatever the storage dtype (float32 data are widened on
 load and rounded once on store), so float32 results are correctly rounded versions of the float64
 ones up to one unit in the last place. Branches are written so that NaN propagates: a NaN input takes
 the branch whose formula carries it through.
@@ -19,7 +20,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 TWO_PI = 2.0 * math.pi
 SQRT3 = math.sqrt(3.0)
@@ -35,8 +36,9 @@ SRGB_ENCODE_T = 0.04045 / 12.92
 CIE_E = 216.0 / 24389.0
 CIE_K = 24389.0 / 27.0
 
-_OPTS = dict(cache=True, nogil=True)
-_POPTS = dict(cache=True, nogil=True, parallel=True)
+# numpy's error model (x / 0 gives inf or NaN, as in numpy; no zero test before each division, which
+# would also stop the loops from being vectorised)
+_OPTS = dict(cache=True, nogil=True, error_model="numpy")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -121,24 +123,21 @@ def _lab_inverse(L, a, b, wx, wy, wz):
 # transfer functions (any number of channels: the arrays are flat)
 
 
-@njit(**_POPTS)
-def srgb_decode(src, dst):
-    n = src.shape[0]
-    for i in prange(n):
+@njit(**_OPTS)
+def srgb_decode(src, dst, i0, i1):
+    for i in range(i0, i1):
         dst[i] = _decode(src[i])
 
 
-@njit(**_POPTS)
-def srgb_decode_lut(src, dst, lut, lo, scale):
-    n = src.shape[0]
-    for i in prange(n):
+@njit(**_OPTS)
+def srgb_decode_lut(src, dst, lut, lo, scale, i0, i1):
+    for i in range(i0, i1):
         dst[i] = _decode_fast(src[i], lut, lo, scale)
 
 
-@njit(**_POPTS)
-def srgb_encode(src, dst):
-    n = src.shape[0]
-    for i in prange(n):
+@njit(**_OPTS)
+def srgb_encode(src, dst, i0, i1):
+    for i in range(i0, i1):
         dst[i] = _encode(src[i])
 
 
@@ -146,33 +145,30 @@ def srgb_encode(src, dst):
 # linear maps
 
 
-@njit(**_POPTS)
-def matrix3(src, dst, m):
+@njit(**_OPTS)
+def matrix3(src, dst, m, i0, i1):
     mt = _entries(m)
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         a = np.float64(src[i, 0])
         b = np.float64(src[i, 1])
         c = np.float64(src[i, 2])
         dst[i, 0], dst[i, 1], dst[i, 2] = _mul3(mt, a, b, c)
 
 
-@njit(**_POPTS)
-def srgb_to_xyz(src, dst, m):
+@njit(**_OPTS)
+def srgb_to_xyz(src, dst, m, i0, i1):
     mt = _entries(m)
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         a = _decode(np.float64(src[i, 0]))
         b = _decode(np.float64(src[i, 1]))
         c = _decode(np.float64(src[i, 2]))
         dst[i, 0], dst[i, 1], dst[i, 2] = _mul3(mt, a, b, c)
 
 
-@njit(**_POPTS)
-def xyz_to_srgb(src, dst, m):
+@njit(**_OPTS)
+def xyz_to_srgb(src, dst, m, i0, i1):
     mt = _entries(m)
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         x = np.float64(src[i, 0])
         y = np.float64(src[i, 1])
         z = np.float64(src[i, 2])
@@ -186,23 +182,21 @@ def xyz_to_srgb(src, dst, m):
 # CIE
 
 
-@njit(**_POPTS)
-def xyz_to_lab(src, dst, white):
+@njit(**_OPTS)
+def xyz_to_lab(src, dst, white, i0, i1):
     wx, wy, wz = white[0], white[1], white[2]
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         fx = _lab_f(src[i, 0] / wx)
         fy = _lab_f(src[i, 1] / wy)
         fz = _lab_f(src[i, 2] / wz)
         dst[i, 0], dst[i, 1], dst[i, 2] = 116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)
 
 
-@njit(**_POPTS)
-def srgb_to_lab(src, dst, m, white):
+@njit(**_OPTS)
+def srgb_to_lab(src, dst, m, white, i0, i1):
     mt = _entries(m)
     wx, wy, wz = white[0], white[1], white[2]
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         a = _decode(np.float64(src[i, 0]))
         b = _decode(np.float64(src[i, 1]))
         c = _decode(np.float64(src[i, 2]))
@@ -213,20 +207,18 @@ def srgb_to_lab(src, dst, m, white):
         dst[i, 0], dst[i, 1], dst[i, 2] = 116.0 * fy - 16.0, 500.0 * (fx - fy), 200.0 * (fy - fz)
 
 
-@njit(**_POPTS)
-def lab_to_xyz(src, dst, white):
+@njit(**_OPTS)
+def lab_to_xyz(src, dst, white, i0, i1):
     wx, wy, wz = white[0], white[1], white[2]
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         dst[i, 0], dst[i, 1], dst[i, 2] = _lab_inverse(src[i, 0], src[i, 1], src[i, 2], wx, wy, wz)
 
 
-@njit(**_POPTS)
-def lab_to_srgb(src, dst, minv, white):
+@njit(**_OPTS)
+def lab_to_srgb(src, dst, minv, white, i0, i1):
     mt = _entries(minv)
     wx, wy, wz = white[0], white[1], white[2]
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         x, y, z = _lab_inverse(src[i, 0], src[i, 1], src[i, 2], wx, wy, wz)
         r, g, b = _mul3(mt, x, y, z)
         dst[i, 0] = _encode(r)
@@ -234,10 +226,9 @@ def lab_to_srgb(src, dst, minv, white):
         dst[i, 2] = _encode(b)
 
 
-@njit(**_POPTS)
-def xyz_to_xyy(src, dst, wx, wy):
-    n = src.shape[0]
-    for i in prange(n):
+@njit(**_OPTS)
+def xyz_to_xyy(src, dst, wx, wy, i0, i1):
+    for i in range(i0, i1):
         x = np.float64(src[i, 0])
         y = np.float64(src[i, 1])
         z = np.float64(src[i, 2])
@@ -252,10 +243,9 @@ def xyz_to_xyy(src, dst, wx, wy):
         dst[i, 2] = y
 
 
-@njit(**_POPTS)
-def xyy_to_xyz(src, dst):
-    n = src.shape[0]
-    for i in prange(n):
+@njit(**_OPTS)
+def xyy_to_xyz(src, dst, i0, i1):
+    for i in range(i0, i1):
         cx = np.float64(src[i, 0])
         cy = np.float64(src[i, 1])
         yy = np.float64(src[i, 2])
@@ -274,10 +264,9 @@ def xyy_to_xyz(src, dst):
 # HSI (Gonzalez-Woods), hue as a fraction of a turn
 
 
-@njit(**_POPTS)
-def rgb_to_hsi(src, dst):
-    n = src.shape[0]
-    for i in prange(n):
+@njit(**_OPTS)
+def rgb_to_hsi(src, dst, i0, i1):
+    for i in range(i0, i1):
         r = np.float64(src[i, 0])
         g = np.float64(src[i, 1])
         b = np.float64(src[i, 2])
@@ -304,11 +293,10 @@ def rgb_to_hsi(src, dst):
         dst[i, 2] = inten
 
 
-@njit(**_POPTS)
-def hsi_to_rgb(src, dst):
+@njit(**_OPTS)
+def hsi_to_rgb(src, dst, i0, i1):
     third = 1.0 / 3.0
-    n = src.shape[0]
-    for i in prange(n):
+    for i in range(i0, i1):
         h = np.float64(src[i, 0])
         s = np.float64(src[i, 1])
         inten = np.float64(src[i, 2])

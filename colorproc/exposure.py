@@ -76,7 +76,7 @@ class EqualizeReport:
 # kernels
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _histogram_range(rgb, w, bins, lo, hi):  # pragma: no cover - compiled
     """Histogram of Y = w . rgb over ``bins`` levels centred on k / (bins - 1), pixels ``lo .. hi - 1``
     of an (N, 3) input."""

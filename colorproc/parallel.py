@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import threading
 
-__all__ = ["run_in_batches", "thread_count"]
+__all__ = ["run_in_batches", "run_over", "thread_count"]
 
 
 def thread_count() -> int:
@@ -73,3 +73,13 @@ def run_in_batches(n: int, run, batch: int, *, threads: int | None = None, progr
             raise
     if errors:
         raise errors[0]
+
+
+def run_over(n: int, run, *, smallest: int = 1 << 16, multiple: int = 1) -> None:
+    """:func:`run_in_batches` over ``n`` independent items (pixels) with batches sized for the
+    threads: four a thread, at least ``smallest`` items each (a small job stays on the calling
+    thread), rounded up to a multiple of ``multiple``."""
+    threads = thread_count()
+    batch = max(int(smallest), -(-int(n) // (4 * threads)))
+    batch = -(-batch // int(multiple)) * int(multiple)
+    run_in_batches(n, run, batch, threads=threads)

@@ -94,8 +94,5 @@ def linear_to_srgb(image) -> np.ndarray:
     """
     arr = as_float_image(image, "image")
     if arr.dtype == np.float32:
-        flat = np.ascontiguousarray(arr).reshape(-1)
-        out = np.empty_like(flat)
-        F.srgb_encode(flat, out, *F.POW_ENCODE)
-        return out.reshape(arr.shape)
+        return apply_elementwise(F.srgb_encode, arr, *F.POW_ENCODE)
     return apply_elementwise(K.srgb_encode, arr)

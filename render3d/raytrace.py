@@ -850,7 +850,7 @@ def _camera_cone(cam, dx, dy, dz, height):
     return pix, 0.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, crange, width, height, spp, adaptive,
                   adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples, seed, falloff,
                   use_offset, cull, indirect, bvh_depth, image, buf_id, buf_t, buf_b, stats):

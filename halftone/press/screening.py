@@ -10,7 +10,7 @@ pixels to a byte (most significant bit first as in a 1-bit TIFF row, bit 1 = whi
 the plate writers store them inverted, WhiteIsZero with bit 1 = ink), so an A4 page
 at 1200 dpi (four plates of about 9,900 x 14,000 pixels) needs 4 x 17 MB for its plates instead of
 4 x 139 MB as bool arrays (or 4 x 556 MB as the upsampled float32 coverage the step-by-step
-functions make). Rows run in parallel (numba ``prange``); every device pixel is computed from its
+functions make). Rows run in batches on numba's threads (:func:`colorproc.parallel.run_over`); every device pixel is computed from its
 global position alone, so the bits are those of :func:`halftone.screens.screen_cmyk` exactly, and
 the simulation equals :func:`halftone.press.printer.simulate_print` to float rounding (tested).
 """
@@ -20,8 +20,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from colorproc.parallel import run_over
 from colorproc.transfer import SRGB_ENCODE_T
 from colorproc.cie import LINEAR_RGB_FROM_XYZ
 
@@ -67,10 +68,10 @@ def _encode32(v):  # pragma: no cover - compiled
     return np.float32(1.055) * v ** np.float32(1.0 / 2.4) - np.float32(0.055)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
-              packed, srgb, xyz, ink):  # pragma: no cover - compiled
-    """One contone row per task: its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
+              packed, srgb, xyz, ink, lo, hi):  # pragma: no cover - compiled
+    """Contone rows ``lo .. hi - 1``, each with its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
     XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
 
     Each contone pixel's coverage is tone-corrected (``curved``: np.interp on the knots, as
@@ -86,7 +87,7 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
     n0, n1, n2, n3 = np.uint64(tn[0]), np.uint64(tn[1]), np.uint64(tn[2]), np.uint64(tn[3])
     R0, R1, R2, R3 = ranks[0], ranks[1], ranks[2], ranks[3]
     inv_area = 1.0 / (f * f)
-    for r in prange(H):
+    for r in range(lo, hi):
         lev = np.empty((W, 4), np.int32)
         acc = np.zeros((W, 3))
         i0 = i1 = i2 = i3 = 0
@@ -230,8 +231,13 @@ class _BandScreens:
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
         xp, fp, sl, kn, seg = curves if curves is not None else _NO_CURVES
-        _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, _u64(2 * int(row0) + 1),
-                  curves is not None, xp, fp, sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink)
+        y2 = _u64(2 * int(row0) + 1)
+
+        def rows(a, b):
+            _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, y2, curves is not None, xp, fp,
+                     sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, a, b)
+
+        run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))  # about 64 K device pixels at least
         return packed, srgb, xyz, ink
 
 

@@ -79,6 +79,7 @@ import numpy as np
 from numba import njit, prange
 
 from colorproc.checks import check_choice
+from colorproc.parallel import run_in_batches, run_over
 from colorproc.cie import D50_WHITE, XYZ_D50_FROM_D65, XYZ_FROM_LINEAR_RGB, xyz_d65_to_lab_d50
 from colorproc.transfer import srgb_to_linear
 
@@ -660,13 +661,13 @@ def separation_lut(gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: float 
                        int(grid), bool(cache), check_overlap(overlap))
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _tetra_kernel(rgb, table, flag, limit, out, flag_out):  # pragma: no cover - compiled
-    N = rgb.shape[0]
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
+def _tetra_kernel(rgb, table, flag, limit, out, flag_out, lo, hi):  # pragma: no cover - compiled
+    """Pixels ``lo .. hi - 1`` of :func:`_interpolate`."""
     G = table.shape[0]
     C = table.shape[3]
     s = G - 1
-    for p in prange(N):
+    for p in range(lo, hi):
         fr = min(max(np.float64(rgb[p, 0]), 0.0), 1.0) * s
         fg = min(max(np.float64(rgb[p, 1]), 0.0), 1.0) * s
         fb = min(max(np.float64(rgb[p, 2]), 0.0), 1.0) * s
@@ -712,7 +713,8 @@ def _interpolate(arr, lut):
     out = np.empty((flat.shape[0], 4), dtype=np.float32)
     oog = np.empty(flat.shape[0], dtype=np.bool_)
     if flat.shape[0]:
-        _tetra_kernel(flat, lut.table, lut.out_of_gamut, float(lut.ink_limit), out, oog)
+        limit = float(lut.ink_limit)
+        run_over(flat.shape[0], lambda a, b: _tetra_kernel(flat, lut.table, lut.out_of_gamut, limit, out, oog, a, b))
     return out.reshape(arr.shape[:-1] + (4,)), oog.reshape(arr.shape[:-1])
 
 
@@ -778,45 +780,49 @@ def separate_model(rgb, gcr: float = 0.8, ink_limit: float | None = 3.0, yn_n: f
 
 
 def ink_totals(cmyk, threshold: float = np.inf) -> dict:
-    """Ink statistics of a separation (..., 4) in one parallel pass: ``pixels``, ``mean`` coverage
+    """Ink statistics of a separation (..., 4) in one pass on numba's threads: ``pixels``, ``mean`` coverage
     per plate (4,), ``max_total`` and ``mean_total`` of C+M+Y+K, and ``pixels_at_or_above`` a total
     of ``threshold`` (summed in float64)."""
     flat = np.ascontiguousarray(cmyk).reshape(-1, 4)
     n = flat.shape[0]
     if n == 0:
         return {"pixels": 0, "mean": np.zeros(4), "max_total": 0.0, "mean_total": 0.0, "pixels_at_or_above": 0}
-    sums, tmax, count = _totals_kernel(flat, float(threshold))
+    part = np.zeros((_TOTAL_CHUNKS, 7))  # per chunk: the four sums, the total's sum, max and count
+    run_in_batches(_TOTAL_CHUNKS, lambda c0, c1: _totals_chunks(flat, float(threshold), c0, c1, _TOTAL_CHUNKS, part), 1)
+    sums, tmax, count = part[:, :5].sum(axis=0), part[:, 5].max(), part[:, 6].sum()
     return {"pixels": int(n), "mean": sums[:4] / n, "max_total": float(tmax), "mean_total": float(sums[4] / n),
             "pixels_at_or_above": int(count)}
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _totals_kernel(flat, threshold):  # pragma: no cover - compiled
-    chunks = 64
+#: The pixels of :func:`ink_totals` are summed in this many chunks (fixed, so the sums do not depend
+#: on the thread count), one kernel call each on numba's threads (:func:`colorproc.parallel.run_in_batches`).
+_TOTAL_CHUNKS = 64
+
+
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
+def _totals_chunks(flat, threshold, c0, c1, chunks, part):  # pragma: no cover - compiled
+    """Chunks ``c0 .. c1 - 1`` of ``chunks`` over the rows of ``flat`` (N, 4): ``part[ch]`` gets the
+    four coverage sums, the sum of the totals C+M+Y+K, their maximum and how many reach ``threshold``."""
     n = flat.shape[0]
-    part = np.zeros((chunks, 5))
-    pmax = np.zeros(chunks)
-    pcount = np.zeros(chunks, np.int64)
-    for ch in prange(chunks):
+    for ch in range(c0, c1):
         a = n * ch // chunks
         b = n * (ch + 1) // chunks
         s0 = s1 = s2 = s3 = st = 0.0
         mx = 0.0
         cnt = 0
         for i in range(a, b):
-            c0 = np.float64(flat[i, 0])
-            c1 = np.float64(flat[i, 1])
-            c2 = np.float64(flat[i, 2])
-            c3 = np.float64(flat[i, 3])
-            t = c0 + c1 + c2 + c3
-            s0 += c0
-            s1 += c1
-            s2 += c2
-            s3 += c3
+            c0_ = np.float64(flat[i, 0])
+            c1_ = np.float64(flat[i, 1])
+            c2_ = np.float64(flat[i, 2])
+            c3_ = np.float64(flat[i, 3])
+            t = c0_ + c1_ + c2_ + c3_
+            s0 += c0_
+            s1 += c1_
+            s2 += c2_
+            s3 += c3_
             st += t
             mx = max(mx, t)
             cnt += t >= threshold
         part[ch, 0], part[ch, 1], part[ch, 2], part[ch, 3], part[ch, 4] = s0, s1, s2, s3, st
-        pmax[ch] = mx
-        pcount[ch] = cnt
-    return part.sum(axis=0), pmax.max(), pcount.sum()
+        part[ch, 5] = mx
+        part[ch, 6] = cnt

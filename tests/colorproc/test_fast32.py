@@ -79,7 +79,7 @@ def _ulps(ours, exact):
 def _fused(kernel, v):
     x = np.ascontiguousarray(np.repeat(v.astype(np.float32)[:, None], 3, axis=1))
     out = np.empty_like(x)
-    kernel(x, out, np.eye(3))
+    kernel(x, out, np.eye(3), 0, x.shape[0])
     assert out.dtype == np.float32
     return out
 
