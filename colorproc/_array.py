@@ -6,25 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["float_dtype_of", "run_kernel", "apply_pixelwise", "apply_elementwise", "transform3"]
+from .parallel import run_kernel
+
+__all__ = ["float_dtype_of", "apply_pixelwise", "apply_elementwise", "transform3"]
 
 
 def float_dtype_of(*arrays: np.ndarray) -> np.dtype:
     """The result dtype of float arrays combined: float32 only if all are float32."""
     return np.result_type(*[a.dtype for a in arrays])
-
-
-#: Items (pixels or values) per kernel call at least; a multiple of the float32 kernels' chunk
-#: (:data:`colorproc._fast32.CHUNK`), which they require of every range but the last.
-BATCH = 1 << 16
-
-
-def run_kernel(kernel, src: np.ndarray, dst: np.ndarray, *args) -> None:
-    """``kernel(src, dst, *args, i0, i1)`` over the rows ``i0 .. i1 - 1`` of ``src`` in ranges of at
-    least :data:`BATCH` rows, on numba's threads (:func:`colorproc.parallel.run_over`)."""
-    from .parallel import run_over
-
-    run_over(src.shape[0], lambda a, b: kernel(src, dst, *args, a, b), smallest=BATCH, multiple=BATCH)
 
 
 def apply_pixelwise(kernel, image: np.ndarray, out_channels: int, *args) -> np.ndarray:

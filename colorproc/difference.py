@@ -13,17 +13,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from .parallel import run_kernel
 
 __all__ = ["delta_e_2000", "scielab", "scielab_filter", "samples_per_degree", "SCIELAB_FILTERS",
            "SCIELAB_OPPONENT"]
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _de2000(lab1, lab2, out):  # pragma: no cover - compiled
-    n = lab1.shape[0]
+@njit(cache=True, nogil=True, error_model="numpy")
+def _de2000(lab1, out, lab2, i0, i1):  # pragma: no cover - compiled
+    """Rows ``i0 .. i1 - 1`` (x / 0: inf or NaN, numpy's error model)."""
     deg = math.pi / 180.0
-    for i in prange(n):
+    for i in range(i0, i1):
         L1, a1, b1 = lab1[i, 0], lab1[i, 1], lab1[i, 2]
         L2, a2, b2 = lab2[i, 0], lab2[i, 1], lab2[i, 2]
         C1 = math.sqrt(a1 * a1 + b1 * b1)
@@ -96,7 +98,7 @@ def delta_e_2000(lab1, lab2) -> np.ndarray:
         raise ValueError(f"delta_e_2000: expected Lab arrays (..., 3), got shape {a.shape}")
     shape = a.shape[:-1]
     out = np.empty(int(np.prod(shape)), dtype=np.float64)
-    _de2000(np.ascontiguousarray(a.reshape(-1, 3)), np.ascontiguousarray(b.reshape(-1, 3)), out)
+    run_kernel(_de2000, np.ascontiguousarray(a.reshape(-1, 3)), out, np.ascontiguousarray(b.reshape(-1, 3)))
     return out.reshape(shape)
 
 

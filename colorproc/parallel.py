@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import threading
 
-__all__ = ["run_in_batches", "run_over", "thread_count"]
+__all__ = ["BATCH", "run_in_batches", "run_kernel", "run_over", "thread_count"]
 
 
 def thread_count() -> int:
@@ -83,3 +83,16 @@ def run_over(n: int, run, *, smallest: int = 1 << 16, multiple: int = 1) -> None
     batch = max(int(smallest), -(-int(n) // (4 * threads)))
     batch = -(-batch // int(multiple)) * int(multiple)
     run_in_batches(n, run, batch, threads=threads)
+
+
+#: Items (pixels or values) per kernel call at least in :func:`run_kernel`; a multiple of the float32
+#: colour kernels' chunk (:data:`colorproc._fast32.CHUNK`), which they require of every range but the
+#: last.
+BATCH = 1 << 16
+
+
+def run_kernel(kernel, src, dst, *args) -> None:
+    """``kernel(src, dst, *args, i0, i1)`` over the rows ``i0 .. i1 - 1`` of ``src`` in ranges of at
+    least :data:`BATCH` rows, on numba's threads (:func:`run_over`): the calling convention of the
+    range kernels that replace numba parallel loops."""
+    run_over(src.shape[0], lambda a, b: kernel(src, dst, *args, a, b), smallest=BATCH, multiple=BATCH)

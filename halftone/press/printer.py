@@ -49,9 +49,10 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from colorproc.cie import LINEAR_RGB_FROM_XYZ, lab_d50_to_xyz_d65, xyz_d65_to_lab_d50
+from colorproc.parallel import run_kernel
 from colorproc.transfer import linear_to_srgb
 
 from .overlap import add_departure, overlap_args
@@ -277,16 +278,17 @@ def contone_xyz(cmyk, yn_n: float = 1.7, primaries=None, who: str = "contone_xyz
     flat = np.ascontiguousarray(c.reshape(-1, 4))
     acc = np.empty((flat.shape[0], 3))
     table, r = overlap_args(overlap, root)
-    _demichel(flat, root, table, r, acc)
+    run_kernel(_demichel, flat, acc, root, table, r)
     return acc.reshape(c.shape[:-1] + (3,)) ** n
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _demichel(c, root, table, r, acc):  # pragma: no cover - compiled
-    """Sum over the 16 ink combinations of their Demichel weight times the primary's XYZ^(1/n), plus
-    the overlap table's departure (:func:`halftone.press.overlap.add_departure`; none for a 1-node table)."""
+@njit(cache=True, nogil=True, error_model="numpy")
+def _demichel(c, acc, root, table, r, i0, i1):  # pragma: no cover - compiled
+    """Rows ``i0 .. i1 - 1``: the sum over the 16 ink combinations of their Demichel weight times the
+    primary's XYZ^(1/n), plus the overlap table's departure (:func:`halftone.press.overlap.add_departure`;
+    none for a 1-node table). x / 0: inf or NaN (numpy's error model)."""
     measured = table.shape[0] >= 2
-    for p in prange(c.shape[0]):
+    for p in range(i0, i1):
         c0, c1, c2, c3 = c[p, 0], c[p, 1], c[p, 2], c[p, 3]
         x = y = z = 0.0
         for i in range(16):

@@ -18,7 +18,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from colorproc.parallel import run_kernel
 
 __all__ = ["ToneCurve", "tone_response", "tone_curves", "pixel_thresholds", "patch_thresholds",
            "plate_angles_spots", "curve_tables", "linearize"]
@@ -213,11 +215,10 @@ def _interp_one(x, xp, fp, sl, m, seg, k):  # pragma: no cover - compiled
     return sl[k, lo] * (x - xp[k, lo]) + fp[k, lo]
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _interp_planes(arr, xp, fp, sl, n, seg, out):  # pragma: no cover - compiled
-    """np.interp per plate (:func:`_interp_one`), planes interleaved, in parallel."""
-    rows = arr.shape[0]
-    for r in prange(rows):
+@njit(cache=True, nogil=True)
+def _interp_planes(arr, out, xp, fp, sl, n, seg, i0, i1):  # pragma: no cover - compiled
+    """np.interp per plate (:func:`_interp_one`), planes interleaved, rows ``i0 .. i1 - 1``."""
+    for r in range(i0, i1):
         for k in range(4):
             out[r, k] = _interp_one(np.float64(arr[r, k]), xp, fp, sl, n[k], seg, k)
 
@@ -255,5 +256,5 @@ def linearize(cmyk, curves) -> np.ndarray:
     xp, fp, sl, n, seg = curve_tables(curves)
     flat = np.ascontiguousarray(arr.reshape(-1, 4))
     out = np.empty(flat.shape, dtype=dtype)
-    _interp_planes(flat, xp, fp, sl, n, seg, out)
+    run_kernel(_interp_planes, flat, out, xp, fp, sl, n, seg)
     return out.reshape(arr.shape)
