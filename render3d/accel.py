@@ -134,8 +134,9 @@ def _build(lo, hi, leaf_size, n_bins):
                 bh[a] = max(bh[a], hi[p, a])
                 cl[a] = min(cl[a], cen[p, a])
                 ch[a] = max(ch[a], cen[p, a])
-        nlo[node] = bl
-        nhi[node] = bh
+        for a in range(3):  # element by element: a row assigned whole compiles numba's shape-mismatch message
+            nlo[node, a] = bl[a]
+            nhi[node, a] = bh[a]
         m = e - s
         if m <= leaf_size:
             first[node] = s

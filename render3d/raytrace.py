@@ -853,7 +853,7 @@ def _camera_cone(cam, dx, dy, dz, height):
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, crange, width, height, spp, adaptive,
                   adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples, seed, falloff,
-                  use_offset, cull, indirect, bvh_depth, image, buf_id, buf_t, buf_b, stats):
+                  use_offset, cull, indirect, bvh_depth, image, buf_id, buf_t, buf_b, stats, fbuf, ibuf):
     n_tiles = tiles.shape[0]
     k_stack = 3 * max_depth + 4
     base = _mix64(np.uint64(seed) ^ _GOLD)
@@ -864,8 +864,6 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
         tstack = new_stack(bvh_depth)
         rs = (np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty((k_stack, 3)), np.empty(k_stack, np.int64),
               np.empty(k_stack, np.uint64), np.empty(k_stack, np.int64), np.empty((k_stack, 4)))
-        fbuf = np.empty(1, np.float64)
-        ibuf = fbuf.view(np.int64)
         tmp = np.empty(3)
         res = np.empty(3)
         x0, y0, x1, y1 = tiles[k, 0], tiles[k, 1], tiles[k, 2], tiles[k, 3]
@@ -1276,10 +1274,12 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
 
     def run(a, b):
         st = np.zeros((b - a, len(STATS)), np.int64)
+        fbuf = np.empty(1, np.float64)  # the ray offsets' bit view (render3d.offset), made here: a view
+        ibuf = fbuf.view(np.int64)  # made in compiled code costs its error-message formatting to compile
         _render_tiles(tiles[a:b], geo, mats, lights, env, tex, tex_mode_i, cam_arr, co, cd, crange, width, height,
                       spp, adaptive, adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples,
                       seed, falloff, use_offset, bool(backface), bool(indirect), int(bvh.max_depth), image, buf_id,
-                      buf_t, buf_b, st)
+                      buf_t, buf_b, st, fbuf, ibuf)
         with lock:
             total[:] += st.sum(axis=0)
 
