@@ -129,11 +129,11 @@ def _step_bar(quiet: bool, steps):
         return None, None
     from tqdm import tqdm
 
-    bar = tqdm(total=len(steps), desc="print-preview", unit=" step", file=sys.stderr, leave=False,
-               bar_format="{desc}: step {n_fmt}/{total_fmt} [{elapsed}] {postfix}")
+    bar = tqdm(total=len(steps), desc="print-preview: starting", unit=" step", file=sys.stderr, leave=False,
+               bar_format="{desc} [{elapsed}]")
 
     def progress(step):
-        bar.set_postfix_str(step)
+        bar.set_description_str(f"print-preview: step {bar.n + 1}/{bar.total}, {step}", refresh=False)
         bar.update(1)
 
     return bar, progress
@@ -153,6 +153,7 @@ def _single(args, angles) -> int:
     from colorproc.errors import ColorprocError
     from render3d.errors import Render3dError
 
+    from . import warm
     from .options import PressOptions
     from .pipeline import planned_steps, print_preview
     from .scene_input import is_scene_input
@@ -168,12 +169,22 @@ def _single(args, angles) -> int:
         options = PressOptions(**_options(args, angles))
     except (ValueError, TypeError) as exc:
         raise _Usage(str(exc)) from None
-    bar, progress = _step_bar(args.quiet, planned_steps(src, options))
+    plan = planned_steps(src, options)
+    bar, progress = _step_bar(args.quiet, plan)
+    helper = warm.start(options) if plan[0] == "render" else None  # compiles the print kernels meanwhile
+
+    def step(name):
+        if name != plan[0]:  # the render is done: the helper's kernels are wanted now
+            warm.finish(helper)
+        if progress is not None:
+            progress(name)
+
     try:
-        report = print_preview(src, outdir, options, progress=progress)
+        report = print_preview(src, outdir, options, progress=step)
     except (ColorprocError, Render3dError, ValueError, OSError, TypeError) as exc:
         raise _Usage(str(exc)) from None
     finally:
+        warm.finish(helper, timeout=0)
         if bar is not None:
             bar.close()
     for w in report.get("warnings", ()):
