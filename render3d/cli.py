@@ -182,4 +182,10 @@ def main(argv=None) -> int:
             print(summary)
         return 0
 
-    return run("render3d", _parser(), body, argv, bad_input=(Render3dError, ColorprocError))
+    return run("render3d", _parser(), body, argv, bad_input=(Render3dError, ColorprocError),
+               compile_estimate=lambda args: COLD_START_S["raytrace" if "ray" in str(args.method) else "other"])
+
+
+#: Seconds a first render takes on a 2-core machine with an empty numba cache (``python -m benchmarks
+#: compile``): the ray tracer (still-life), and the z-buffer (Cornell box) for the other methods.
+COLD_START_S = {"raytrace": 23.0, "other": 7.0}

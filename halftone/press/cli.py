@@ -248,10 +248,10 @@ def main(argv=None) -> int:
     return run("print-preview", _parser(), body, argv, compile_estimate=_compile_estimate)
 
 
-#: Seconds a first run spends compiling on a 2-core machine with an empty numba cache, from
-#: ``python -m benchmarks compile`` (``benchmarks/results/compile.json``): a scene (rendered first)
-#: and an image.
-COLD_START_S = {"scene": 60.0, "image": 30.0}
+#: Seconds a first run takes on a 2-core machine with an empty numba cache, from ``python -m
+#: benchmarks compile`` (``benchmarks/results/compile.json``): ``print-preview demo`` (a scene,
+#: ray-traced first) and a 600 x 400 photo.
+COLD_START_S = {"scene": 28.0, "image": 7.0}
 
 
 def _compile_estimate(args) -> float:
