@@ -62,7 +62,9 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from colorproc.parallel import run_in_batches, run_kernel
 
 from .camera import _depth_coefficients, frustum_half_extents, projection_matrix, view_matrix
 
@@ -90,23 +92,23 @@ class RasterBuffers:
 # --------------------------------------------------------------------------- kernels
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _to_camera(p, m, out):  # pragma: no cover - compiled
-    for i in prange(p.shape[0]):
+@njit(cache=True, nogil=True)
+def _to_camera(p, out, m, i0, i1):  # pragma: no cover - compiled
+    for i in range(i0, i1):
         x, y, z = p[i, 0], p[i, 1], p[i, 2]
         for r in range(3):
             out[i, r] = m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
 
 
 def camera_space(points, view) -> np.ndarray:
-    """World points (..., 3) in camera space by the 4 x 4 ``view`` matrix (one parallel pass, the
-    same bits for any thread count). Every visible-surface method transforms its geometry with this,
+    """World points (..., 3) in camera space by the 4 x 4 ``view`` matrix (one pass on numba's
+    threads, the same bits for any thread count). Every visible-surface method transforms its geometry with this,
     so their answers can be compared bit for bit."""
     p = np.ascontiguousarray(np.asarray(points, dtype=np.float64))
     flat = p.reshape(-1, 3)
     out = np.empty(flat.shape)
     if len(flat):
-        _to_camera(flat, np.ascontiguousarray(np.asarray(view, dtype=np.float64)), out)
+        run_kernel(_to_camera, flat, out, np.ascontiguousarray(np.asarray(view, dtype=np.float64)))
     return out.reshape(p.shape)
 
 
@@ -356,26 +358,22 @@ def _raster_triangles(verts, prim_ids, proj, planes, width, height, ortho, cull,
                   far_ndc, ids, dbuf, vdepth, bary)
 
 
-#: :func:`_draw_rows` inlined (the same function compiled into its caller), for the parallel draw loop.
-_draw_rows_inline = njit(inline="always", cache=True, nogil=True)(_draw_rows.py_func)
-
 #: Rows per stripe of the parallel rasteriser; stripes are dealt to the threads in turn.
 STRIPE_ROWS = 8
 #: Below this many triangles the rasteriser stays on one thread.
 PARALLEL_MIN_TRIANGLES = 4096
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _setup_all(verts, proj, planes, width, height, ortho, cull, kind, X3, Y3, Z3, IW3, VD3):  # pragma: no cover
-    """Phase 1 of the parallel rasteriser, over all triangles at once: :func:`_setup_triangle` of
-    every triangle; ``kind[t]`` 0 = nothing to draw (culled, clipped away, degenerate or off-image),
+@njit(cache=True, nogil=True)
+def _setup_all(verts, proj, planes, width, height, ortho, cull, kind, X3, Y3, Z3, IW3, VD3, c0, c1):  # pragma: no cover
+    """Phase 1 of the parallel rasteriser, chunks ``c0 .. c1 - 1`` of 1024 triangles: :func:`_setup_triangle`
+    of every triangle; ``kind[t]`` 0 = nothing to draw (culled, clipped away, degenerate or off-image),
     1 = one unclipped triangle whose snapped corners are stored in ``X3 .. VD3[t]`` (its corner k has
     barycentrics e_k), 2 = clipped into a polygon (set up again in phase 2, in order)."""
     n_tri = verts.shape[0]
-    n_chunks = (n_tri + 1023) // 1024
     sx = width * 0.5 * _ONE
     sy = height * 0.5 * _ONE
-    for ch in prange(n_chunks):
+    for ch in range(c0, c1):
         pos, bar, tpos, tbar, X, Y, Z, IW, VD = _setup_scratch()
         for t in range(ch * 1024, min(n_tri, (ch + 1) * 1024)):
             n = _setup_triangle(verts[t], cull, ortho, planes, proj, sx, sy, pos, bar, tpos, tbar, X, Y, Z, IW, VD)
@@ -395,16 +393,16 @@ def _setup_all(verts, proj, planes, width, height, ortho, cull, kind, X3, Y3, Z3
                     VD3[t, k] = VD[k]
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _draw_striped(verts, prim_ids, proj, planes, width, height, ortho, cull, reversed_z, far_ndc, kind, X3, Y3,
-                  Z3, IW3, VD3, ids, dbuf, vdepth, bary, n_bands):  # pragma: no cover - compiled
-    """Phase 2: window rows cut into stripes of ``STRIPE_ROWS``; thread b owns the stripes s with
-    s mod n_bands == b and draws into them, in primitive-id order, every triangle of phase 1 that
+                  Z3, IW3, VD3, ids, dbuf, vdepth, bary, n_bands, b0, b1):  # pragma: no cover - compiled
+    """Phase 2, bands ``b0 .. b1 - 1``: window rows cut into stripes of ``STRIPE_ROWS``; band b owns the
+    stripes s with s mod n_bands == b and draws into them (one band a thread), in primitive-id order, every triangle of phase 1 that
     reaches them (clipped ones set up again here). Each pixel is written by one thread, in the
     one-thread order, so the buffers equal :func:`_raster_triangles`' for any thread count."""
     n_tri = verts.shape[0]
     n_stripes = (height + STRIPE_ROWS - 1) // STRIPE_ROWS
-    for b in prange(n_bands):
+    for b in range(b0, b1):
         pos, bar, tpos, tbar, X, Y, Z, IW, VD = _setup_scratch()
         tX, tY, tZ, tIW, tVD, tB = _fan_scratch(zero=True)
         eye3 = np.eye(3)
@@ -432,7 +430,7 @@ def _draw_striped(verts, prim_ids, proj, planes, width, height, ortho, cull, rev
                     tIW[k] = IW3[t, k]
                     tVD[k] = VD3[t, k]
                 for s in range(first, s_hi + 1, n_bands):
-                    _draw_rows_inline(tX, tY, tZ, tIW, tVD, eye3, prim_ids[t], no_cons, 0, 0, True, width, height,
+                    _draw_rows(tX, tY, tZ, tIW, tVD, eye3, prim_ids[t], no_cons, 0, 0, True, width, height,
                                       reversed_z, far_ndc, ids, dbuf, vdepth, bary, s * STRIPE_ROWS,
                                       s * STRIPE_ROWS + STRIPE_ROWS - 1)
                 continue
@@ -568,9 +566,12 @@ def rasterize(flat, width: int, height: int, *, backface: bool = False, reversed
             Z3 = np.empty((T, 3))
             IW3 = np.empty((T, 3))
             VD3 = np.empty((T, 3))
-            _setup_all(tv, proj, planes, width, height, ortho, bool(backface), kind, X3, Y3, Z3, IW3, VD3)
-            _draw_striped(tv, pids, proj, planes, width, height, ortho, bool(backface), bool(reversed_z), far_ndc,
-                          kind, X3, Y3, Z3, IW3, VD3, ids, dbuf, vdepth, bary, threads)
+            cull = bool(backface)
+            run_in_batches((T + 1023) // 1024, lambda c0, c1: _setup_all(
+                tv, proj, planes, width, height, ortho, cull, kind, X3, Y3, Z3, IW3, VD3, c0, c1), 1, threads=threads)
+            run_in_batches(threads, lambda b0, b1: _draw_striped(
+                tv, pids, proj, planes, width, height, ortho, cull, bool(reversed_z), far_ndc, kind, X3, Y3, Z3, IW3,
+                VD3, ids, dbuf, vdepth, bary, threads, b0, b1), 1, threads=threads)
         else:
             _raster_triangles(tv, pids, proj, planes, width, height, ortho, bool(backface), bool(reversed_z),
                               far_ndc, ids, dbuf, vdepth, bary)
