@@ -23,7 +23,7 @@ listed primitive (a primitive listed in several cells may be tested again: no ma
 counts are honest); the nearest hit with t in ``[tmin, tmax]`` (exact ties: the lower id) becomes
 final once it lies before the exit of the current cell by more than a relative 1e-9 (a primitive of
 a later cell cannot be hit before that exit, up to rounding). Rays run in parallel in blocks
-(numba ``prange``); each ray's answer does not depend on the thread count.
+(:func:`colorproc.parallel.run_in_batches`); each ray's answer does not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -31,7 +31,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
+
+from colorproc.parallel import run_in_batches, thread_count
 
 from .accel import _FAR_SCALE, RayQueries, _backfacing, _prims, _ray_setup, _sphere_hit, _tri_hit
 
@@ -158,12 +160,12 @@ def _ray(glo, ghi, cell, n, start, items, prim_ids, tv, n_tri, sc, sr, ox, oy, o
     return best, best_t, b1, b2, tests
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _query(glo, ghi, cell, n, start, items, prim_ids, tv, n_tri, sc, sr, o, d, tmin, tmax, cull, any_hit,
-           far_scale, out_id, out_t, out_b, tests_per_block):
+           far_scale, out_id, out_t, out_b, tests_per_block, blk0, blk1):
+    """Blocks ``blk0 .. blk1 - 1`` of ``_BLOCK`` rays."""
     n_rays = o.shape[0]
-    n_blocks = (n_rays + _BLOCK - 1) // _BLOCK
-    for blk in prange(n_blocks):
+    for blk in range(blk0, blk1):
         tests = 0
         for r in range(blk * _BLOCK, min(n_rays, (blk + 1) * _BLOCK)):
             out_id[r] = -1
@@ -213,10 +215,12 @@ class UniformGrid(RayQueries):
         return build_grid(flat.tri_vertices, flat.sphere_centers, flat.sphere_radii)
 
     def _kernel(self, o, d, lo, hi, backface, any_hit, ids, t, b) -> int:
-        tests = np.zeros(max(1, (len(o) + _BLOCK - 1) // _BLOCK), np.int64)
-        _query(self.lo, self.hi, self.cell, self.shape, self.cell_start, self.cell_items, self.prim_ids,
-               self.tri_vertices, self.n_triangles, self.sphere_centers, self.sphere_radii, o, d, lo, hi,
-               backface, any_hit, _FAR_SCALE, ids, t, b, tests)
+        n_blocks = (len(o) + _BLOCK - 1) // _BLOCK
+        tests = np.zeros(max(1, n_blocks), np.int64)
+        run_in_batches(n_blocks, lambda b0, b1: _query(
+            self.lo, self.hi, self.cell, self.shape, self.cell_start, self.cell_items, self.prim_ids, self.tri_vertices,
+            self.n_triangles, self.sphere_centers, self.sphere_radii, o, d, lo, hi, backface, any_hit, _FAR_SCALE,
+            ids, t, b, tests, b0, b1), max(1, n_blocks // (16 * thread_count())))  # 16 calls a thread
         return int(tests.sum())
 
 
