@@ -125,9 +125,10 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from colorproc.checks import check_choice
+from colorproc.parallel import run_in_batches, thread_count
 
 from .accel import BVH, _traverse, new_stack
 from .errors import SceneError, SceneWarning
@@ -760,10 +761,11 @@ def _raycast_row(i, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_facto
                           True, P, PI, order, tl, n_tri, sc, sr, max_depth, out)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True)
 def _raycast_block(rows, cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
-                   P, PI, order, tl, n_tri, sc, sr, max_depth, out):
-    for r in prange(rows.shape[0]):
+                   P, PI, order, tl, n_tri, sc, sr, max_depth, out, r0, r1):
+    """Rows ``r0 .. r1 - 1`` of the block (:func:`_raycast_row` each)."""
+    for r in range(r0, r1):
         _raycast_row(rows[r], cols, C, NV, NRM, CEN, RAD, SURF, PF, TF, PN, TN, near_factor, delta, exposed_only,
                      P, PI, order, tl, n_tri, sc, sr, max_depth, out[r])
 
@@ -788,9 +790,11 @@ class _RaycastContext:
         cols = np.ascontiguousarray(cols, np.int64)
         out = np.zeros((len(rows), len(cols)))
         if len(rows) and len(cols):
-            _raycast_block(rows, cols, p.corners, p.nv, p.normal, p.centre, p.radius, p.surf, self.PF, self.TF,
-                           self.PN, self.TN, self.near_factor, self.delta, self.exposed_only, *b.traversal_arrays,
-                           int(b.max_depth), out)
+            args = (rows, cols, p.corners, p.nv, p.normal, p.centre, p.radius, p.surf, self.PF, self.TF, self.PN,
+                    self.TN, self.near_factor, self.delta, self.exposed_only, *b.traversal_arrays, int(b.max_depth),
+                    out)
+            run_in_batches(len(rows), lambda r0, r1: _raycast_block(*args, r0, r1),
+                           max(1, len(rows) // (8 * thread_count())))
         return out
 
 

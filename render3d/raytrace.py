@@ -162,7 +162,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from colorproc.checks import check_choice
 from colorproc.parallel import run_in_batches, thread_count
@@ -1135,20 +1135,19 @@ def _scene_arrays(flat, bvh):
 _POINT_CHUNK = 256
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _direct_points(geo, mats, lights, P, NG, V, M, seed, light_samples, falloff, use_offset, bvh_depth, out,
-                   stats):  # pragma: no cover - compiled
+                   stats, fbuf, ibuf, k0, k1):  # pragma: no cover - compiled
     """:func:`_direct` at each point ``P[i]`` (geometric = shading normal ``NG[i]``, towards ``V[i]``,
-    material ``M[i]``, untextured), in chunks over numba's threads; the key of point ``i`` depends on
-    ``seed`` and ``i`` only (the same values for any thread count)."""
+    material ``M[i]``, untextured), chunks ``k0 .. k1 - 1`` of ``_POINT_CHUNK`` points (the chunks run
+    on numba's threads); the key of point ``i`` depends on ``seed`` and ``i`` only (the same values for
+    any thread count)."""
     n = P.shape[0]
     base = _mix64(np.uint64(seed) ^ _GOLD)
     one = (1.0, 1.0, 1.0)
-    for k in prange((n + _POINT_CHUNK - 1) // _POINT_CHUNK):
+    for k in range(k0, k1):
         st = stats[k]
         tstack = new_stack(bvh_depth)
-        fbuf = np.empty(1, np.float64)
-        ibuf = fbuf.view(np.int64)
         res = np.empty(3)
         for i in range(k * _POINT_CHUNK, min(n, (k + 1) * _POINT_CHUNK)):
             key = _mix64(base + np.uint64(i + 1) * _GOLD)
@@ -1182,8 +1181,14 @@ def direct_radiance_at(flat, points, normals, towards, materials, *, seed: int =
     out = np.zeros((len(P), 3))
     if len(P):
         stats = np.zeros(((len(P) + _POINT_CHUNK - 1) // _POINT_CHUNK, len(STATS)), np.int64)
-        _direct_points(geo, mats, lights, P, NG, V, M, np.uint64(_int_arg(seed, "seed", 0)), light_samples, falloff,
-                       True, int(bvh.max_depth), out, stats)
+        key = np.uint64(_int_arg(seed, "seed", 0))
+
+        def run(k0, k1):
+            fbuf = np.empty(1, np.float64)
+            _direct_points(geo, mats, lights, P, NG, V, M, key, light_samples, falloff, True, int(bvh.max_depth), out,
+                           stats, fbuf, fbuf.view(np.int64), k0, k1)
+
+        run_in_batches(len(stats), run, max(1, len(stats) // (8 * thread_count())))
     return out
 
 
