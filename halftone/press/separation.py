@@ -76,7 +76,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from colorproc.checks import check_choice
 from colorproc.parallel import run_in_batches, run_over
@@ -232,10 +232,10 @@ def _project_point(x, cap):  # pragma: no cover - compiled
     x[:] = y
 
 
-@njit(cache=True, nogil=True, parallel=True)
-def _solve_kernel(target, k, cap, x0, root, table, rt, n, m50, white, iters, x_out, res_out):  # pragma: no cover
-    N = target.shape[0]
-    for p in prange(N):
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
+def _solve_kernel(target, k, cap, x0, root, table, rt, n, m50, white, iters, x_out, res_out, i0, i1):  # pragma: no cover
+    """Points ``i0 .. i1 - 1``."""
+    for p in range(i0, i1):
         x = np.empty(4)
         xn = np.empty(4)
         lab = np.empty(3)
@@ -396,9 +396,10 @@ def _solve_cmy(target, k, cap, x0, n, overlap=None, iters=100):
     x = np.empty((N, 3))
     res = np.empty(N)
     if N:
-        _solve_kernel(np.ascontiguousarray(target, dtype=np.float64), np.ascontiguousarray(k, dtype=np.float64),
-                      np.ascontiguousarray(cap, dtype=np.float64), np.ascontiguousarray(x0, dtype=np.float64),
-                      _root(n), *_overlap_args(n, overlap), float(n), _M50, _W50, int(iters), x, res)
+        args = (np.ascontiguousarray(target, dtype=np.float64), np.ascontiguousarray(k, dtype=np.float64),
+                np.ascontiguousarray(cap, dtype=np.float64), np.ascontiguousarray(x0, dtype=np.float64),
+                _root(n), *_overlap_args(n, overlap), float(n), _M50, _W50, int(iters), x, res)
+        run_over(N, lambda a, b: _solve_kernel(*args, a, b), smallest=256)
     return x, res
 
 
