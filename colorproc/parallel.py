@@ -2,10 +2,12 @@
 
 Compiled kernels that release the GIL (``nogil=True``) run in parallel on Python threads. A long job
 is cut into batches, one kernel call each, handed to whichever thread is free; between batches the
-threads look for a stop request, so a job ends within one batch of a signal, an error, or a progress
-callback, and its progress can be shown. Used instead of numba's ``prange`` where the loop body is a
-large kernel: a parallel loop makes numba compile that body a second time, inside its own function,
-which cost the ray tracer about a quarter of its compile time.
+threads look for a stop request, so a job ends within one batch of a signal or an error, and its
+progress can be shown. The packages use this instead of numba's parallel loops (``prange``): a
+parallel loop makes numba compile its body a second time, inside a function of its own optimised
+with every kernel it calls (a quarter of the ray tracer's compile time; 6.6 s for one reduction of
+the separation), and a range kernel of the same body runs as fast. The range kernels take their
+range as the last two arguments (:func:`run_kernel`).
 """
 
 from __future__ import annotations

@@ -188,4 +188,4 @@ def main(argv=None) -> int:
 
 #: Seconds a first render takes on a 2-core machine with an empty numba cache (``python -m benchmarks
 #: compile``): the ray tracer (still-life), and the z-buffer (Cornell box) for the other methods.
-COLD_START_S = {"raytrace": 23.0, "other": 7.0}
+COLD_START_S = {"raytrace": 25.0, "other": 5.0}

@@ -251,7 +251,7 @@ def main(argv=None) -> int:
 #: Seconds a first run takes on a 2-core machine with an empty numba cache, from ``python -m
 #: benchmarks compile`` (``benchmarks/results/compile.json``): ``print-preview demo`` (a scene,
 #: ray-traced first) and a 600 x 400 photo.
-COLD_START_S = {"scene": 28.0, "image": 7.0}
+COLD_START_S = {"scene": 30.0, "image": 9.0}
 
 
 def _compile_estimate(args) -> float:
