@@ -322,7 +322,7 @@ def _staging_places(folder: str) -> list[str]:
 def _remove_stale(folder: str) -> list[str]:
     """Remove the staging folders of ``folder`` that killed runs left: named as this module names
     them, holding its marker (an old set: not needed), unlocked and unchanged for
-    :data:`STALE_AFTER_S`. An old set left between the two renames of a system without the atomic
+    :data:`STALE_AFTER_S`; without the marker only when empty (a run killed before it wrote one). An old set left between the two renames of a system without the atomic
     exchange is put back when ``folder`` is missing. Returns what was removed."""
     name = os.path.basename(folder)
     removed = []
@@ -342,9 +342,16 @@ def _remove_stale(folder: str) -> list[str]:
             try:
                 if not os.path.isdir(path) or os.path.islink(path):
                     continue
+                stale = time.time() - os.stat(path).st_mtime >= STALE_AFTER_S
                 if mark == STAGING_MARK and not os.path.isfile(os.path.join(path, _MARKER)):
+                    if stale:  # a run killed between making the folder and its marker: still empty
+                        try:
+                            os.rmdir(path)  # fails unless empty: nothing of anyone's is lost
+                            removed.append(path)
+                        except OSError:
+                            pass
                     continue
-                if time.time() - os.stat(path).st_mtime < STALE_AFTER_S:
+                if not stale:
                     continue
                 fd = os.open(path, os.O_RDONLY)
             except OSError:

@@ -238,6 +238,20 @@ def test_only_staging_folders_of_this_module_count_as_stale(tmp_path):
     assert all((k / "thesis.tex").read_text() == "mine" for k in keep)
 
 
+def test_an_empty_staging_folder_without_its_marker_is_removed_once_stale(tmp_path):
+    """A run killed between making its staging folder and writing the marker leaves it empty; a
+    fresh one may be a run starting now, so only a stale one goes, and only while empty."""
+    out = tmp_path / "out"
+    empty_old = tmp_path / f".out{STAGING_MARK}0123456789aa"
+    empty_new = tmp_path / f".out{STAGING_MARK}0123456789bb"
+    for k in (empty_old, empty_new):
+        k.mkdir()
+    os.utime(empty_old, (time.time() - 7200,) * 2)
+    with staged_folder(out, NAMES) as stage:
+        _write_set(type(out)(stage), "new")
+    assert not empty_old.exists() and empty_new.is_dir()
+
+
 def test_a_folder_whose_parent_is_not_writable_stages_inside_itself(tmp_path, monkeypatch):
     out = tmp_path / "out"
     out.mkdir()
