@@ -35,7 +35,7 @@ from numba import njit
 from . import cie, models
 from .checks import as_float_image, check_choice, check_int, check_real
 from .errors import ImageValueError
-from .parallel import run_in_batches
+from .parallel import BATCH, run_over
 
 __all__ = ["equalize", "equalize_channel", "Equalization", "EqualizeReport", "EQUALIZE_SPACES"]
 
@@ -90,15 +90,10 @@ def _histogram_range(rgb, w, bins, lo, hi):  # pragma: no cover - compiled
     return hist
 
 
-#: Pixels per kernel call of the equalisation's two passes (run on numba's thread count of threads,
-#: :func:`colorproc.parallel.run_in_batches`).
-_BATCH = 1 << 18
-
-
 def _luma_histogram(rgb, w, bins):
     """Histogram of Y = w . rgb over ``bins`` levels (see :func:`_histogram_range`), over threads."""
     parts = []
-    run_in_batches(rgb.shape[0], lambda a, b: parts.append(_histogram_range(rgb, w, bins, a, b)), _BATCH)
+    run_over(rgb.shape[0], lambda a, b: parts.append(_histogram_range(rgb, w, bins, a, b)), smallest=BATCH)
     return np.sum(parts, axis=0) if parts else np.zeros(bins, np.int64)
 
 
@@ -108,8 +103,8 @@ def _apply_luma_shift(rgb, out, w, scale, lut, gamut):
     2 none (:func:`_shift_range`, over threads). Returns the number of pixels that left [0, 1]."""
     top = lut.shape[0] - 1
     counts = []
-    run_in_batches(rgb.shape[0], lambda a, b: counts.append(_shift_range(rgb, out, w, scale, lut, gamut, top, a, b)),
-                   _BATCH)
+    run_over(rgb.shape[0], lambda a, b: counts.append(_shift_range(rgb, out, w, scale, lut, gamut, top, a, b)),
+             smallest=BATCH)
     return int(sum(counts))
 
 

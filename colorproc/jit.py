@@ -67,6 +67,11 @@ def _user_cache_root() -> Path:
     return Path(AppDirs(appname="numba", appauthor=False).user_cache_dir)
 
 
+def _install_writable() -> bool:
+    """Whether numba can cache beside the sources of every package (their ``__pycache__`` folders)."""
+    return all(_writable_folder(_ROOT / p / "__pycache__") for p in PACKAGES if (_ROOT / p).is_dir())
+
+
 def cache_folder() -> str:
     """Where this process's kernels are cached: ``NUMBA_CACHE_DIR`` when set (by the user, or by
     :func:`ensure_cache`), the packages' own ``__pycache__`` folders when they are writable, else
@@ -75,7 +80,7 @@ def cache_folder() -> str:
 
     if numba.config.CACHE_DIR:
         return str(numba.config.CACHE_DIR)
-    if all(_writable_folder(_ROOT / p / "__pycache__") for p in PACKAGES if (_ROOT / p).is_dir()):
+    if _install_writable():
         return "__pycache__ beside the sources"
     return str(_user_cache_root())
 
@@ -86,9 +91,7 @@ def ensure_cache() -> str | None:
     ``NUMBA_CACHE_DIR``. Called once, when :mod:`colorproc` is imported."""
     import numba
 
-    if numba.config.CACHE_DIR:
-        return None
-    if all(_writable_folder(_ROOT / p / "__pycache__") for p in PACKAGES if (_ROOT / p).is_dir()):
+    if numba.config.CACHE_DIR or _install_writable():
         return None
     if _writable_folder(_user_cache_root()):
         return None

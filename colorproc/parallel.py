@@ -77,12 +77,13 @@ def run_in_batches(n: int, run, batch: int, *, threads: int | None = None, progr
         raise errors[0]
 
 
-def run_over(n: int, run, *, smallest: int = 1 << 16, multiple: int = 1) -> None:
+def run_over(n: int, run, *, smallest: int = 1 << 16, multiple: int = 1, per_thread: int = 4) -> None:
     """:func:`run_in_batches` over ``n`` independent items (pixels) with batches sized for the
-    threads: four a thread, at least ``smallest`` items each (a small job stays on the calling
-    thread), rounded up to a multiple of ``multiple``."""
+    threads: ``per_thread`` a thread (more balance the load when items differ in cost), at least
+    ``smallest`` items each (a small job stays on the calling thread), rounded up to a multiple of
+    ``multiple``."""
     threads = thread_count()
-    batch = max(int(smallest), -(-int(n) // (4 * threads)))
+    batch = max(int(smallest), -(-int(n) // (int(per_thread) * threads)))
     batch = -(-batch // int(multiple)) * int(multiple)
     run_in_batches(n, run, batch, threads=threads)
 

@@ -23,7 +23,7 @@ listed primitive (a primitive listed in several cells may be tested again: no ma
 counts are honest); the nearest hit with t in ``[tmin, tmax]`` (exact ties: the lower id) becomes
 final once it lies before the exit of the current cell by more than a relative 1e-9 (a primitive of
 a later cell cannot be hit before that exit, up to rounding). Rays run in parallel in blocks
-(:func:`colorproc.parallel.run_in_batches`); each ray's answer does not depend on the thread count.
+(:func:`colorproc.parallel.run_over`); each ray's answer does not depend on the thread count.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from colorproc.parallel import run_in_batches, thread_count
+from colorproc.parallel import run_over
 
 from .accel import _FAR_SCALE, RayQueries, _backfacing, _prims, _ray_setup, _sphere_hit, _tri_hit
 
@@ -217,10 +217,10 @@ class UniformGrid(RayQueries):
     def _kernel(self, o, d, lo, hi, backface, any_hit, ids, t, b) -> int:
         n_blocks = (len(o) + _BLOCK - 1) // _BLOCK
         tests = np.zeros(max(1, n_blocks), np.int64)
-        run_in_batches(n_blocks, lambda b0, b1: _query(
+        run_over(n_blocks, lambda b0, b1: _query(
             self.lo, self.hi, self.cell, self.shape, self.cell_start, self.cell_items, self.prim_ids, self.tri_vertices,
             self.n_triangles, self.sphere_centers, self.sphere_radii, o, d, lo, hi, backface, any_hit, _FAR_SCALE,
-            ids, t, b, tests, b0, b1), max(1, n_blocks // (16 * thread_count())))  # 16 calls a thread
+            ids, t, b, tests, b0, b1), smallest=1, per_thread=16)
         return int(tests.sum())
 
 

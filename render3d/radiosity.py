@@ -128,7 +128,7 @@ import numpy as np
 from numba import njit
 
 from colorproc.checks import check_choice
-from colorproc.parallel import run_in_batches, thread_count
+from colorproc.parallel import run_over
 
 from .accel import BVH, _traverse, new_stack
 from .errors import SceneError, SceneWarning
@@ -793,8 +793,7 @@ class _RaycastContext:
             args = (rows, cols, p.corners, p.nv, p.normal, p.centre, p.radius, p.surf, self.PF, self.TF, self.PN,
                     self.TN, self.near_factor, self.delta, self.exposed_only, *b.traversal_arrays, int(b.max_depth),
                     out)
-            run_in_batches(len(rows), lambda r0, r1: _raycast_block(*args, r0, r1),
-                           max(1, len(rows) // (8 * thread_count())))
+            run_over(len(rows), lambda r0, r1: _raycast_block(*args, r0, r1), smallest=1, per_thread=8)
         return out
 
 

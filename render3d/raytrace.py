@@ -165,7 +165,7 @@ import numpy as np
 from numba import njit
 
 from colorproc.checks import check_choice
-from colorproc.parallel import run_in_batches, thread_count
+from colorproc.parallel import run_in_batches, run_over, thread_count
 
 from .accel import BVH, _closest, _sphere_hit, new_stack
 from .camera import _depth_coefficients, frustum_half_extents, generate_rays
@@ -1188,7 +1188,7 @@ def direct_radiance_at(flat, points, normals, towards, materials, *, seed: int =
             _direct_points(geo, mats, lights, P, NG, V, M, key, light_samples, falloff, True, int(bvh.max_depth), out,
                            stats, fbuf, fbuf.view(np.int64), k0, k1)
 
-        run_in_batches(len(stats), run, max(1, len(stats) // (8 * thread_count())))
+        run_over(len(stats), run, smallest=1, per_thread=8)
     return out
 
 

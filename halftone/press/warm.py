@@ -59,11 +59,13 @@ def finish(proc, timeout: float = 120.0) -> None:
         return
     try:
         proc.wait(timeout=timeout)
-    except BaseException:  # a timeout, or the job interrupted: the helper goes too
+    except subprocess.TimeoutExpired:
         proc.kill()
         proc.wait()
-        if not isinstance(sys.exc_info()[1], subprocess.TimeoutExpired):
-            raise
+    except BaseException:  # the job interrupted: the helper goes too
+        proc.kill()
+        proc.wait()
+        raise
 
 
 def _main(argv) -> int:
