@@ -86,11 +86,11 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
     with _sigterm_as_interrupt():
         try:
             args = parser.parse_args(argv)
-            if getattr(args, "quiet", False):
-                return int(body(args) or 0)
             from .jit import compile_notice
 
-            with compile_notice(prog, compile_estimate(args) if compile_estimate else None, _say_above_bars):
+            notice = (contextlib.nullcontext() if getattr(args, "quiet", False) else
+                      compile_notice(prog, compile_estimate(args) if compile_estimate else None, _say_above_bars))
+            with notice:
                 return int(body(args) or 0)
         except bad as exc:
             if getattr(args, "debug", False):
