@@ -943,12 +943,15 @@ def _tiles(width: int, height: int, samples: int) -> np.ndarray:
     return np.ascontiguousarray(np.stack([x0, y0, np.minimum(x0 + tw, width), np.minimum(y0 + th, height)], axis=1))
 
 
-def _tile_batch(n_tiles: int, spp: int, max_depth: int) -> int:
+def _tile_batch(tiles: np.ndarray, samples: int, max_depth: int) -> int:
     """Tiles per kernel call of the render: enough to make a call's overhead (about 20 us) negligible,
     few enough for the threads to share the image evenly (8 calls a thread at least) and for a call
-    to end soon after a stop request (fewer tiles the deeper the paths go)."""
-    even = max(1, n_tiles // (8 * thread_count()))
-    return max(1, min(even, 16, 64 // max(1, max_depth)))
+    to end soon after a stop request: at most 16 full tiles' worth of samples (``samples`` per pixel),
+    fewer the deeper the paths go."""
+    even = max(1, len(tiles) // (8 * thread_count()))
+    x0, y0, x1, y1 = (int(v) for v in tiles[0]) if len(tiles) else (0, 0, 1, 1)
+    per_tile = max(1, (x1 - x0) * (y1 - y0) * max(1, samples))
+    return max(1, min(even, 16 * TILE * TILE // per_tile, 64 // max(1, max_depth)))
 
 # --------------------------------------------------------------------------- Python API
 
@@ -1264,7 +1267,8 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     tex = _texture_arrays(flat, tex_mode is not None, bump_maps, tex_mode == "trilinear")
     tex_mode_i = 0 if tex_mode is None else TEXTURE_MODES.index(tex_mode)
 
-    tiles = _tiles(width, height, spp + (adaptive_spp if adaptive else 0))
+    samples = spp + (adaptive_spp if adaptive else 0)
+    tiles = _tiles(width, height, samples)
     image = np.zeros((height, width, 3))
     buf_id = np.full((height, width), -1, np.int64)
     buf_t = np.full((height, width), np.inf)
@@ -1290,7 +1294,7 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
 
     t0 = time.perf_counter()
     try:
-        run_in_batches(len(tiles), run, _tile_batch(len(tiles), spp, max_depth),
+        run_in_batches(len(tiles), run, _tile_batch(tiles, samples, max_depth),
                        progress=None if bar is None else bar.update)
     finally:
         if bar is not None:

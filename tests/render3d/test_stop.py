@@ -64,3 +64,11 @@ def test_tiles_cover_the_image_once_whatever_the_samples():
         assert (cover == 1).all()
         per_tile = max((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in tiles)
         assert per_tile * samples <= max(rt.TILE ** 2, samples)
+
+
+def test_a_kernel_call_takes_at_most_16_full_tiles_of_samples():
+    for w, h, samples, depth in ((640, 480, 1, 5), (64, 64, 1 << 16, 5), (200, 100, 300, 3), (4, 4, 1, 1)):
+        tiles = rt._tiles(w, h, samples)
+        batch = rt._tile_batch(tiles, samples, depth)
+        x0, y0, x1, y1 = tiles[0]
+        assert 1 <= batch and (batch == 1 or batch * (x1 - x0) * (y1 - y0) * samples <= 16 * rt.TILE ** 2)
