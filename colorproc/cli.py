@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from .commands import Parser, UsageError as _UsageError, ink_limit_percent, run
+from .commands import Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent, max_memory, run
 from .memory import with_small_pages
 
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
@@ -98,6 +98,7 @@ def _parser() -> argparse.ArgumentParser:
         sp.add_argument("--no-overwrite", action="store_true", help="refuse to replace an existing output file")
         sp.add_argument("--raw-demosaic", default="AHD", help="demosaic algorithm for camera RAW input (default AHD)")
         sp.add_argument("--max-pixels", type=int, default=None, help="decompression-bomb limit in pixels (default 178956970; 0 = none)")
+        add_max_memory(sp)
         sp.add_argument("--quiet", action="store_true", help="print nothing on success")
 
     c = sub.add_parser("convert", help="convert to another colour space", epilog=_EPILOG,
@@ -135,6 +136,25 @@ def _paths(args):
     return args.input, args.output
 
 
+#: Bytes a command holds at its peak per pixel (the decoded image, its float copies, the result and
+#: its encoding): measured peak resident memory at 1000^2 to 4000^2 pixels for every target space
+#: and equalisation (the largest: convert to CMYK, equalise in CIELAB or by CLAHE), rounded up.
+CONVERT_BYTES_PER_PIXEL = 110
+EQUALIZE_BYTES_PER_PIXEL = 110
+
+
+def _check_job(args, src, doing: str, per_pixel: int) -> None:
+    """Refuse a job whose estimate (``per_pixel`` times the header's pixels) is over ``--max-memory``,
+    before the file is decoded."""
+    from .io import image_size
+    from .memory import check_memory
+
+    shape = image_size(src) if src and os.path.isfile(src) else None
+    if shape is not None:
+        check_memory(shape[0] * shape[1] * per_pixel, max_memory(args),
+                     f"{src}: {doing} its {shape[1]} x {shape[0]} pixels", "split the image")
+
+
 def _read(args, src):
     from . import io
 
@@ -151,7 +171,7 @@ def _read(args, src):
     elif max_pixels is None:
         max_pixels = io.DEFAULT_MAX_PIXELS
     try:
-        return io.read_image(src, raw_demosaic=args.raw_demosaic, max_pixels=max_pixels)
+        return io.read_image(src, raw_demosaic=args.raw_demosaic, max_pixels=max_pixels, max_memory=max_memory(args))
     except io.ImageFileError as exc:
         msg = str(exc)
         if "pass max_pixels=None" not in msg:
@@ -216,6 +236,7 @@ def _cmd_convert(args) -> list[str]:
     from .outputs import check_output, staged_outputs
 
     src, out = _paths(args)
+    _check_job(args, src, "converting", CONVERT_BYTES_PER_PIXEL)
     data = _read(args, src)
     source = _space(args.source, "--from") if args.source else ("linear_rgb" if data.encoding == "linear" else "rgb")
     target = _space(args.to, "--to")
@@ -251,6 +272,10 @@ def _cmd_convert(args) -> list[str]:
     for path in paths:  # every name checked before anything is computed or written
         check_output(path, protect=protect, overwrite=not args.no_overwrite)
     values = convert(px, source, target, **options)
+    if not np.isfinite(values).all():  # finite samples, but too large for the conversion's arithmetic
+        big = float(np.nanmax(np.abs(np.where(np.isfinite(px), px, 0))))
+        raise _UsageError(f"{data.path}: samples up to {big:.3g} overflow in the conversion to {target}; "
+                          f"expected {source} values of the usual range")
     if args.float_out:
         _write(args, out, values.astype(np.float32), bit_depth=32, protect=protect,
                mode={"cmyk": "cmyk", "lab": "lab"}.get(target), dpi=data.dpi)
@@ -274,6 +299,7 @@ def _cmd_equalize(args) -> list[str]:
     from .exposure import equalize
 
     src, out = _paths(args)
+    _check_job(args, src, "equalising", EQUALIZE_BYTES_PER_PIXEL)
     data = _read(args, src)
     if data.encoding == "linear":
         from .transfer import linear_to_srgb

@@ -10,6 +10,7 @@
   command runs, so the clean-up that Ctrl-C gets (temporary files, staging folders) runs for it too.
   Once: a second SIGTERM ends the process at once. Like Ctrl-C it takes effect when the running
   compiled kernel returns (between Python steps).
+- Warnings are one line each, ``PROG: warning: MESSAGE``.
 - :func:`ink_limit_percent`: the one unit of ``--ink-limit`` in every command (percent).
 """
 
@@ -17,14 +18,17 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
+import logging
 import math
 import signal
 import sys
 import threading
 import traceback
+import warnings
 
 __all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line", "raise_terminated",
-           "INK_LIMIT_FLOOR"]
+           "INK_LIMIT_FLOOR", "add_max_memory", "max_memory"]
 
 
 class UsageError(ValueError):
@@ -83,6 +87,9 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
     """
     bad = (UsageError, ValueError, TypeError, OSError) + tuple(bad_input)
     args = None
+    # Pillow logs what it refuses in a file (a TIFF's sample count) before it raises: the raised
+    # error becomes our one line, so its log record is not printed as well
+    logging.getLogger("PIL").addHandler(_QUIET)
     with _sigterm_as_interrupt():
         try:
             args = parser.parse_args(argv)
@@ -90,7 +97,7 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
 
             notice = (contextlib.nullcontext() if getattr(args, "quiet", False) else
                       compile_notice(prog, compile_estimate(args) if compile_estimate else None, _say_above_bars))
-            with notice:
+            with notice, _warnings_as_lines(prog), _names_print_as_bytes():
                 return int(body(args) or 0)
         except bad as exc:
             if getattr(args, "debug", False):
@@ -110,6 +117,47 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
             return 1
 
 
+_QUIET = logging.NullHandler()
+
+
+@contextlib.contextmanager
+def _names_print_as_bytes():
+    """Within the block, a file name that is not valid in the locale's encoding (bytes that are not
+    UTF-8, held as surrogates) prints on stdout as its own bytes, as ``ls`` prints it, rather than
+    failing the job after its files were written; stderr shows it escaped."""
+    saved = []
+    for stream, errors in ((sys.stdout, "surrogateescape"), (sys.stderr, "backslashreplace")):
+        if hasattr(stream, "reconfigure") and getattr(stream, "errors", errors) == "strict":
+            with contextlib.suppress(ValueError, OSError, io.UnsupportedOperation):
+                stream.reconfigure(errors=errors)
+                saved.append(stream)
+    try:
+        yield
+    finally:
+        for stream in saved:
+            with contextlib.suppress(ValueError, OSError, io.UnsupportedOperation):
+                stream.reconfigure(errors="strict")
+
+
+@contextlib.contextmanager
+def _warnings_as_lines(prog: str):
+    """Within the block, a warning is one line ``PROG: warning: MESSAGE`` on stderr (not Python's
+    file, line and source text), each message once."""
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = " ".join(str(message).split())
+        if text not in seen:
+            seen.add(text)
+            _say_above_bars(f"{prog}: warning: {text}")
+
+    with warnings.catch_warnings():
+        warnings.showwarning = show
+        # the toolkit's own warnings (user warnings) are shown, whatever filter the caller set
+        warnings.simplefilter("default", UserWarning)
+        yield
+
+
 def _say_above_bars(text: str) -> None:
     """A line on stderr that leaves a progress bar (tqdm) being drawn intact."""
     if "tqdm" in sys.modules:
@@ -118,6 +166,22 @@ def _say_above_bars(text: str) -> None:
         tqdm.write(text, file=sys.stderr)
     else:
         print(text, file=sys.stderr, flush=True)
+
+
+def add_max_memory(parser) -> None:
+    """The ``--max-memory SIZE`` option of every command (the job's estimate is checked against it
+    before the job allocates; :mod:`colorproc.memory`)."""
+    parser.add_argument("--max-memory", metavar="SIZE",
+                        help="the most memory the job may take (8G, 512M; default: three quarters of this "
+                             "machine's, or PRINTKIT_MAX_MEMORY); a job estimated above it is refused before it starts")
+
+
+def max_memory(args) -> int:
+    """The byte limit of a command's job: ``--max-memory``, else :func:`colorproc.memory.memory_limit`."""
+    from .memory import memory_limit, parse_bytes
+
+    value = getattr(args, "max_memory", None)
+    return memory_limit() if value is None else parse_bytes(value, "--max-memory")
 
 
 #: ``--ink-limit`` (percent of total ink) lies above this and at most 400 (four solid inks); 4 or

@@ -13,6 +13,10 @@ class IntegerScaleWarning(UserWarning):
     as integer images are, it comes out (nearly) black."""
 
 
+class PageWarning(UserWarning):
+    """A file holds more than one image (a multi-page TIFF): only the first was read."""
+
+
 class ColorprocError(Exception):
     """Base class of all errors raised on purpose by colorproc."""
 

@@ -80,7 +80,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .checks import as_float_image, check_choice
-from .errors import ImageFileError, ImageTypeError, ImageValueError
+from .errors import ImageFileError, ImageTypeError, ImageValueError, PageWarning
 from .outputs import StagedFile, check_output
 
 __all__ = [
@@ -302,6 +302,8 @@ def _rawpy():
 
 def _detail(exc: BaseException) -> str:
     """A library exception as readable text (LibRaw's messages are bytes)."""
+    if isinstance(exc, OSError) and exc.strerror:  # without the "[Errno 28]" of its str()
+        return exc.strerror
     arg = exc.args[0] if len(exc.args) == 1 else None
     text = arg.decode("utf-8", "replace") if isinstance(arg, bytes) else str(exc)
     return text or type(exc).__name__
@@ -342,6 +344,20 @@ def _check_pixels(path: str, width: int, height: int, max_pixels) -> None:
             "(a guard against decompression bombs); if you trust the file, pass max_pixels=None or a "
             "larger number",
         )
+
+
+def _check_decode(path: str, width: int, height: int, samples: int, bits: int, max_memory) -> None:
+    """Refuse (:class:`colorproc.memory.MemoryLimitError`) to decode an image whose header declares
+    more bytes than ``max_memory`` allows (None: :func:`colorproc.memory.memory_limit`): the decoded
+    samples, and the float32 pixels of at most four channels made from them, twice (scaled, then
+    arranged). A 222-byte TIFF header can declare terabytes; the pixel count alone does not bound it."""
+    from .memory import check_memory
+
+    samples = max(int(samples), 1)
+    per_pixel = samples * max(-(-int(bits) // 8), 1) + 2 * 4 * min(samples, 4)
+    check_memory(float(width) * float(height) * per_pixel, max_memory,
+                 f"{path}: decoding its {width} x {height} pixels of {samples} sample{'s' * (samples != 1)} "
+                 f"of {bits} bits")
 
 
 def _read_header(path: str, size: int = 64) -> bytes:
@@ -410,11 +426,12 @@ def image_size(path) -> tuple[int, int] | None:
     For jobs that check their memory before they read a page whole."""
     p = _path(path)
     header = _read_header(p)
-    if _sniff(header) is None:
+    fmt = _sniff(header)
+    if fmt is None:
         return None
-    Image, _ = _pil()
-    try:
-        with Image.open(p) as im:
+    _, classes = _pil()
+    try:  # the format's own class, as read_image opens it (Image.open warns of bombs: ours is max_pixels)
+        with open(p, "rb") as fh, classes[fmt](fh) as im:
             w, h = im.size
     except Exception:  # noqa: BLE001 - read_image gives the reason
         return None
@@ -620,7 +637,7 @@ def _whole_dpi(dpi: float) -> float:
     return float(r) if r > 0 and abs(dpi - r) <= 0.0254 / 2 else dpi
 
 
-def _read_pillow(path: str, fmt: str, header: bytes, max_pixels) -> _Decoded:
+def _read_pillow(path: str, fmt: str, header: bytes, max_pixels, max_memory=None) -> _Decoded:
     Image, classes = _pil()
     png_depth = png_type = None
     if fmt == "PNG" and len(header) >= 26 and header[12:16] == b"IHDR":
@@ -630,6 +647,7 @@ def _read_pillow(path: str, fmt: str, header: bytes, max_pixels) -> _Decoded:
             im = classes[fmt](fh)
         with im:
             _check_pixels(path, im.size[0], im.size[1], max_pixels)
+            _check_decode(path, im.size[0], im.size[1], len(im.getbands()), png_depth or 8, max_memory)
             icc = im.info.get("icc_profile") or None
             dpi = im.info.get("dpi")
             dpi = (float(dpi[0]), float(dpi[1])) if dpi and dpi[0] and dpi[1] else None
@@ -727,7 +745,7 @@ def _tiff_dpi(page):
     return (float(x), float(y))
 
 
-def _read_tiff(path: str, max_pixels):
+def _read_tiff(path: str, max_pixels, max_memory=None):
     tifffile = _tifffile()
     with _library_errors(path, "cannot read the TIFF structure"):
         tf = tifffile.TiffFile(path)
@@ -738,6 +756,9 @@ def _read_tiff(path: str, max_pixels):
         if photometric == 32803 or 50706 in page.tags:  # CFA or DNGVersion
             return _RAW
         _check_pixels(path, page.imagewidth, page.imagelength, max_pixels)
+        _check_decode(path, page.imagewidth, page.imagelength, page.samplesperpixel, page.bitspersample,
+                      max_memory)
+        _warn_pages(path, tf)
         icc = _tag(page, 34675)
         icc = bytes(icc) if icc is not None else None
         dpi = _tiff_dpi(page)
@@ -766,6 +787,22 @@ def _read_tiff(path: str, max_pixels):
                 d = _tiff_array(path, page, arr, photometric, bits, sampleformat)
     d.icc_profile, d.dpi, d.orientation = icc or None, dpi, orientation
     return d
+
+
+def _warn_pages(path: str, tf) -> None:
+    """A :class:`PageWarning` when the TIFF holds more full-resolution images than the first (reduced-
+    resolution subfiles, previews and pyramid levels, are not counted)."""
+    with _library_errors(path, "cannot read the TIFF image directories"):
+        pages = [p for p in tf.pages[1:MAX_PAGES_COUNTED] if not int(getattr(p, "subfiletype", 0) or 0) & 1]
+    if pages:
+        n = len(pages) + 1
+        count = f"{n}" if n < MAX_PAGES_COUNTED else f"{MAX_PAGES_COUNTED - 1} or more"
+        warnings.warn(PageWarning(f"{path}: the TIFF holds {count} images; only the first was read"),
+                      stacklevel=4)
+
+
+#: How many image directories of a TIFF are looked at to count its pages.
+MAX_PAGES_COUNTED = 1000
 
 
 def _tiff_array(path, page, arr, photometric, bits, sampleformat) -> _Decoded:
@@ -834,7 +871,7 @@ def _demosaic_name(name) -> str:
     return _choice(name, DEMOSAIC_METHODS, "raw_demosaic", _DEMOSAIC_ALIASES)
 
 
-def _open_raw(path: str, max_pixels):
+def _open_raw(path: str, max_pixels, max_memory=None):
     rawpy = _rawpy()
     raw = rawpy.RawPy()
     try:
@@ -848,6 +885,8 @@ def _open_raw(path: str, max_pixels):
             raise ImageFileError(path, f"LibRaw cannot open the RAW file ({_detail(exc)})") from exc
         sizes = raw.sizes
         _check_pixels(path, sizes.raw_width, sizes.raw_height, max_pixels)
+        # the mosaic (16 bits), LibRaw's 4-channel working image and the 16-bit RGB it gives
+        _check_decode(path, sizes.raw_width, sizes.raw_height, 1 + 4 + 3, 16, max_memory)
         with _library_errors(path, "LibRaw cannot unpack the RAW data (damaged or truncated)"):
             raw.unpack()
     except BaseException:
@@ -861,9 +900,9 @@ def _raw_format_name(path: str) -> str:
     return ext[1:].upper() if ext in RAW_EXTENSIONS else "DNG"
 
 
-def _read_raw(path: str, demosaic: str, max_pixels, orient: bool) -> ImageData:
+def _read_raw(path: str, demosaic: str, max_pixels, orient: bool, max_memory=None) -> ImageData:
     rawpy = _rawpy()
-    with _open_raw(path, max_pixels) as raw:
+    with _open_raw(path, max_pixels, max_memory) as raw:
         with _library_errors(path, "LibRaw cannot process the RAW data"):
             rgb = raw.postprocess(
                 demosaic_algorithm=rawpy.DemosaicAlgorithm[demosaic],
@@ -944,6 +983,7 @@ def read_image(
     raw_demosaic: str = "AHD",
     max_pixels=DEFAULT_MAX_PIXELS,
     orient: bool = True,
+    max_memory=None,
 ) -> ImageData:
     """Read an image file or a camera RAW file as floating-point pixels.
 
@@ -965,6 +1005,10 @@ def read_image(
         None disables the check.
     orient : bool
         Apply the EXIF/TIFF orientation (RAW: LibRaw's flip) so the pixels are upright.
+    max_memory : int, str or None
+        Refuse (:class:`colorproc.memory.MemoryLimitError`) images whose header declares more
+        bytes of samples than this takes to decode (bytes, or a text such as ``"8G"``; None:
+        :func:`colorproc.memory.memory_limit`), before any is decoded.
 
     Returns
     -------
@@ -997,18 +1041,22 @@ def read_image(
     demosaic = _demosaic_name(raw_demosaic)
     max_pixels = _check_max_pixels(max_pixels)
     background = _check_background(background)
+    if max_memory is not None:
+        from .memory import parse_bytes
+
+        max_memory = parse_bytes(max_memory)
     p = _path(path)
     header = _read_header(p)
     fmt = _sniff(header)
     is_raw_ext = _extension(p) in RAW_EXTENSIONS
     if fmt in ("PNG", "JPEG", "BMP", "WEBP"):
-        decoded = _read_pillow(p, fmt, header, max_pixels)
+        decoded = _read_pillow(p, fmt, header, max_pixels, max_memory)
     elif fmt == "TIFF" and not is_raw_ext:
-        decoded = _read_tiff(p, max_pixels)
+        decoded = _read_tiff(p, max_pixels, max_memory)
         if decoded is _RAW:
-            return _read_raw(p, demosaic, max_pixels, orient)
+            return _read_raw(p, demosaic, max_pixels, orient, max_memory)
     elif is_raw_ext:
-        return _read_raw(p, demosaic, max_pixels, orient)
+        return _read_raw(p, demosaic, max_pixels, orient, max_memory)
     else:
         raise ImageFileError(
             p,
@@ -1320,17 +1368,19 @@ def write_group4(fh, black, *, dpi=None, icc=None, tags=None, packed_width=None)
         params["icc_profile"] = icc
     if fh.tell() != 0:
         raise ValueError("write_group4: the file must be empty (offsets are from its start)")
-    im.save(fh, format="TIFF", **params)
-    fh.flush()
-    fh.seek(0)
-    with tifffile.TiffFile(fh) as tf:
+    # coded in memory (the coded plate is a small fraction of the bits), so that a failing write is
+    # ours to report: libtiff writing to the file itself prints its own lines and returns a code
+    buf = _io.BytesIO()
+    im.save(buf, format="TIFF", **params)
+    coded = buf.getbuffer()
+    with tifffile.TiffFile(_io.BytesIO(coded)) as tf:
         tag = tf.pages[0].tags[262]
         if tag.value != 1 or tag.count != 1:  # pragma: no cover - a Pillow that writes otherwise
             raise ImageValueError(f"unexpected photometric {tag.value} written for a bilevel image")
         where = tag.valueoffset
-    fh.seek(where)
-    fh.write(b"\x00\x00")  # PhotometricInterpretation 0, WhiteIsZero (0 as a SHORT in either order)
-    fh.seek(0, os.SEEK_END)
+    coded[where:where + 2] = b"\x00\x00"  # PhotometricInterpretation 0, WhiteIsZero (a SHORT 0 in either order)
+    fh.write(coded)
+    del coded
 
 
 def _check_dpi(dpi):

@@ -123,6 +123,8 @@ def parse_bytes(text, name: str = "max_memory") -> int:
 
 def format_bytes(n: float) -> str:
     """``n`` bytes in GiB or MiB, as the messages give them."""
+    if n >= 1 << 40:
+        return f"{n / (1 << 40):.1f} TiB"
     if n >= 1 << 30:
         return f"{n / (1 << 30):.1f} GiB"
     if n >= 1 << 20:

@@ -109,12 +109,41 @@ def staged_outputs(paths, *, protect=(), overwrite: bool = True):
     try:
         for p in finals:
             staged[p] = _new_file_beside(p, f".tmp{os.path.splitext(p)[1]}")
-        yield dict(staged)
+        try:
+            yield dict(staged)
+        except OSError as exc:
+            where = finals[0] if len(finals) == 1 else os.path.dirname(finals[0]) or "."
+            raise _named_after(exc, {t: p for p, t in staged.items()}, where, len(finals) > 1) from None
         _replace_all([(staged[p], p) for p in finals])
     finally:
         for tmp in staged.values():
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
+
+
+#: The errors of a write that found no room or no way to store the data.
+_WRITE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EIO}
+
+
+def _named_after(exc: OSError, temporaries: dict, where: str, folder: bool = False) -> OSError:
+    """``exc``, raised while a job wrote its staged outputs, as the user should read it: a temporary
+    path in its message (a key of ``temporaries``, a file or a folder) becomes the final one, and a
+    write error that names no file (a full disk: ``No space left on device``) names ``where`` (the
+    output file, or with ``folder`` the folder of the outputs)."""
+    if isinstance(exc, ImageFileError):
+        path = exc.path
+        for tmp, final in temporaries.items():
+            if path == tmp or path.startswith(tmp + os.sep):
+                return ImageFileError(final + path[len(tmp):], exc.problem)
+        return exc
+    if exc.errno in _WRITE_ERRNOS:
+        name = os.fsdecode(exc.filename) if exc.filename else None
+        for tmp, final in temporaries.items():
+            if name and (name == tmp or name.startswith(tmp + os.sep)):
+                where, folder = final + name[len(tmp):], False
+        problem = "the outputs could not be written there" if folder else "could not be written"
+        return ImageFileError(where, f"{problem} ({exc.strerror or exc})")
+    return exc
 
 
 def _replace_all(moves) -> None:
@@ -448,7 +477,10 @@ def staged_folder(folder, names, *, protect=(), owned=None):
     try:
         with open(marker, "xb"):
             pass
-        yield stage
+        try:
+            yield stage
+        except OSError as exc:
+            raise _named_after(exc, {stage: folder}, folder, True) from None
         _refuse_protected([os.path.join(folder, n) for n in names], protect)
         missing = [n for n in names if not os.path.isfile(os.path.join(stage, n))]
         if missing:

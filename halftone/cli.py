@@ -15,10 +15,11 @@ and exits with status 2; the input file is never overwritten and the output is w
 from __future__ import annotations
 
 import argparse
+import os
 
 import numpy as np
 
-from colorproc.commands import Parser, UsageError as _UsageError, ink_limit_percent, run
+from colorproc.commands import Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent, max_memory, run
 from colorproc.memory import with_small_pages
 
 __all__ = ["main"]
@@ -41,6 +42,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--spot", default="round", help="cmyk-am: spot shape (round, euclidean, elliptical, line, diamond)")
     p.add_argument("--gcr", type=float, default=0.8, help="cmyk-*: grey-component replacement 0..1 (default 0.8)")
     p.add_argument("--ink-limit", type=float, default=300.0, help="cmyk-*: total ink limit in percent, 100 to 400 (default 300)")
+    add_max_memory(p)
     p.add_argument("--list", action="store_true", help="print every method and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
@@ -48,8 +50,20 @@ def _parser() -> argparse.ArgumentParser:
 
 CMYK_METHODS = ("cmyk-am", "cmyk-fm", "cmyk-fm-ed")
 
-#: The largest plate (device pixels) that the cmyk-* methods hold in memory, about 20 bytes each.
+#: The largest plate (device pixels) that the cmyk-* methods hold in memory.
 MAX_PLATE_PIXELS = 400_000_000
+#: Bytes the command holds at its peak per input pixel (dithering; the cmyk-* methods' page) and per
+#: device pixel (the cmyk-* methods' upsampled coverages and plates): measured peak resident memory
+#: at 1000^2 to 4000^2 input pixels, rounded up about 10 %.
+BYTES_PER_PIXEL = 26
+CMYK_BYTES_PER_PIXEL = 47
+CMYK_BYTES_PER_DEVICE_PIXEL = 32
+
+
+def _check_memory(args, what: str, estimate: float) -> None:
+    from colorproc.memory import check_memory
+
+    check_memory(estimate, max_memory(args), f"{args.input}: {what}", "lower the resolution")
 
 
 def _run_cmyk(args, method: str) -> str:
@@ -78,13 +92,16 @@ def _run_cmyk(args, method: str) -> str:
     targets = [out.with_name(f"{out.stem}-{name}{out.suffix}") for name in PLATE_NAMES]
     for target in targets:  # every plate's name checked before anything is computed or written
         check_output(target, protect=[args.input])
-    data = read_image(args.input, alpha="composite")
+    data = read_image(args.input, alpha="composite", max_memory=max_memory(args))
     ppi = args.ppi if args.ppi is not None else float((data.dpi or (150.0, 150.0))[0])
     Hd, Wd = device_shape(data.pixels.shape, args.dpi, ppi)
+    H, W = data.pixels.shape[:2]
     if Hd * Wd > MAX_PLATE_PIXELS:
-        raise _UsageError(f"{Wd}x{Hd} device pixels per plate ({data.pixels.shape[1]}x{data.pixels.shape[0]} at "
+        raise _UsageError(f"{Wd}x{Hd} device pixels per plate ({W}x{H} at "
                           f"{ppi:g} ppi to {args.dpi:g} dpi) is more than this command holds "
                           f"({MAX_PLATE_PIXELS:,}); print-preview screens in bands")
+    _check_memory(args, f"{Wd} x {Hd} plates ({W} x {H} pixels at {ppi:g} ppi to {args.dpi:g} dpi)",
+                  H * W * CMYK_BYTES_PER_PIXEL + Hd * Wd * CMYK_BYTES_PER_DEVICE_PIXEL)
     rgb = load(data)  # the file decoded once
     cmyk, _ = separate(rgb, gcr=args.gcr, ink_limit=ink_limit)
     device = upsample(cmyk, args.dpi, ppi)
@@ -108,7 +125,12 @@ def _run(args) -> str:
     method = str(args.method).strip().lower().replace("_", "-")
     if method in CMYK_METHODS:
         return _run_cmyk(args, method)
-    data = read_image(args.input, alpha="composite")
+    from colorproc.io import image_size
+
+    shape = image_size(args.input) if os.path.isfile(args.input) else None
+    if shape is not None:
+        _check_memory(args, f"halftoning its {shape[1]} x {shape[0]} pixels", shape[0] * shape[1] * BYTES_PER_PIXEL)
+    data = read_image(args.input, alpha="composite", max_memory=max_memory(args))
     if data.encoding == "coverage":
         raise _UsageError(f"{args.input}: CMYK input is not supported; give a grey or RGB image")
     img = np.asarray(data.pixels)

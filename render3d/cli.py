@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import argparse
 import re
+import sys
 import time
 
 import numpy as np
 
-from colorproc.commands import Parser, UsageError as _UsageError, run
+from colorproc.commands import Parser, UsageError as _UsageError, add_max_memory, max_memory, run
 from colorproc.memory import with_small_pages
 
 from .render import MAX_PIXELS  # the largest image the command renders (width x height), 64 megapixels
@@ -80,6 +81,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, help="random seed (sampling methods)")
     p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
                    help="a folder outside the scene's own that the files it names may be in (repeatable)")
+    add_max_memory(p)
     p.add_argument("--quiet", "-q", action="store_true", help="no progress bar or summary")
     p.add_argument("--list", action="store_true", help="name the methods and bundled scenes and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -132,8 +134,8 @@ def _run(args) -> tuple[str, str]:
                if v is not None}
     t0 = time.perf_counter()
     result = render(scene, w, h, method=args.method, shading=args.shading, backface=args.backface,
-                    reversed_z=args.reversed_z, progress=not args.quiet, shadows=args.shadows,
-                    shadow_samples=args.shadow_samples, **options)
+                    reversed_z=args.reversed_z, progress=not args.quiet and sys.stderr.isatty(), shadows=args.shadows,
+                    shadow_samples=args.shadow_samples, max_memory=max_memory(args), **options)
     seconds = time.perf_counter() - t0
     if args.bit_depth == 32:
         image, depth = result.image.astype(np.float32), 32

@@ -65,6 +65,7 @@ import difflib
 import json
 import math
 import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -595,6 +596,20 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop", allo
                   fog=fog, name=data.get("name", ""), files=tuple(files))
 
 
+def _parse_json(text: str, path: str):
+    """JSON ``text`` of the file ``path``, with a :class:`SceneFileError` naming it for what the JSON
+    parser refuses: syntax (line and column), a number with too many digits, nesting too deep."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise SceneFileError("", f"JSON syntax error at line {e.lineno} column {e.colno}: {e.msg}", path) from None
+    except ValueError:  # Python's limit on the digits of an integer
+        raise SceneFileError("", f"an integer of more than {sys.get_int_max_str_digits()} digits "
+                             "(a scene's numbers need a few)", path) from None
+    except RecursionError:
+        raise SceneFileError("", "lists or objects nested too deep (a scene needs a few levels)", path) from None
+
+
 def load_scene(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
     """Read a JSON scene file (format in the module docstring; a regular file of at most
     :data:`MAX_SCENE_BYTES`). The files it names are relative to it and must lie in its folder or a
@@ -608,10 +623,7 @@ def load_scene(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
         raise SceneFileError("", e.problem, str(path)) from None
     except UnicodeDecodeError as e:
         raise SceneFileError("", f"scene file is not UTF-8 text (byte {e.start})", str(path)) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SceneFileError("", f"JSON syntax error at line {e.lineno} column {e.colno}: {e.msg}", str(path)) from None
+    data = _parse_json(text, str(path))
     try:
         return scene_from_dict(data, path.parent, degenerate=degenerate, allow_paths=allow_paths,
                                _files=[str(path.resolve())])

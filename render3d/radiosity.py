@@ -128,6 +128,7 @@ import numpy as np
 from numba import njit
 
 from colorproc.checks import check_choice
+from colorproc.memory import check_memory, parse_bytes
 from colorproc.parallel import run_over
 
 from .accel import BVH, _traverse, new_stack
@@ -954,6 +955,15 @@ def form_factor_matrix(p: Patches, flat: FlatScene, method: str = "raycast", *, 
 # =========================================================================== solvers
 
 
+#: Bytes of form-factor matrix per patch pair at the solver's peak: the matrix, its transpose for
+#: shooting (or the previous round's matrix while refining), and one more while a round is assembled.
+MATRIX_BYTES_PER_PAIR = 24
+
+#: The work (multiply-adds) of one call of a solver kernel: about 50 ms, so a stop request waits no
+#: longer than that.
+CALL_WORK = 1 << 26
+
+
 @njit(cache=True, nogil=True)
 def _iterate(F, rho, E, B, tol, max_iter, jacobi):
     N = F.shape[0]
@@ -997,20 +1007,30 @@ def gauss_seidel(F, rho, E, *, tol=1e-6, max_iterations=10_000, B0=None, jacobi=
     largest change of a sweep is at most ``tol`` times the largest |B|. Returns (B, sweeps, change)."""
     F = np.ascontiguousarray(F, np.float64)
     B = np.array(E if B0 is None else B0, np.float64, copy=True)
-    it, res = _iterate(F, np.ascontiguousarray(rho, np.float64), np.ascontiguousarray(E, np.float64), B,
-                       float(tol), int(max_iterations), bool(jacobi))
-    return B, int(it), float(res)
+    rho, E = np.ascontiguousarray(rho, np.float64), np.ascontiguousarray(E, np.float64)
+    # short kernel calls (a stop request is seen between them); a sweep depends on B alone, so the
+    # calls give the same bits as one
+    chunk = max(1, CALL_WORK // max(len(F) ** 2, 1))
+    done, res = 0, np.inf
+    while done < max_iterations:
+        n = min(chunk, int(max_iterations) - done)
+        it, res = _iterate(F, rho, E, B, float(tol), n, bool(jacobi))
+        done += int(it)
+        if it < n or res <= tol:
+            break
+    return B, done, float(res)
 
 
 @njit(cache=True, nogil=True)
-def _shoot(FT, rho, area, B, dB, tol, max_shots):
+def _shoot(FT, rho, area, B, dB, tol, max_shots, emitted):
+    """Up to ``max_shots`` shots of the patch with the most unshot power (``area * sum(dB)``),
+    stopping when the unshot power is at most ``tol * emitted``; returns (shots, unshot / emitted)."""
     N = FT.shape[0]
     unshot = np.empty(N)
     total = 0.0
     for i in range(N):
         unshot[i] = area[i] * (dB[i, 0] + dB[i, 1] + dB[i, 2])
         total += unshot[i]
-    emitted = total
     shots = 0
     if emitted <= 0.0:
         return 0, 0.0
@@ -1066,8 +1086,19 @@ def progressive_refinement(F, rho, E, area, *, tol=1e-6, max_shots=None, B0=None
     area = np.ascontiguousarray(area, np.float64)
     B = np.array(E if B0 is None else B0, np.float64, copy=True)
     dB = np.array(E if dB0 is None else dB0, np.float64, copy=True)
-    shots, rem = _shoot(np.ascontiguousarray(F.T), rho, area, B, dB, float(tol),
-                        int(200 * N if max_shots is None else max_shots))
+    FT = np.ascontiguousarray(F.T)
+    limit = int(200 * N if max_shots is None else max_shots)
+    # short kernel calls (a stop request is seen between them), each a multiple of the kernel's
+    # 256-shot refresh of its running sum
+    chunk = max(256, CALL_WORK // max(N, 1) // 256 * 256)
+    emitted = float((area * dB.sum(axis=1)).sum())
+    shots, rem = 0, 0.0
+    while True:
+        n = min(chunk, limit - shots)
+        done, rem = _shoot(FT, rho, area, B, dB, float(tol), n, emitted)
+        shots += int(done)
+        if done < n or shots >= limit:
+            break
     return B, dB, int(shots), float(rem), ambient_term(rho, area, dB)
 
 
@@ -1149,7 +1180,7 @@ def solve_radiosity(scene_or_flat, *, max_patches: int = 2000, initial_patches: 
                     form_factors: str = "raycast", solver: str = "progressive", tol: float = 1e-6,
                     max_iterations: int | None = None, refine_threshold: float = 0.2, max_rounds: int = 4,
                     samples: int = 2, near_samples: int = 6, hemicube_resolution: int = 64,
-                    seed: int = 0, exposed_only: bool = True) -> RadiositySolution:
+                    seed: int = 0, exposed_only: bool = True, max_memory=None) -> RadiositySolution:
     """Solve the radiosity of ``scene_or_flat`` (a :class:`render3d.scene.Scene` or
     :class:`render3d.flatten.FlatScene`) with at most ``max_patches`` patches.
 
@@ -1161,7 +1192,10 @@ def solve_radiosity(scene_or_flat, *, max_patches: int = 2000, initial_patches: 
     or ``"jacobi"`` to ``tol`` (relative change, or unshot fraction), ``max_iterations`` sweeps
     (default 10,000) or shots (default 200 N); ``seed`` for the jittered visibility targets;
     ``exposed_only`` (ray casting) averages rows over exposed receiver points (see the module docstring).
-    Unknown names and bad numbers raise ``ValueError`` naming them; see the module docstring."""
+    ``max_memory`` (bytes, or a text such as ``"8G"``; default :func:`colorproc.memory.memory_limit`)
+    bounds the form-factor matrices (:data:`MATRIX_BYTES_PER_PAIR` per patch pair), checked before
+    any is made. Unknown names and bad numbers raise ``ValueError`` naming them; see the module
+    docstring."""
     form_factors = _choice(form_factors, "form_factors", FORM_FACTOR_METHODS, _FF_ALIASES)
     solver = _choice(solver, "solver", SOLVERS, _SOLVER_ALIASES)
     max_patches = _positive(max_patches, "max_patches", integer=True)
@@ -1177,7 +1211,15 @@ def solve_radiosity(scene_or_flat, *, max_patches: int = 2000, initial_patches: 
         max_iterations = _positive(max_iterations, "max_iterations", integer=True)
     if max_patches > 1_000_000:
         raise ValueError(f"max_patches {max_patches} is absurd for a dense form-factor matrix (limit 1,000,000)")
+    check_memory(MATRIX_BYTES_PER_PAIR * float(max_patches) ** 2,
+                 None if max_memory is None else parse_bytes(max_memory),
+                 f"radiosity with max_patches={max_patches:,}", "lower max_patches")
     flat = _check_flat(scene_or_flat)
+    least = (len(flat.tri_vertices) + 1) // 2  # a surface is one triangle or a parallelogram of two
+    if max_patches < least:
+        raise ValueError(f"max_patches ({max_patches}) must be at least the number of surfaces (at least "
+                         f"{least:,} for the scene's {len(flat.tri_vertices):,} triangles); radiosity keeps a "
+                         "dense matrix of patch pairs: simplify the scene or use a sampling method")
     surf = _surfaces(flat)
     S = len(surf["surf_kind"])
     if max_patches < S:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from colorproc.checks import choice_error
+from colorproc.memory import check_memory, parse_bytes
 
 from . import auto as _auto
 from . import visibility as _visibility
@@ -20,7 +21,7 @@ from .flatten import FlatScene, flatten
 from .scene import Camera, Scene
 from .shading import SHADING_MODES, shade
 
-__all__ = ["RenderResult", "render", "methods", "RENDERERS"]
+__all__ = ["RenderResult", "render", "methods", "estimate_memory", "RENDERERS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -121,6 +122,20 @@ def _canonical(method) -> str:
 #: The largest image :func:`render` makes (width x height): 64 megapixels.
 MAX_PIXELS = 64 * 1024 * 1024
 
+#: Bytes a render holds per pixel at its peak, by method, beyond the interpreter and the scene:
+#: measured peak resident memory of ``python -m render3d cornell-box`` at 256^2 to 2048^2 (the
+#: slope of a line through the sizes, rounded up about 10 %). The visible-surface methods share
+#: their buffers and the shading (Phong's, the largest); the A-buffer keeps its fragments.
+RENDER_BYTES_PER_PIXEL = {"abuffer": 1000, "raytrace": 205, "radiosity": 265, "two-pass": 1500}
+#: ... and for every other (visible-surface) method.
+SURFACE_BYTES_PER_PIXEL = 690
+
+
+def estimate_memory(method: str, width: int, height: int) -> int:
+    """The bytes a render of ``width`` x ``height`` by ``method`` (a canonical name) holds at its
+    peak (:data:`RENDER_BYTES_PER_PIXEL`); radiosity's patch matrices are checked by the solver."""
+    return int(width) * int(height) * RENDER_BYTES_PER_PIXEL.get(method, SURFACE_BYTES_PER_PIXEL)
+
 
 def _image_size(width, height) -> tuple[int, int]:
     size = []
@@ -142,7 +157,7 @@ def _image_size(width, height) -> tuple[int, int]:
 def render(scene, width: int, height: int, method: str = "zbuffer", shading: str = "phong", *,
            backface: bool = False, reversed_z: bool = False, camera=None, progress: bool = False,
            shadows: bool = False, shadow_samples: int = 16, shadow_bias=None, shadow_resolution=None,
-           shadow_pcf: int = 1, textures=True, fog: bool = True, **options) -> RenderResult:
+           shadow_pcf: int = 1, textures=True, fog: bool = True, max_memory=None, **options) -> RenderResult:
     """Render ``scene`` (a :class:`render3d.scene.Scene` or an already flattened
     :class:`render3d.flatten.FlatScene`) at ``width`` x ``height`` through ``camera`` (default the
     scene's). ``method``: a visible-surface method (:func:`render3d.visibility.names`); ``shading``:
@@ -156,6 +171,9 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
     their pixel-centre answer. ``shadows``, ``shadow_samples``, ``shadow_bias``, ``shadow_resolution``,
     ``shadow_pcf``, ``textures``, ``fog``: passed to :func:`render3d.shading.shade` (visible-surface
     methods; see there: shadow maps, area-light samples, texture filtering, ``Scene.fog``).
+    ``max_memory`` (bytes, or a text such as ``"8G"``; default
+    :func:`colorproc.memory.memory_limit`): a render estimated above it (:func:`estimate_memory`,
+    and radiosity's matrices) raises :class:`colorproc.memory.MemoryLimitError` before it starts.
     """
     width, height = _image_size(width, height)
     if camera is not None and not isinstance(camera, Camera):
@@ -174,6 +192,11 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
         name, reason = _auto.choose(flat, width, height, methods())
     else:
         name = _canonical(method)
+    limit = None if max_memory is None else parse_bytes(max_memory)
+    check_memory(estimate_memory(name, width, height), limit, f"a {width} x {height} render by {name}",
+                 "render fewer pixels")
+    if name in ("radiosity", "two-pass"):
+        options = {**options, "max_memory": limit}
     if name == "raytrace":
         options = {"textures": textures, **options}
     if name in RENDERERS:

@@ -55,6 +55,9 @@ __all__ = [
 
 #: Faces with ``|e1 x e2| <= DEGENERATE_SINE * |e1| * |e2|`` count as zero-area.
 DEGENERATE_SINE = 1e-10
+#: The largest magnitude of any number of a scene, and of any world-space coordinate: beyond it the
+#: renderers' squared distances and ray offsets lose all precision (and overflow near 1e154).
+MAX_MAGNITUDE = 1e12
 
 PROJECTIONS = ("perspective", "orthographic")
 FOV_AXES = ("y", "x", "smaller", "larger")
@@ -84,7 +87,17 @@ def _float_array(value, where: str, shape: tuple) -> np.ndarray:
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         sub = "".join(f"[{i}]" for i in idx[: max(len(shape) - 1, 0)]) if len(shape) > 1 else f"[{idx[0]}]" if idx else ""
         raise SceneError(where + sub, f"not finite ({a[idx]})")
+    big = np.abs(a) > MAX_MAGNITUDE
+    if big.any():
+        idx = tuple(int(i) for i in np.argwhere(big)[0])
+        sub = "".join(f"[{i}]" for i in idx[: max(len(shape) - 1, 0)]) if len(shape) > 1 else f"[{idx[0]}]" if idx else ""
+        raise SceneError(where + sub, _too_big(a[idx]))
     return _frozen(a)
+
+
+def _too_big(value) -> str:
+    return (f"{float(value):.3g} is beyond +-{MAX_MAGNITUDE:.0e}, where floating point loses the scene's "
+            "detail; rescale the scene")
 
 
 def _shape_text(shape) -> str:
@@ -106,6 +119,8 @@ def _number(value, where: str, *, minimum=None, exclusive=False, integer=False) 
         value = float(value)
         if not math.isfinite(value):
             raise SceneError(where, f"not finite ({value})")
+    if abs(value) > MAX_MAGNITUDE:
+        raise SceneError(where, _too_big(value))
     if minimum is not None and (value <= minimum if exclusive else value < minimum):
         raise SceneError(where, f"must be {'>' if exclusive else '>='} {minimum}, got {value}")
     return value
@@ -566,6 +581,26 @@ def _entries(value, where: str, cls) -> tuple:
     return items
 
 
+def _check_extent(meshes, spheres, lights) -> None:
+    """Every world-space coordinate within :data:`MAX_MAGNITUDE` (each number is, but a transform
+    can carry a vertex beyond it)."""
+    corners = np.array([[-1.0, -1.0, 0.0], [1.0, -1.0, 0.0], [1.0, 1.0, 0.0], [-1.0, 1.0, 0.0]])
+    parts = [(f"meshes[{i}]", m.vertices, m.to_world) for i, m in enumerate(meshes)]
+    parts += [(f"lights[{i}]", corners, l.to_world) for i, l in enumerate(lights)
+              if isinstance(l, AreaLight) and l.shape == "rectangle"]
+    with np.errstate(over="ignore", invalid="ignore"):
+        for where, v, m in parts:
+            worst = float(np.abs(v @ m[:3, :3].T + m[:3, 3]).max())
+            if not worst <= MAX_MAGNITUDE:
+                raise SceneError(where, "a world coordinate (vertices under to_world) of " + _too_big(worst))
+    balls = [(f"spheres[{i}]", s) for i, s in enumerate(spheres)]
+    balls += [(f"lights[{i}]", l) for i, l in enumerate(lights) if isinstance(l, AreaLight) and l.shape == "sphere"]
+    for where, b in balls:
+        worst = float(np.abs(b.center).max()) + b.radius
+        if worst > MAX_MAGNITUDE:
+            raise SceneError(where, "a world coordinate (center +- radius) of " + _too_big(worst))
+
+
 @dataclass(frozen=True, eq=False)
 class Scene:
     """A complete scene. ``materials`` defaults to one default :class:`Material` when empty.
@@ -607,6 +642,7 @@ class Scene:
                 raise SceneError(where, f"index {k} out of range (scene has {n} material{'s' * (n != 1)})")
         if not meshes and not spheres and not any(isinstance(l, AreaLight) for l in lights):
             raise SceneError("", "empty scene: no meshes, spheres or area lights")
+        _check_extent(meshes, spheres, lights)
         if self.fog is not None and not isinstance(self.fog, Fog):
             raise SceneError("fog", f"expected Fog or None, got {type(self.fog).__name__}")
         _set(self, "meshes", meshes)

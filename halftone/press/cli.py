@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from colorproc.commands import Parser, UsageError as _Usage, ink_limit_percent, run
+from colorproc.commands import Parser, UsageError as _Usage, add_max_memory, ink_limit_percent, run
 
 _EPILOG = """\
 examples:
@@ -89,9 +89,7 @@ def _parser():
                    "4294967296 when screened in bands, 268435456 when held whole)")
     p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
                    help="scenes: a folder outside the scene's own that the files it names may be in (repeatable)")
-    p.add_argument("--max-memory", metavar="SIZE",
-                   help="the most memory the job may take (8G, 512M; default: three quarters of this machine's, "
-                        "or PRINTKIT_MAX_MEMORY); a job estimated above it is refused before it starts")
+    add_max_memory(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")
     p.add_argument("--debug", action="store_true", help="show tracebacks (bad input still exits with status 2)")
     return p
@@ -122,10 +120,18 @@ def _options(args, angles) -> dict:
                 max_memory=args.max_memory, allow_paths=tuple(args.allow_path))
 
 
+def _is_terminal(stream) -> bool:
+    try:
+        return stream.isatty()
+    except (AttributeError, ValueError):
+        return False
+
+
 def _step_bar(quiet: bool, steps):
     """A progress bar over the pipeline's ``steps`` (stderr): the step running, its number of the
-    total, the time so far; or nothing."""
-    if quiet:
+    total, the time so far; or nothing (``quiet``, or stderr is not a terminal: a log file gets no
+    redrawn lines)."""
+    if quiet or not _is_terminal(sys.stderr):
         return None, None
     from tqdm import tqdm
 
@@ -206,7 +212,7 @@ def _batch(args, angles) -> int:
         raise _Usage("-o/--outdir names the folder of one input; use --out-dir DIR with several inputs")
     out = args.out_dir or "previews"
     bar = None
-    if not args.quiet:
+    if not args.quiet and _is_terminal(sys.stderr):
         from tqdm import tqdm
 
         bar = tqdm(desc="print-preview", unit=" file", file=sys.stderr, leave=False)

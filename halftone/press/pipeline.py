@@ -427,7 +427,8 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
     if scene:
         with steps.step("render"):
             original, info = render_scene(image, ppi=opts.ppi, print_width_mm=opts.print_width_mm,
-                                          method=opts.render_method, allow_paths=opts.allow_paths)
+                                          method=opts.render_method, allow_paths=opts.allow_paths,
+                                          max_memory=opts.memory_limit())
         protect = protect + info["files"]  # every file the scene read is an input too
         return Source(original, ArraySource(original, "<scene>"), True, False, info, protect)
     def check(shape):  # a page decoded whole: its job's memory checked from the file's header first

@@ -106,6 +106,12 @@ class StreamedSource(PageSource):
         if pyvips is None:
             return None
         try:
+            path.encode("utf-8")
+        except UnicodeEncodeError:  # a file name that is not UTF-8: libvips takes UTF-8 names only
+            return None
+        if _is_tiff(path) and not _plain_tiff(path):
+            return None  # before libvips sees it: its libtiff prints its own lines about odd files
+        try:
             image = pyvips.Image.new_from_file(path, access="sequential", fail_on="truncated")
             loader = image.get("vips-loader")
             fields = set(image.get_fields())
@@ -168,14 +174,28 @@ def _same_channels(path: str, loader: str, bands: int) -> bool:
             header = fh.read(26)
         return len(header) == 26 and {0: 1, 2: 3, 4: 2, 6: 4}.get(header[25]) == bands
     if loader == "tiffload":
-        import tifffile
-
-        try:
-            with tifffile.TiffFile(path) as tif:
-                return int(tif.pages[0].photometric) in (1, 2)  # BlackIsZero, RGB
-        except Exception:  # noqa: BLE001 - read_image gives the reason
-            return False
+        return _plain_tiff(path)
     return True
+
+
+def _is_tiff(path: str) -> bool:
+    with open(path, "rb") as fh:
+        return fh.read(4) in (b"II*\x00", b"MM\x00*", b"II+\x00", b"MM\x00+")
+
+
+def _plain_tiff(path: str) -> bool:
+    """A TIFF libvips reads as :func:`colorproc.read_image` does: one page, BlackIsZero or RGB (not
+    WhiteIsZero, which libvips inverts by integers and read_image in floats), 1 or 3 samples of 8 or
+    16 bits."""
+    import tifffile
+
+    try:
+        with tifffile.TiffFile(path) as tif:
+            page = tif.pages[0]
+            return (len(tif.pages) == 1 and int(page.photometric) in (1, 2) and int(page.samplesperpixel) in (1, 3)
+                    and int(page.bitspersample) in (8, 16))
+    except Exception:  # noqa: BLE001 - read_image gives the reason
+        return False
 
 
 def open_source(image, load, max_pixels, before_whole=None, *, stream: bool = True) -> PageSource:

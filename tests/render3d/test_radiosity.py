@@ -376,7 +376,7 @@ def test_render_radiosity_outputs():
 
 def test_bad_input_names_the_problem():
     scene = scenes.load("cornell-box")
-    with pytest.raises(ValueError, match=r"max_patches \(10\).*surfaces \(18\)"):
+    with pytest.raises(ValueError, match=r"max_patches \(10\) must be at least the number of surfaces \(at least 18 for the scene's 36 tri"):
         R.solve_radiosity(scene, max_patches=10)
     with pytest.raises(ValueError, match="tol"):
         R.solve_radiosity(scene, tol=float("nan"))
