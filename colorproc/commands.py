@@ -105,16 +105,32 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
             print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
             return 2
         except KeyboardInterrupt as exc:
-            term = isinstance(exc, Terminated)
-            print(f"{prog}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
-            return 143 if term else 130
+            return _stopped(prog, exc)
+        except SystemError as exc:
+            # a signal whose handler ran inside a compiled function's dispatch (its arguments being
+            # typed): the dispatcher reports "a result with an exception set", the stop as its cause
+            stop = exc.__cause__ or exc.__context__
+            if isinstance(stop, KeyboardInterrupt):
+                return _stopped(prog, stop)
+            return _internal(prog, parser, args, exc)
         except Exception as exc:  # a bug of ours: one line unless --debug
-            if getattr(args, "debug", False):
-                traceback.print_exc()
-            has_debug = any("--debug" in a.option_strings for a in parser._actions)
-            hint = " (run with --debug for the traceback)" if has_debug else ""
-            print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)}{hint}", file=sys.stderr)
-            return 1
+            return _internal(prog, parser, args, exc)
+
+
+def _stopped(prog: str, exc: KeyboardInterrupt) -> int:
+    term = isinstance(exc, Terminated)
+    print(f"{prog}: {'terminated' if term else 'interrupted'}", file=sys.stderr)
+    return 143 if term else 130
+
+
+def _internal(prog: str, parser, args, exc: Exception) -> int:
+    """A bug of ours: one line unless ``--debug``, status 1."""
+    if getattr(args, "debug", False):
+        traceback.print_exc()
+    has_debug = any("--debug" in a.option_strings for a in parser._actions)
+    hint = " (run with --debug for the traceback)" if has_debug else ""
+    print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)}{hint}", file=sys.stderr)
+    return 1
 
 
 _QUIET = logging.NullHandler()

@@ -80,46 +80,61 @@ def hvs_error(halftone, original, sigma: float = 1.5) -> float:
     return float(np.sum(e * _cpe(e, autocorrelation(sigma))))
 
 
+#: Pixels visited per kernel call (a stop request waits at most one call, well under a second).
+CALL_PIXELS = 1 << 20
+
+
 @njit(cache=True, nogil=True)
-def _search(g, cpe, cpp, max_passes):
+def _search(g, cpe, cpp, y0, y1):
+    """Rows ``y0:y1`` of one pass in raster order: each pixel toggled or swapped with a neighbour when
+    that lowers the perceived error; ``g`` and ``cpe`` updated in place; returns the changes made."""
     H, W = g.shape
     r = cpp.shape[0] // 2
     c0 = cpp[r, r]
-    changes_per_pass = np.zeros(max_passes, np.int64)
-    for it in range(max_passes):
-        changes = 0
-        for y in range(H):
-            for x in range(W):
-                a0 = 1.0 - 2.0 * g[y, x]  # +1 turns a black pixel white, -1 white to black
-                best = a0 * a0 * c0 + 2.0 * a0 * cpe[y, x]
-                by, bx = -1, -1
-                for dy in range(-1, 2):
-                    yy = y + dy
-                    if yy < 0 or yy >= H:
-                        continue
-                    for dx in range(-1, 2):
-                        xx = x + dx
-                        if (dy == 0 and dx == 0) or xx < 0 or xx >= W or g[yy, xx] == g[y, x]:
-                            continue
-                        d = 2.0 * c0 - 2.0 * cpp[r + dy, r + dx] + 2.0 * a0 * (cpe[y, x] - cpe[yy, xx])
-                        if d < best:
-                            best, by, bx = d, yy, xx
-                if not best < -1e-12:
+    changes = 0
+    for y in range(y0, y1):
+        for x in range(W):
+            a0 = 1.0 - 2.0 * g[y, x]  # +1 turns a black pixel white, -1 white to black
+            best = a0 * a0 * c0 + 2.0 * a0 * cpe[y, x]
+            by, bx = -1, -1
+            for dy in range(-1, 2):
+                yy = y + dy
+                if yy < 0 or yy >= H:
                     continue
-                changes += 1
-                g[y, x] += a0
-                for ky in range(max(0, y - r), min(H, y + r + 1)):
-                    for kx in range(max(0, x - r), min(W, x + r + 1)):
-                        cpe[ky, kx] += a0 * cpp[ky - y + r, kx - x + r]
-                if by >= 0:
-                    g[by, bx] -= a0
-                    for ky in range(max(0, by - r), min(H, by + r + 1)):
-                        for kx in range(max(0, bx - r), min(W, bx + r + 1)):
-                            cpe[ky, kx] -= a0 * cpp[ky - by + r, kx - bx + r]
-        changes_per_pass[it] = changes
-        if changes == 0:
-            return it + 1, changes_per_pass
-    return max_passes, changes_per_pass
+                for dx in range(-1, 2):
+                    xx = x + dx
+                    if (dy == 0 and dx == 0) or xx < 0 or xx >= W or g[yy, xx] == g[y, x]:
+                        continue
+                    d = 2.0 * c0 - 2.0 * cpp[r + dy, r + dx] + 2.0 * a0 * (cpe[y, x] - cpe[yy, xx])
+                    if d < best:
+                        best, by, bx = d, yy, xx
+            if not best < -1e-12:
+                continue
+            changes += 1
+            g[y, x] += a0
+            for ky in range(max(0, y - r), min(H, y + r + 1)):
+                for kx in range(max(0, x - r), min(W, x + r + 1)):
+                    cpe[ky, kx] += a0 * cpp[ky - y + r, kx - x + r]
+            if by >= 0:
+                g[by, bx] -= a0
+                for ky in range(max(0, by - r), min(H, by + r + 1)):
+                    for kx in range(max(0, bx - r), min(W, bx + r + 1)):
+                        cpe[ky, kx] -= a0 * cpp[ky - by + r, kx - bx + r]
+    return changes
+
+
+def _passes(g, cpe, cpp, max_passes: int):
+    """Up to ``max_passes`` passes of :func:`_search` (each in calls of about :data:`CALL_PIXELS`
+    pixels, in raster order: the same visits as one call), stopping after a pass without a change.
+    Returns (passes, changes per pass)."""
+    H, W = g.shape
+    rows = max(1, CALL_PIXELS // W)
+    per_pass = np.zeros(max_passes, np.int64)
+    for it in range(max_passes):
+        per_pass[it] = sum(_search(g, cpe, cpp, y0, min(H, y0 + rows)) for y0 in range(0, H, rows))
+        if per_pass[it] == 0:
+            return it + 1, per_pass
+    return max_passes, per_pass
 
 
 def direct_binary_search(image, sigma: float = 1.5, *, initial=None, max_passes: int = 20,
@@ -154,7 +169,7 @@ def direct_binary_search(image, sigma: float = 1.5, *, initial=None, max_passes:
     e0 = g - f
     cpe = _cpe(e0, cpp)
     start = float(np.sum(e0 * cpe))
-    passes, per_pass = _search(g, cpe, cpp, int(max_passes))
+    passes, per_pass = _passes(g, cpe, cpp, int(max_passes))
     if not return_info:
         return g
     e1 = g - f

@@ -75,7 +75,8 @@ from colorproc.inputs import UNREADABLE, check_regular, read_regular, resolve_in
 
 from .errors import SceneError, SceneFileError
 from .flatten import UNIT_SQUARE_FACES, UNIT_SQUARE_UVS, UNIT_SQUARE_VERTICES
-from .scene import (AreaLight, Camera, DirectionalLight, Fog, Material, Mesh, PointLight, Scene, Sphere)
+from .scene import (MAX_MAGNITUDE, AreaLight, Camera, DirectionalLight, Fog, Material, Mesh, PointLight, Scene, Sphere,
+                    _too_big)
 
 __all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "scene_from_obj", "load_obj", "transform_matrix",
            "cube_mesh_arrays", "FORMAT", "VERSION"]
@@ -107,7 +108,8 @@ def _check_keys(d, where: str, allowed, required=()) -> dict:
         if k not in allowed:
             near = difflib.get_close_matches(k, allowed, n=1)
             hint = f" (did you mean {near[0]!r}?)" if near else f" (known: {', '.join(allowed)})"
-            raise SceneError(f"{where}.{k}" if where else k, f"unknown key{hint}")
+            name = k if isinstance(k, str) and k.isprintable() and k else repr(k)
+            raise SceneError(f"{where}.{name}" if where else name, f"unknown key{hint}")
     for k in required:
         if k not in d:
             raise SceneError(where, f"missing key {k!r}")
@@ -180,7 +182,8 @@ def transform_matrix(value, where: str = "to_world") -> np.ndarray:
                 if isinstance(e, SceneError):
                     raise
                 raise SceneError(w, str(e)) from None
-            m = m @ t
+            with np.errstate(over="ignore", invalid="ignore"):  # the matrix's numbers are checked where it is used
+                m = m @ t
         return m
     return _matrix_rows(value, where)
 
@@ -204,6 +207,8 @@ def _vec(v, where):
         raise SceneError(where, f"expected 3 numbers, got {_json_type(v)}") from None
     if a.shape != (3,) or not np.isfinite(a).all():
         raise SceneError(where, f"expected 3 finite numbers, got {v!r}")
+    if (np.abs(a) > MAX_MAGNITUDE).any():
+        raise SceneError(where, _too_big(float(np.abs(a).max())))
     return a
 
 
@@ -554,7 +559,7 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop", allo
         if not isinstance(l, dict):
             raise SceneError(w, f"expected an object, got {_json_type(l)}")
         kind = l.get("type")
-        if kind not in _LIGHTS:
+        if not isinstance(kind, str) or kind not in _LIGHTS:
             raise SceneError(f"{w}.type", f"expected one of {', '.join(map(repr, _LIGHTS))}, got {kind!r}")
         _check_keys(l, w, _LIGHTS[kind])
         kw = {k: v for k, v in l.items() if k != "type"}

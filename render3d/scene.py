@@ -361,6 +361,11 @@ class Mesh:
                 raise SceneError(f"faces[{int(np.argwhere(bad)[0][0])}]", "vertex indices must be integers")
         elif fa.dtype.kind not in "iu":
             raise SceneError("faces", f"expected integers, got dtype {fa.dtype}")
+        if fa.dtype.kind == "f" or fa.dtype == np.uint64:  # beyond int64 (9.2e18) only as an index out of range
+            huge = np.abs(fa.astype(np.float64)) >= len(v)
+            if huge.any():
+                i, j = (int(k) for k in np.argwhere(huge)[0])
+                raise SceneError(f"faces[{i}]", f"vertex index {fa[i, j]:.0f} out of range (mesh has {len(v)} vertices)")
         fa = fa.astype(np.int64)
         out = (fa < 0) | (fa >= len(v))
         if out.any():

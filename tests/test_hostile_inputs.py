@@ -318,3 +318,53 @@ def test_a_full_disk_names_the_output(command, full_disk, tmp_path, capsys):
     assert rc == 2 and len(lines) == 1, lines
     assert lines[0].startswith(f"{prog}: error: {full_disk}") and lines[0].endswith(says), lines
     assert os.listdir(full_disk) == [] and src.read_bytes() == before
+
+
+# --- any JSON value anywhere in a scene: a scene error naming the entry, nothing else ----------------
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_JSON = st.recursive(
+    st.none() | st.booleans() | st.integers(min_value=-10**30, max_value=10**30)
+    | st.floats(allow_nan=False, width=64) | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4),
+    max_leaves=12)
+_BASE = {"camera": {"eye": [0, 0, 3], "target": [0, 0, 0]},
+         "materials": [{"diffuse": [0.5, 0.5, 0.5]}],
+         "meshes": [{**TRIANGLE, "material": 0, "to_world": [["translate", [0, 0, 0]]]}],
+         "spheres": [{"center": [0, 0, -1], "radius": 0.5}],
+         "lights": [{"type": "point", "position": [0, 2, 2]}]}
+
+
+def _places(value, path=()):
+    """Every path to a value in ``value`` (dict keys and list indices)."""
+    yield path
+    if isinstance(value, dict):
+        for k, v in value.items():
+            yield from _places(v, path + (k,))
+    elif isinstance(value, list):
+        for i, v in enumerate(value):
+            yield from _places(v, path + (i,))
+
+
+_PLACES = [p for p in _places(_BASE) if p]
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(place=st.sampled_from(_PLACES), value=_JSON)
+def test_any_json_value_anywhere_in_a_scene_is_a_scene_error_or_a_scene(place, value):
+    import copy
+
+    from render3d.errors import SceneError
+    from render3d.loaders import scene_from_dict
+
+    data = copy.deepcopy(_BASE)
+    target = data
+    for key in place[:-1]:
+        target = target[key]
+    target[place[-1]] = value
+    try:
+        scene_from_dict(data)
+    except SceneError as exc:
+        assert str(exc).strip() and "\n" not in str(exc)

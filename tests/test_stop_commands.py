@@ -1,0 +1,135 @@
+"""Every long-running command stops within 2 s of SIGTERM: its kernels work in short calls and the
+signal is seen between them. The command says so in one line, exits with status 143 and leaves no
+file; the same command then runs cleanly to the end. (The ray tracer's own test is in
+tests/render3d/test_stop.py.)"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _photo(path: Path, side: int) -> Path:
+    y, x = np.mgrid[0:side, 0:side] / side
+    rgb = np.stack([x, y, 0.5 + 0.5 * np.sin(6 * x * y)], axis=-1)
+    Image.fromarray((rgb * 255).astype(np.uint8)).save(path)
+    return path
+
+
+#: name -> (module, prog, arguments of the long job given a folder, arguments of a short one, the
+#: input's side in pixels or None). The short job runs first (compiling or loading the kernels, so
+#: that the long one spends its time working) and again after the stop.
+JOBS = {
+    "radiosity of 8,000 patches": ("-c", "radiosity", ["8000"], ["100"], None),
+    "render3d two-pass": ("render3d", "render3d", ["cornell-box", "--method", "two-pass", "--size", "96"],
+                          ["cornell-box", "--method", "two-pass", "--size", "8", "--spp", "1"], None),
+    "print-preview of a scene": ("halftone.press.cli", "print-preview",
+                                 ["cornell-box", "--render-method", "two-pass", "--print-width", "60"],
+                                 ["cornell-box", "--render-method", "zbuffer", "--print-width", "5"], None),
+    "print-preview, FM screening": ("halftone.press.cli", "print-preview", ["--screening", "fm"],
+                                    ["--screening", "fm"], 2500),
+    "print-preview, error-diffusion FM": ("halftone.press.cli", "print-preview", ["--screening", "fm-ed"],
+                                          ["--screening", "fm-ed"], 2500),
+    "halftone dbs": ("halftone", "halftone", ["--method", "dbs"], ["--method", "dbs"], 3000),
+    "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 4000),
+}
+
+
+#: A command of radiosity alone (the command line's radiosity keeps to 2,000 patches, a few
+#: seconds): the Cornell box solved with as many patches as its argument, the image written to the
+#: second argument.
+RADIOSITY = """
+import sys
+import numpy as np
+import render3d
+from colorproc import write_image
+from colorproc.commands import Parser, run
+
+def body(args):
+    result = render3d.render(render3d.scenes.load("cornell-box"), 16, 16, method="radiosity",
+                             max_patches=int(args.patches))
+    write_image(args.output, np.clip(result.image, 0, 1))
+
+parser = Parser(prog="radiosity")
+parser.add_argument("patches")
+parser.add_argument("output")
+sys.exit(run("radiosity", parser, body, sys.argv[1:]))
+"""
+
+
+def _argv(name, args, folder: Path, src: Path | None, tag: str) -> tuple[list[str], Path]:
+    """The command's arguments and the output it writes (a file, or print-preview's folder)."""
+    module = JOBS[name][0]
+    if module == "-c":
+        target = folder / f"{tag}.png"
+        return [RADIOSITY, *args, str(target)], target  # python -c CODE ARGS
+    if module == "colorproc":
+        target = folder / f"{tag}.tif"
+        return [args[0], str(src), str(target), *args[1:], "--quiet"], target
+    if module == "halftone":
+        target = folder / f"{tag}.png"
+        return [str(src), str(target), *args], target
+    target = folder / (f"{tag}.png" if module == "render3d" else tag)
+    return [*([str(src)] if src else []), *args, "-o", str(target), "--quiet"], target
+
+
+def _command(module: str, argv) -> tuple[list[str], dict]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return [sys.executable, *(["-c"] if module == "-c" else ["-m", module]), *argv], env
+
+
+def _finish(module: str, argv, cwd) -> subprocess.CompletedProcess:
+    command, env = _command(module, argv)
+    return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+
+
+@pytest.mark.parametrize("name", sorted(JOBS))
+def test_a_long_job_exits_within_2_s_of_sigterm_and_runs_again_cleanly(name, tmp_path):
+    module, prog, long_args, short_args, side = JOBS[name]
+    inputs, out = tmp_path / "in", tmp_path / "out"
+    inputs.mkdir()
+    small = _photo(inputs / "small.png", 48) if side else None
+    big = _photo(inputs / "big.png", side) if side else None
+    warm = tmp_path / "warm"
+    warm.mkdir()
+    argv, _ = _argv(name, short_args, warm, small, "warm")
+    done = _finish(module, argv, tmp_path)
+    assert done.returncode == 0, done.stderr
+    out.mkdir()
+    before = {p.name: p.read_bytes() for p in inputs.iterdir()}
+
+    argv, _ = _argv(name, long_args, out, big, "long")
+    command, env = _command(module, argv)
+    child = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
+    try:
+        time.sleep(7.0)  # start-up and the kernels loaded from the cache: working by now
+        assert child.poll() is None, child.communicate()
+        sent = time.perf_counter()
+        child.send_signal(signal.SIGTERM)
+        _, err = child.communicate(timeout=60)
+        took = time.perf_counter() - sent
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    assert child.returncode == 143, err
+    assert took < 2.0, f"exited {took:.2f} s after SIGTERM"
+    assert err.strip().splitlines()[-1] == f"{prog}: terminated", err
+    assert os.listdir(out) == [] and sorted(os.listdir(tmp_path)) == ["in", "out", "warm"]
+    assert {p.name: p.read_bytes() for p in inputs.iterdir()} == before
+
+    argv, target = _argv(name, short_args, out, small, "again")
+    done = _finish(module, argv, tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert os.listdir(out) == [target.name]
