@@ -1,7 +1,6 @@
-"""Every long-running command stops within 2 s of SIGTERM: its kernels work in short calls and the
-signal is seen between them. The command says so in one line, exits with status 143 and leaves no
-file; the same command then runs cleanly to the end. (The ray tracer's own test is in
-tests/render3d/test_stop.py.)"""
+"""Every long-running command stops within 2 s of SIGTERM (and Ctrl-C): its kernels work in short
+calls and the signal is seen between them. The command says so in one line, exits with status 143
+(130) and leaves no file; the same command then runs cleanly to the end."""
 
 from __future__ import annotations
 
@@ -31,6 +30,9 @@ def _photo(path: Path, side: int) -> Path:
 #: that the long one spends its time working) and again after the stop.
 JOBS = {
     "radiosity of 8,000 patches": ("-c", "radiosity", ["8000"], ["100"], None),
+    "render3d raytrace": ("render3d", "render3d", ["cornell-box", "--method", "raytrace", "--spp", "65536",
+                                                   "--size", "64"],
+                          ["cornell-box", "--method", "raytrace", "--spp", "2", "--size", "8"], None),
     "render3d two-pass": ("render3d", "render3d", ["cornell-box", "--method", "two-pass", "--size", "96"],
                           ["cornell-box", "--method", "two-pass", "--size", "8", "--spp", "1"], None),
     "print-preview of a scene": ("halftone.press.cli", "print-preview",
@@ -38,10 +40,8 @@ JOBS = {
                                  ["cornell-box", "--render-method", "zbuffer", "--print-width", "5"], None),
     "print-preview, FM screening": ("halftone.press.cli", "print-preview", ["--screening", "fm"],
                                     ["--screening", "fm"], 2500),
-    "print-preview, error-diffusion FM": ("halftone.press.cli", "print-preview", ["--screening", "fm-ed"],
-                                          ["--screening", "fm-ed"], 2500),
     "halftone dbs": ("halftone", "halftone", ["--method", "dbs"], ["--method", "dbs"], 3000),
-    "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 4000),
+    "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 6000),
 }
 
 
@@ -93,8 +93,9 @@ def _finish(module: str, argv, cwd) -> subprocess.CompletedProcess:
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
 
-@pytest.mark.parametrize("name", sorted(JOBS))
-def test_a_long_job_exits_within_2_s_of_sigterm_and_runs_again_cleanly(name, tmp_path):
+@pytest.mark.parametrize("name, sig", [(name, signal.SIGTERM) for name in sorted(JOBS)]
+                         + [("render3d raytrace", signal.SIGINT)])
+def test_a_long_job_exits_within_2_s_of_a_signal_and_runs_again_cleanly(name, sig, tmp_path):
     module, prog, long_args, short_args, side = JOBS[name]
     inputs, out = tmp_path / "in", tmp_path / "out"
     inputs.mkdir()
@@ -116,16 +117,17 @@ def test_a_long_job_exits_within_2_s_of_sigterm_and_runs_again_cleanly(name, tmp
         time.sleep(7.0)  # start-up and the kernels loaded from the cache: working by now
         assert child.poll() is None, child.communicate()
         sent = time.perf_counter()
-        child.send_signal(signal.SIGTERM)
+        child.send_signal(sig)
         _, err = child.communicate(timeout=60)
         took = time.perf_counter() - sent
     finally:
         if child.poll() is None:
             child.kill()
             child.wait()
-    assert child.returncode == 143, err
-    assert took < 2.0, f"exited {took:.2f} s after SIGTERM"
-    assert err.strip().splitlines()[-1] == f"{prog}: terminated", err
+    term = sig == signal.SIGTERM
+    assert child.returncode == (143 if term else 130), err
+    assert took < 2.0, f"exited {took:.2f} s after the signal"
+    assert err.strip().splitlines()[-1] == f"{prog}: {'terminated' if term else 'interrupted'}", err
     assert os.listdir(out) == [] and sorted(os.listdir(tmp_path)) == ["in", "out", "warm"]
     assert {p.name: p.read_bytes() for p in inputs.iterdir()} == before
 

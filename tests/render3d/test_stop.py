@@ -1,5 +1,6 @@
-"""A long render stops at once: the ray tracer works in short kernel calls and looks for a stop
-request between them, so the command exits within 2 s of SIGTERM or SIGINT, leaving nothing."""
+"""A long render stops at once: the ray tracer works in short kernel calls (tiles that shrink as the
+samples grow) and looks for a stop request between them; the signal test of the command is in
+tests/test_stop_commands.py."""
 
 from __future__ import annotations
 
@@ -16,32 +17,6 @@ import render3d
 from render3d import raytrace as rt
 
 ROOT = Path(__file__).resolve().parents[2]
-
-
-@pytest.mark.parametrize("sig, status", [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_a_long_ray_traced_render_exits_within_2_s_of_a_signal(tmp_path, sig, status):
-    # the kernels compiled (or loaded) here first, so the child spends its time rendering
-    render3d.render(render3d.scenes.load("cornell-box"), 8, 8, method="raytrace", spp=2)
-    out = tmp_path / "render.png"
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    child = subprocess.Popen([sys.executable, "-m", "render3d", "cornell-box", "--method", "raytrace",
-                              "--spp", str(rt.MAX_SPP), "--size", "64", "-o", str(out), "--quiet"],
-                             cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        time.sleep(6.0)  # start-up and the kernels loaded from the cache: rendering by now
-        assert child.poll() is None, child.communicate()
-        sent = time.perf_counter()
-        child.send_signal(sig)
-        _, err = child.communicate(timeout=30)
-        took = time.perf_counter() - sent
-    finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
-    assert child.returncode == status, err
-    assert took < 2.0, f"exited {took:.2f} s after the signal"
-    assert err.strip().splitlines()[-1] in ("render3d: terminated", "render3d: interrupted")
-    assert sorted(p.name for p in tmp_path.iterdir()) == []
 
 
 def test_samples_per_pixel_have_an_upper_limit_that_says_why():
