@@ -87,9 +87,6 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
     """
     bad = (UsageError, ValueError, TypeError, OSError) + tuple(bad_input)
     args = None
-    # Pillow logs what it refuses in a file (a TIFF's sample count) before it raises: the raised
-    # error becomes our one line, so its log record is not printed as well
-    logging.getLogger("PIL").addHandler(_QUIET)
     with _sigterm_as_interrupt():
         try:
             args = parser.parse_args(argv)
@@ -97,7 +94,7 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
 
             notice = (contextlib.nullcontext() if getattr(args, "quiet", False) else
                       compile_notice(prog, compile_estimate(args) if compile_estimate else None, _say_above_bars))
-            with notice, _warnings_as_lines(prog), _names_print_as_bytes():
+            with notice, _warnings_as_lines(prog), _names_print_as_bytes(), _pillow_logs_quiet():
                 return int(body(args) or 0)
         except bad as exc:
             if getattr(args, "debug", False):
@@ -133,7 +130,17 @@ def _internal(prog: str, parser, args, exc: Exception) -> int:
     return 1
 
 
-_QUIET = logging.NullHandler()
+@contextlib.contextmanager
+def _pillow_logs_quiet():
+    """Within the block, Pillow's log records are not printed: it logs what it refuses in a file (a
+    TIFF's sample count) before it raises, and the raised error becomes the command's one line."""
+    quiet = logging.NullHandler()
+    logger = logging.getLogger("PIL")
+    logger.addHandler(quiet)
+    try:
+        yield
+    finally:
+        logger.removeHandler(quiet)
 
 
 @contextlib.contextmanager

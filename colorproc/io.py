@@ -429,6 +429,13 @@ def image_size(path) -> tuple[int, int] | None:
     fmt = _sniff(header)
     if fmt is None:
         return None
+    if fmt == "TIFF":  # every layout tifffile reads (Pillow's TIFF class refuses float RGB, for one)
+        try:
+            with _tifffile().TiffFile(p) as tf:
+                page = tf.pages[0]
+                return int(page.imagelength), int(page.imagewidth)
+        except Exception:  # noqa: BLE001 - read_image gives the reason
+            return None
     _, classes = _pil()
     try:  # the format's own class, as read_image opens it (Image.open warns of bombs: ours is max_pixels)
         with open(p, "rb") as fh, classes[fmt](fh) as im:
@@ -796,7 +803,7 @@ def _warn_pages(path: str, tf) -> None:
         pages = [p for p in tf.pages[1:MAX_PAGES_COUNTED] if not int(getattr(p, "subfiletype", 0) or 0) & 1]
     if pages:
         n = len(pages) + 1
-        count = f"{n}" if n < MAX_PAGES_COUNTED else f"{MAX_PAGES_COUNTED - 1} or more"
+        count = f"{n}" if n < MAX_PAGES_COUNTED else f"{MAX_PAGES_COUNTED} or more"
         warnings.warn(PageWarning(f"{path}: the TIFF holds {count} images; only the first was read"),
                       stacklevel=4)
 
@@ -1345,7 +1352,7 @@ def _encode(fh, data, mode, bits, fmt, dpi, icc, quality, lossless, compression,
 
 def write_group4(fh, black, *, dpi=None, icc=None, tags=None, packed_width=None) -> None:
     """Write a 1-bit CCITT Group 4 TIFF of ``black`` ((H, W) bool, True = black: ink) to the binary
-    file ``fh`` (opened for reading and writing), WhiteIsZero (bit 1 = black), as bilevel files are.
+    file ``fh`` (opened for writing), WhiteIsZero (bit 1 = black), as bilevel files are.
     With ``packed_width`` (W), ``black`` is already packed: (H, ceil(W / 8)) uint8, most significant
     bit first, bit 1 = black (no unpacked copy is made).
 
@@ -1368,8 +1375,9 @@ def write_group4(fh, black, *, dpi=None, icc=None, tags=None, packed_width=None)
         params["icc_profile"] = icc
     if fh.tell() != 0:
         raise ValueError("write_group4: the file must be empty (offsets are from its start)")
-    # coded in memory (the coded plate is a small fraction of the bits), so that a failing write is
-    # ours to report: libtiff writing to the file itself prints its own lines and returns a code
+    # coded in memory (a coded plate is usually a fraction of its bits; noise-like FM plates can be
+    # larger), so that a failing write is ours to report: libtiff writing to the file itself prints
+    # its own lines and returns a code
     buf = _io.BytesIO()
     im.save(buf, format="TIFF", **params)
     coded = buf.getbuffer()

@@ -113,7 +113,10 @@ def staged_outputs(paths, *, protect=(), overwrite: bool = True):
             yield dict(staged)
         except OSError as exc:
             where = finals[0] if len(finals) == 1 else os.path.dirname(finals[0]) or "."
-            raise _named_after(exc, {t: p for p, t in staged.items()}, where, len(finals) > 1) from None
+            named = _named_after(exc, {t: p for p, t in staged.items()}, where, len(finals) > 1)
+            if named is exc:
+                raise
+            raise named from None
         _replace_all([(staged[p], p) for p in finals])
     finally:
         for tmp in staged.values():
@@ -138,9 +141,13 @@ def _named_after(exc: OSError, temporaries: dict, where: str, folder: bool = Fal
         return exc
     if exc.errno in _WRITE_ERRNOS:
         name = os.fsdecode(exc.filename) if exc.filename else None
-        for tmp, final in temporaries.items():
-            if name and (name == tmp or name.startswith(tmp + os.sep)):
-                where, folder = final + name[len(tmp):], False
+        if name is not None:  # an error that names a file is relabelled only when it is a temporary
+            mine = [(tmp, final) for tmp, final in temporaries.items()
+                    if name == tmp or name.startswith(tmp + os.sep)]
+            if not mine:
+                return exc
+            tmp, final = mine[0]
+            where, folder = final + name[len(tmp):], False
         problem = "the outputs could not be written there" if folder else "could not be written"
         return ImageFileError(where, f"{problem} ({exc.strerror or exc})")
     return exc
@@ -480,7 +487,10 @@ def staged_folder(folder, names, *, protect=(), owned=None):
         try:
             yield stage
         except OSError as exc:
-            raise _named_after(exc, {stage: folder}, folder, True) from None
+            named = _named_after(exc, {stage: folder}, folder, True)
+            if named is exc:
+                raise
+            raise named from None
         _refuse_protected([os.path.join(folder, n) for n in names], protect)
         missing = [n for n in names if not os.path.isfile(os.path.join(stage, n))]
         if missing:

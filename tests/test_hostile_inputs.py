@@ -269,7 +269,7 @@ def test_file_names_that_are_not_utf8_go_in_and_out(command, tmp_path):
     assert done.returncode == 0, done.stderr
     written = set(os.listdir(folder)) - {b"in-\xe9.png"}
     assert written and b"error" not in done.stderr, done.stderr
-    assert done.stdout.count(folder) >= 1 or not done.stdout  # the names print as their own bytes
+    assert folder in done.stdout  # the names print as their own bytes
 
 
 # --- a full disk ----------------------------------------------------------------------------------

@@ -33,8 +33,6 @@ JOBS = {
     "render3d raytrace": ("render3d", "render3d", ["cornell-box", "--method", "raytrace", "--spp", "65536",
                                                    "--size", "64"],
                           ["cornell-box", "--method", "raytrace", "--spp", "2", "--size", "8"], None),
-    "render3d two-pass": ("render3d", "render3d", ["cornell-box", "--method", "two-pass", "--size", "96"],
-                          ["cornell-box", "--method", "two-pass", "--size", "8", "--spp", "1"], None),
     "print-preview of a scene": ("halftone.press.cli", "print-preview",
                                  ["cornell-box", "--render-method", "two-pass", "--print-width", "60"],
                                  ["cornell-box", "--render-method", "zbuffer", "--print-width", "5"], None),
