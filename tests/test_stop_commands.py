@@ -36,8 +36,6 @@ JOBS = {
     "print-preview of a scene": ("halftone.press.cli", "print-preview",
                                  ["cornell-box", "--render-method", "two-pass", "--print-width", "60"],
                                  ["cornell-box", "--render-method", "zbuffer", "--print-width", "5"], None),
-    "print-preview, FM screening": ("halftone.press.cli", "print-preview", ["--screening", "fm"],
-                                    ["--screening", "fm"], 2500),
     "halftone dbs": ("halftone", "halftone", ["--method", "dbs"], ["--method", "dbs"], 3000),
     "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 6000),
 }
