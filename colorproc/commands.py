@@ -21,6 +21,7 @@ import contextlib
 import io
 import logging
 import math
+import os
 import signal
 import sys
 import threading
@@ -28,7 +29,7 @@ import traceback
 import warnings
 
 __all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line", "raise_terminated",
-           "INK_LIMIT_FLOOR", "add_max_memory", "max_memory"]
+           "INK_LIMIT_FLOOR", "add_max_memory", "max_memory", "on_forced_stop", "STOP_GRACE_S"]
 
 
 class UsageError(ValueError):
@@ -87,7 +88,7 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
     """
     bad = (UsageError, ValueError, TypeError, OSError) + tuple(bad_input)
     args = None
-    with _sigterm_as_interrupt():
+    with _sigterm_as_interrupt(), _stop_watch(prog):
         try:
             args = parser.parse_args(argv)
             from .jit import compile_notice
@@ -112,6 +113,76 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
             return _internal(prog, parser, args, exc)
         except Exception as exc:  # a bug of ours: one line unless --debug
             return _internal(prog, parser, args, exc)
+
+
+#: Seconds a command stopped by SIGTERM or Ctrl-C is given to end by its own clean-up before it is
+#: ended for it (:func:`_stop_watch`).
+STOP_GRACE_S = 1.5
+_STOP_HOOKS: list = []
+
+
+def on_forced_stop(hook):
+    """Call ``hook()`` if the running command is ended for it (see :func:`_stop_watch`): a helper
+    process to kill, say. Returns a function that takes the hook back."""
+    _STOP_HOOKS.append(hook)
+    return lambda: _STOP_HOOKS.remove(hook) if hook in _STOP_HOOKS else None
+
+
+@contextlib.contextmanager
+def _stop_watch(prog: str):
+    """Within the block, a command stops within :data:`STOP_GRACE_S` of SIGTERM or Ctrl-C even while
+    its main thread is inside one long call (a numpy operation over a whole page, a codec, a
+    compiled kernel): Python runs a signal's handler only between such calls, so a watching thread
+    is woken by the signal itself (:func:`signal.set_wakeup_fd`) and, when the command has not ended
+    by its own clean-up within the grace time, removes its unfinished outputs
+    (:func:`colorproc.outputs.remove_unfinished`), runs the :func:`on_forced_stop` hooks, says
+    ``PROG: terminated`` (or ``interrupted``) and ends the process with status 143 (130)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    r, w = os.pipe()
+    os.set_blocking(w, False)
+    try:
+        previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+    except (ValueError, OSError):  # pragma: no cover - no signals here
+        os.close(r)
+        os.close(w)
+        yield
+        return
+    done = threading.Event()
+
+    def watch():
+        while True:
+            try:
+                data = os.read(r, 1)
+            except OSError:
+                return
+            if not data or done.is_set():
+                return
+            if data[0] not in (signal.SIGTERM, signal.SIGINT) or done.wait(STOP_GRACE_S):
+                continue
+            from .outputs import remove_unfinished
+
+            remove_unfinished()
+            for hook in list(_STOP_HOOKS):
+                with contextlib.suppress(Exception):
+                    hook()
+            term = data[0] == signal.SIGTERM
+            with contextlib.suppress(OSError, ValueError):
+                sys.stderr.write(f"{prog}: {'terminated' if term else 'interrupted'}\n")
+                sys.stderr.flush()
+            os._exit(143 if term else 130)
+
+    watcher = threading.Thread(target=watch, name="stop-watch", daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        done.set()
+        signal.set_wakeup_fd(previous)
+        os.close(w)
+        watcher.join(1.0)
+        os.close(r)
 
 
 def _stopped(prog: str, exc: KeyboardInterrupt) -> int:

@@ -81,7 +81,7 @@ import numpy as np
 
 from .checks import as_float_image, check_choice
 from .errors import ImageFileError, ImageTypeError, ImageValueError, PageWarning
-from .outputs import StagedFile, check_output
+from .outputs import StagedFile, check_output, track, untrack
 
 __all__ = [
     "ALPHA_POLICIES",
@@ -1422,6 +1422,7 @@ def _atomic_write(path: str, write) -> None:
     else:  # pragma: no cover - 100 random name collisions
         raise ImageFileError(path, "cannot find a free temporary file name")
     os.close(fd)  # reopened by name: tifffile needs a file object whose name is a path
+    track(tmp)
     try:
         with open(tmp, "r+b") as fh:
             with _library_errors(path, "could not be written"):
@@ -1436,6 +1437,8 @@ def _atomic_write(path: str, write) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    finally:
+        untrack(tmp)
     with contextlib.suppress(OSError, AttributeError):  # make the rename durable (POSIX)
         dfd = os.open(directory, os.O_RDONLY)
         try:

@@ -122,6 +122,7 @@ def staged_outputs(paths, *, protect=(), overwrite: bool = True):
         for tmp in staged.values():
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
+            untrack(tmp)
 
 
 #: The errors of a write that found no room or no way to store the data.
@@ -205,9 +206,41 @@ def _beside(path: str, suffix: str, make, doing: str) -> str:
 
 
 def _new_file_beside(path: str, suffix: str) -> str:
-    """An empty new file beside ``path`` (mode 0666 less the umask, as for any new file)."""
+    """An empty new file beside ``path`` (mode 0666 less the umask, as for any new file), tracked as
+    unfinished (:func:`remove_unfinished`) until it is renamed into place or removed."""
     flags = os.O_RDWR | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
-    return _beside(path, suffix, lambda name: os.close(os.open(name, flags, 0o666)), "create a file beside it")
+    return track(_beside(path, suffix, lambda name: os.close(os.open(name, flags, 0o666)), "create a file beside it"))
+
+
+#: The temporaries and staging folders this process is writing, until each is renamed into place
+#: or removed: what :func:`remove_unfinished` deletes.
+_UNFINISHED: dict = {}
+
+
+def track(path: str, folder: bool = False) -> str:
+    """Record ``path`` (a temporary file, or with ``folder`` a staging folder) as unfinished; returns it."""
+    _UNFINISHED[path] = folder
+    return path
+
+
+def untrack(path: str) -> None:
+    """``path`` is finished: renamed into place, or removed."""
+    _UNFINISHED.pop(path, None)
+
+
+def remove_unfinished() -> None:
+    """Delete every unfinished output of this process (for a command that is stopped while its job is
+    inside a long call and cannot run its own clean-up; :func:`colorproc.commands.run`)."""
+    for path, folder in list(_UNFINISHED.items()):
+        for _ in range(3):  # a job thread may still be adding a file to a folder
+            if folder:
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    os.unlink(path)
+            if not os.path.lexists(path):
+                break
+        untrack(path)
 
 
 class StagedFile:
@@ -239,6 +272,7 @@ class StagedFile:
             self._fh.close()
             self._fh = None
             os.replace(self._tmp, self.path)
+            untrack(self._tmp)
         except BaseException:
             self.abort()
             raise
@@ -253,6 +287,7 @@ class StagedFile:
             self._fh = None
         with contextlib.suppress(OSError):
             os.unlink(self._tmp)
+        untrack(self._tmp)
 
     def __enter__(self):
         return self
@@ -477,7 +512,8 @@ def staged_folder(folder, names, *, protect=(), owned=None):
         raise ImageFileError(folder, "output directory exists and is not a directory")
     _refuse_protected([os.path.join(folder, n) for n in names] + [folder], protect)
     _remove_stale(folder)
-    stage = _new_folder_in(_staging_places(folder)[0], folder, STAGING_MARK)
+    stage = track(_new_folder_in(_staging_places(folder)[0], folder, STAGING_MARK), folder=True)
+    first_stage = stage
     fd = os.open(stage, os.O_RDONLY)
     _lock(fd)
     marker = os.path.join(stage, _MARKER)
@@ -523,4 +559,5 @@ def staged_folder(folder, names, *, protect=(), owned=None):
         shutil.rmtree(stage, ignore_errors=True)
         raise
     finally:
+        untrack(first_stage)
         os.close(fd)

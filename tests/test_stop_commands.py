@@ -1,6 +1,7 @@
 """Every long-running command stops within 2 s of SIGTERM (and Ctrl-C): its kernels work in short
-calls and the signal is seen between them. The command says so in one line, exits with status 143
-(130) and leaves no file; the same command then runs cleanly to the end."""
+calls and the signal is seen between them, and a job inside one long call after the grace time is
+ended for it (colorproc.commands). The command says so in one line, exits with status 143 (130) and
+leaves no file; the same command then runs cleanly to the end."""
 
 from __future__ import annotations
 
@@ -36,6 +37,10 @@ JOBS = {
     "print-preview of a scene": ("halftone.press.cli", "print-preview",
                                  ["cornell-box", "--render-method", "two-pass", "--print-width", "60"],
                                  ["cornell-box", "--render-method", "zbuffer", "--print-width", "5"], None),
+    "print-preview, FM screening": ("halftone.press.cli", "print-preview", ["--screening", "fm"],
+                                    ["--screening", "fm"], 2500),
+    "print-preview, error-diffusion FM": ("halftone.press.cli", "print-preview", ["--screening", "fm-ed"],
+                                          ["--screening", "fm-ed"], 2500),
     "halftone dbs": ("halftone", "halftone", ["--method", "dbs"], ["--method", "dbs"], 3000),
     "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 6000),
 }
@@ -89,6 +94,22 @@ def _finish(module: str, argv, cwd) -> subprocess.CompletedProcess:
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
 
+def _signal(module: str, argv, cwd, sig, working) -> tuple[int, str, float]:
+    """Start the command, wait for ``working(child)``, send ``sig``: (status, stderr, seconds to exit)."""
+    command, env = _command(module, argv)
+    child = subprocess.Popen(command, cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        working(child)
+        sent = time.perf_counter()
+        child.send_signal(sig)
+        _, err = child.communicate(timeout=60)
+        return child.returncode, err, time.perf_counter() - sent
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+
+
 @pytest.mark.parametrize("name, sig", [(name, signal.SIGTERM) for name in sorted(JOBS)]
                          + [("render3d raytrace", signal.SIGINT)])
 def test_a_long_job_exits_within_2_s_of_a_signal_and_runs_again_cleanly(name, sig, tmp_path):
@@ -106,22 +127,13 @@ def test_a_long_job_exits_within_2_s_of_a_signal_and_runs_again_cleanly(name, si
     before = {p.name: p.read_bytes() for p in inputs.iterdir()}
 
     argv, _ = _argv(name, long_args, out, big, "long")
-    command, env = _command(module, argv)
-    child = subprocess.Popen(command, cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                             text=True)
-    try:
+    def working(child):
         time.sleep(7.0)  # start-up and the kernels loaded from the cache: working by now
         assert child.poll() is None, child.communicate()
-        sent = time.perf_counter()
-        child.send_signal(sig)
-        _, err = child.communicate(timeout=60)
-        took = time.perf_counter() - sent
-    finally:
-        if child.poll() is None:
-            child.kill()
-            child.wait()
+
+    status, err, took = _signal(module, argv, tmp_path, sig, working)
     term = sig == signal.SIGTERM
-    assert child.returncode == (143 if term else 130), err
+    assert status == (143 if term else 130), err
     assert took < 2.0, f"exited {took:.2f} s after the signal"
     assert err.strip().splitlines()[-1] == f"{prog}: {'terminated' if term else 'interrupted'}", err
     assert os.listdir(out) == [] and sorted(os.listdir(tmp_path)) == ["in", "out", "warm"]
@@ -131,3 +143,41 @@ def test_a_long_job_exits_within_2_s_of_a_signal_and_runs_again_cleanly(name, si
     done = _finish(module, argv, tmp_path)
     assert done.returncode == 0, done.stderr
     assert os.listdir(out) == [target.name]
+
+
+#: A command whose job is one long call that Python cannot interrupt (a sort of 100 M numbers, about
+#: 10 s), made while it stages an output file and a staging folder.
+STUCK = """
+import sys
+import numpy as np
+from colorproc.commands import Parser, run
+from colorproc.outputs import staged_folder, staged_outputs
+
+def body(args):
+    with staged_outputs([args.file]) as tmp, staged_folder(args.folder, ["a.bin"]) as stage:
+        open(tmp[args.file], "wb").write(b"partial")
+        open(stage + "/a.bin", "wb").write(b"partial")
+        print("working", flush=True)
+        np.sort(np.random.default_rng(0).random(100_000_000))
+
+parser = Parser(prog="stuck")
+parser.add_argument("file")
+parser.add_argument("folder")
+sys.exit(run("stuck", parser, body, sys.argv[1:]))
+"""
+
+
+@pytest.mark.parametrize("sig, status, says", [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")])
+def test_a_command_inside_one_long_call_is_ended_within_2_s_with_its_outputs_removed(sig, status, says, tmp_path):
+    def working(child):
+        assert child.stdout.readline().strip() == "working"
+        time.sleep(0.5)  # inside the sort
+        assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == []
+
+    code, err, took = _signal("-c", [STUCK, str(tmp_path / "out.bin"), str(tmp_path / "set")], tmp_path, sig, working)
+    assert code == status, err
+    assert took < 2.0, f"exited {took:.2f} s after the signal"
+    if sig == signal.SIGTERM:  # the grace time, then ended (numpy's sort itself takes Ctrl-C)
+        assert took > 1.0, f"exited {took:.2f} s after the signal"
+    assert err.strip().splitlines() == [f"stuck: {says}"], err
+    assert os.listdir(tmp_path) == []  # the staged file and the staging folder removed

@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from colorproc.commands import Parser, UsageError as _Usage, add_max_memory, ink_limit_percent, run
+from colorproc.commands import Parser, UsageError as _Usage, add_max_memory, ink_limit_percent, on_forced_stop, run
 
 _EPILOG = """\
 examples:
@@ -178,6 +178,7 @@ def _single(args, angles) -> int:
     plan = planned_steps(src, options)
     bar, progress = _step_bar(args.quiet, plan)
     helper = warm.start(options) if plan[0] == "render" else None  # compiles the print kernels meanwhile
+    forget = on_forced_stop(helper.kill) if helper is not None else (lambda: None)
 
     def step(name):
         if name != plan[0]:  # the render is done: the helper's kernels are wanted now
@@ -191,6 +192,7 @@ def _single(args, angles) -> int:
         raise _Usage(str(exc)) from None
     finally:
         warm.finish(helper, timeout=0)
+        forget()
         if bar is not None:
             bar.close()
     for w in report.get("warnings", ()):
