@@ -144,15 +144,9 @@ EQUALIZE_BYTES_PER_PIXEL = 110
 
 
 def _check_job(args, src, doing: str, per_pixel: int) -> None:
-    """Refuse a job whose estimate (``per_pixel`` times the header's pixels) is over ``--max-memory``,
-    before the file is decoded."""
-    from .io import image_size
-    from .memory import check_memory
+    from .io import check_image_job
 
-    shape = image_size(src) if src and os.path.isfile(src) else None
-    if shape is not None:
-        check_memory(shape[0] * shape[1] * per_pixel, max_memory(args),
-                     f"{src}: {doing} its {shape[1]} x {shape[0]} pixels", "split the image")
+    check_image_job(src, doing, per_pixel, max_memory(args), "split the image")
 
 
 def _read(args, src):

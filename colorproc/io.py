@@ -96,6 +96,7 @@ __all__ = [
     "read_image",
     "read_raw_mosaic",
     "image_size",
+    "check_image_job",
     "PngStripWriter",
     "write_image",
 ]
@@ -346,15 +347,19 @@ def _check_pixels(path: str, width: int, height: int, max_pixels) -> None:
         )
 
 
-def _check_decode(path: str, width: int, height: int, samples: int, bits: int, max_memory) -> None:
+def _check_decode(path: str, width: int, height: int, samples: int, bits: int, max_memory, *,
+                  channels: int | None = None, working: int = 0) -> None:
     """Refuse (:class:`colorproc.memory.MemoryLimitError`) to decode an image whose header declares
     more bytes than ``max_memory`` allows (None: :func:`colorproc.memory.memory_limit`): the decoded
-    samples, and the float32 pixels of at most four channels made from them, twice (scaled, then
-    arranged). A 222-byte TIFF header can declare terabytes; the pixel count alone does not bound it."""
+    samples, the float32 pixels of the ``channels`` made from them (default: the samples, at most
+    four; a palette's three or four), twice (scaled, then arranged), and ``working`` bytes a pixel of
+    the decoder's own. A 122-byte TIFF header can declare terabytes; the pixel count alone does not
+    bound it."""
     from .memory import check_memory
 
     samples = max(int(samples), 1)
-    per_pixel = samples * max(-(-int(bits) // 8), 1) + 2 * 4 * min(samples, 4)
+    channels = min(samples, 4) if channels is None else int(channels)
+    per_pixel = samples * max(-(-int(bits) // 8), 1) + 2 * 4 * channels + int(working)
     check_memory(float(width) * float(height) * per_pixel, max_memory,
                  f"{path}: decoding its {width} x {height} pixels of {samples} sample{'s' * (samples != 1)} "
                  f"of {bits} bits")
@@ -443,6 +448,20 @@ def image_size(path) -> tuple[int, int] | None:
     except Exception:  # noqa: BLE001 - read_image gives the reason
         return None
     return int(h), int(w)
+
+
+def check_image_job(path, doing: str, per_pixel: float, limit: int | None, advice: str = "") -> None:
+    """Refuse (:class:`colorproc.memory.MemoryLimitError`) a job on the image file ``path`` that
+    holds ``per_pixel`` bytes for each pixel its header declares, over ``limit`` (None:
+    :func:`colorproc.memory.memory_limit`), before the file is decoded: ``"PATH: DOING its W x H
+    pixels needs about ..."``. Nothing is checked when the header gives no size (camera RAW; a
+    missing file, which the reader reports)."""
+    from .memory import check_memory
+
+    shape = image_size(path) if path and os.path.isfile(path) else None
+    if shape is not None:
+        check_memory(shape[0] * shape[1] * per_pixel, limit, f"{path}: {doing} its {shape[1]} x {shape[0]} pixels",
+                     advice)
 
 
 def detect_format(path) -> str | None:
@@ -654,7 +673,9 @@ def _read_pillow(path: str, fmt: str, header: bytes, max_pixels, max_memory=None
             im = classes[fmt](fh)
         with im:
             _check_pixels(path, im.size[0], im.size[1], max_pixels)
-            _check_decode(path, im.size[0], im.size[1], len(im.getbands()), png_depth or 8, max_memory)
+            bands = len(im.getbands())
+            _check_decode(path, im.size[0], im.size[1], bands, png_depth or 8, max_memory,
+                          channels=4 if im.mode in ("P", "PA") else None)  # a palette gives RGB(A)
             icc = im.info.get("icc_profile") or None
             dpi = im.info.get("dpi")
             dpi = (float(dpi[0]), float(dpi[1])) if dpi and dpi[0] and dpi[1] else None
@@ -892,8 +913,9 @@ def _open_raw(path: str, max_pixels, max_memory=None):
             raise ImageFileError(path, f"LibRaw cannot open the RAW file ({_detail(exc)})") from exc
         sizes = raw.sizes
         _check_pixels(path, sizes.raw_width, sizes.raw_height, max_pixels)
-        # the mosaic (16 bits), LibRaw's 4-channel working image and the 16-bit RGB it gives
-        _check_decode(path, sizes.raw_width, sizes.raw_height, 1 + 4 + 3, 16, max_memory)
+        # one 16-bit sample a pixel (the mosaic), LibRaw's 4-channel 16-bit working image and the
+        # 16-bit RGB it gives, then three float32 channels
+        _check_decode(path, sizes.raw_width, sizes.raw_height, 1, 16, max_memory, channels=3, working=(4 + 3) * 2)
         with _library_errors(path, "LibRaw cannot unpack the RAW data (damaged or truncated)"):
             raw.unpack()
     except BaseException:

@@ -15,7 +15,6 @@ and exits with status 2; the input file is never overwritten and the output is w
 from __future__ import annotations
 
 import argparse
-import os
 
 import numpy as np
 
@@ -125,11 +124,9 @@ def _run(args) -> str:
     method = str(args.method).strip().lower().replace("_", "-")
     if method in CMYK_METHODS:
         return _run_cmyk(args, method)
-    from colorproc.io import image_size
+    from colorproc.io import check_image_job
 
-    shape = image_size(args.input) if os.path.isfile(args.input) else None
-    if shape is not None:
-        _check_memory(args, f"halftoning its {shape[1]} x {shape[0]} pixels", shape[0] * shape[1] * BYTES_PER_PIXEL)
+    check_image_job(args.input, "halftoning", BYTES_PER_PIXEL, max_memory(args), "lower the resolution")
     data = read_image(args.input, alpha="composite", max_memory=max_memory(args))
     if data.encoding == "coverage":
         raise _UsageError(f"{args.input}: CMYK input is not supported; give a grey or RGB image")

@@ -98,3 +98,18 @@ def test_byte_counts_and_the_memory_check(monkeypatch):
         check_memory(3 << 30, 512 << 20, "a job", "use less")
     monkeypatch.delenv("PRINTKIT_MAX_MEMORY")
     assert (1 << 30) < memory_limit()
+
+
+def test_a_palette_image_is_counted_as_the_colours_it_decodes_to(tmp_path):
+    """One palette index a pixel decodes to RGB(A) floats: 1 + 2 x 4 x 4 bytes a pixel, not 1 + 2 x 4."""
+    import numpy as np
+    from PIL import Image
+
+    from colorproc.io import read_image
+    from colorproc.memory import MemoryLimitError
+
+    path = tmp_path / "palette.png"
+    Image.fromarray(np.arange(100 * 100, dtype=np.uint8).reshape(100, 100) % 7).convert("P").save(path)
+    with pytest.raises(MemoryLimitError, match="palette.png: decoding its 100 x 100 pixels of 1 sample of 8 bits"):
+        read_image(path, max_memory=100 * 100 * 20)
+    assert read_image(path, max_memory=100 * 100 * 40).pixels.shape[:2] == (100, 100)
