@@ -41,7 +41,14 @@ class Terminated(KeyboardInterrupt):
 
 
 class Parser(argparse.ArgumentParser):
-    """``argparse.ArgumentParser`` whose errors raise :class:`UsageError` (one line, exit status 2)."""
+    """``argparse.ArgumentParser`` whose errors raise :class:`UsageError` (one line, exit status 2),
+    with ``--version`` (the toolkit's version)."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        from . import __version__
+
+        self.add_argument("--version", action="version", version=f"%(prog)s (printkit) {__version__}")
 
     def error(self, message):
         raise UsageError(f"{message} (see {self.prog} --help)")

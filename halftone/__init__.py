@@ -5,6 +5,7 @@ Images are LIGHT intensities in [0, 1] (0 = black, 1 = white paper), grey ``(H, 
 """
 
 import colorproc as _colorproc  # first: it settles numba's cache folder before any kernel is defined
+from colorproc import __version__  # the toolkit's one version
 import re as _re
 
 from ._validate import unknown_name as _unknown_name

@@ -23,6 +23,7 @@
 """
 
 import colorproc as _colorproc  # first: it settles numba's cache folder before any kernel is defined
+from colorproc import __version__  # the toolkit's one version
 from . import camera, scenes, shading, visibility
 from .errors import Render3dError, SceneError, SceneFileError, SceneWarning
 from .flatten import FlatScene, flatten

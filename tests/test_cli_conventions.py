@@ -517,3 +517,32 @@ def test_staged_outputs_give_new_files_the_umask_mode(tmp_path):
     finally:
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "n.txt").stat().st_mode) == 0o640
+
+
+# --- one version, four console scripts ---------------------------------------------------------------
+
+
+@pytest.mark.parametrize("main, prog", [(colorproc_main, "colorproc"), (halftone_main, "python -m halftone"),
+                                        (render3d_main, "python -m render3d"), (preview_main, "print-preview")])
+def test_every_command_says_its_version(main, prog, capsys):
+    import colorproc
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    assert capsys.readouterr().out.strip() == f"{prog} (printkit) {colorproc.__version__}"
+
+
+def test_the_version_is_written_once_and_every_command_is_a_console_script():
+    import tomllib
+    from importlib.metadata import version
+    from pathlib import Path
+
+    import colorproc
+    import halftone
+    import render3d
+
+    meta = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    assert "version" in meta["dynamic"] and "version" not in meta
+    assert colorproc.__version__ == halftone.__version__ == render3d.__version__ == version("printkit")
+    assert sorted(meta["scripts"]) == ["colorproc", "halftone", "print-preview", "render3d"]
