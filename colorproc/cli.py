@@ -136,10 +136,11 @@ def _paths(args):
     return args.input, args.output
 
 
-#: Bytes a command holds at its peak per pixel (the decoded image, its float copies, the result and
-#: its encoding): measured peak resident memory at 1000^2 to 4000^2 pixels for every target space
-#: and equalisation (the largest: convert to CMYK, equalise in CIELAB or by CLAHE), rounded up.
-CONVERT_BYTES_PER_PIXEL = 110
+#: Bytes a command holds at its peak per pixel (the decoded image and its float pixels, the output
+#: codes; a conversion's temporaries are a band's): measured peak resident memory at 4000^2 pixels
+#: (convert to CIELAB 26, to CMYK 28) and at 1000^2 to 4000^2 for every equalisation (the largest,
+#: in CIELAB or by CLAHE, 98), rounded up.
+CONVERT_BYTES_PER_PIXEL = 32
 EQUALIZE_BYTES_PER_PIXEL = 110
 
 
@@ -265,28 +266,63 @@ def _cmd_convert(args) -> list[str]:
         paths = [out]
     for path in paths:  # every name checked before anything is computed or written
         check_output(path, protect=protect, overwrite=not args.no_overwrite)
-    values = convert(px, source, target, **options)
-    if not np.isfinite(values).all():  # finite samples, but too large for the conversion's arithmetic
-        big = float(np.nanmax(np.abs(np.where(np.isfinite(px), px, 0))))
-        raise _UsageError(f"{data.path}: samples up to {big:.3g} overflow in the conversion to {target}; "
-                          f"expected {source} values of the usual range")
+    bits = 32 if args.float_out else args.bit_depth or (16 if ext in (".png", ".tif", ".tiff") else 8)
+    label = f"{os.path.splitext(out)[0]}-*{ext}" if args.planes else out
+    encoded = _convert_bands(data, px, source, target, options, bits, label)
     if args.float_out:
-        _write(args, out, values.astype(np.float32), bit_depth=32, protect=protect,
+        _write(args, out, encoded, bit_depth=32, protect=protect,
                mode={"cmyk": "cmyk", "lab": "lab"}.get(target), dpi=data.dpi)
         return [out]
-    encoded = encode_channels(values, target)
     if args.planes:  # all the planes or none, and no existing file touched unless all are written
         with staged_outputs(paths, protect=protect, overwrite=not args.no_overwrite) as tmp:
             for i, path in enumerate(paths):
-                _write(args, tmp[path], encoded[..., i], bit_depth=args.bit_depth, protect=protect, dpi=data.dpi,
+                _write(args, tmp[path], encoded[..., i], bit_depth=bits, protect=protect, dpi=data.dpi,
                        label=path)
         return paths
     if target == "cmyk":
-        _write(args, out, encoded, mode="cmyk", bit_depth=args.bit_depth, protect=protect, dpi=data.dpi)
+        _write(args, out, encoded, mode="cmyk", bit_depth=bits, protect=protect, dpi=data.dpi)
     else:
         icc = data.icc_profile if target == "rgb" and source == "rgb" else None
-        _write(args, out, encoded, mode="rgb", bit_depth=args.bit_depth, protect=protect, dpi=data.dpi, icc=icc)
+        _write(args, out, encoded, mode="rgb", bit_depth=bits, protect=protect, dpi=data.dpi, icc=icc)
     return [out]
+
+
+#: Pixels converted at a time: the conversion's float temporaries are a band's, not the image's.
+BAND_PIXELS = 1 << 20
+
+
+def _convert_bands(data, px, source: str, target: str, options: dict, bits: int, out: str) -> np.ndarray:
+    """``px`` converted from ``source`` to ``target`` in bands of rows (:data:`BAND_PIXELS`), each
+    band encoded (:func:`encode_channels`) and quantised to ``bits`` as :func:`colorproc.write_image`
+    would quantise the whole (32: float32 values as they are): the same codes, with a band's
+    temporaries instead of the image's. One warning for the values clipped, naming ``out``."""
+    from .convert import convert
+    from .io import ClippingWarning, _quantise
+
+    H = px.shape[0]
+    rows = max(1, BAND_PIXELS // max(1, px.shape[1]))
+    result, clipped = None, 0
+    for a in range(0, H, rows):
+        band = px[a:a + rows]
+        values = convert(band, source, target, **options)
+        if not np.isfinite(values).all():  # finite samples, but too large for the conversion's arithmetic
+            big = float(np.nanmax(np.abs(np.where(np.isfinite(band), band, 0))))
+            raise _UsageError(f"{data.path}: samples up to {big:.3g} overflow in the conversion to {target}; "
+                              f"expected {source} values of the usual range")
+        if bits == 32:
+            q = values.astype(np.float32, copy=False)
+        else:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", ClippingWarning)
+                q = _quantise(encode_channels(values, target), bits, out, stacklevel=2)
+            clipped += sum(w.message.count for w in caught if issubclass(w.category, ClippingWarning))
+        if result is None:
+            result = np.empty((H,) + q.shape[1:], q.dtype)
+        result[a:a + rows] = q
+    if clipped:
+        print(f"colorproc: warning: {out}: {clipped} of {result.size} values were outside [0, 1] and were "
+              f"clipped to write {bits}-bit data", file=sys.stderr)
+    return result
 
 
 def _cmd_equalize(args) -> list[str]:

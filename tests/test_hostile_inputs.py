@@ -139,7 +139,7 @@ def test_a_header_that_declares_terabytes_is_refused_before_decoding(command, tm
 #: Jobs over ``--max-memory 1G``: (module, prog, argv, the input's side in pixels, what the line says).
 OVER_LIMIT = {
     "colorproc convert": ("colorproc.cli", "colorproc", lambda i, o: ["convert", i, o / "c.tif", "--to", "lab"],
-                          8000, "converting its 8000 x 8000 pixels needs about 6.6 GiB of memory"),
+                          8000, "converting its 8000 x 8000 pixels needs about 1.9 GiB of memory"),
     "colorproc equalize": ("colorproc.cli", "colorproc", lambda i, o: ["equalize", i, o / "e.png"],
                            8000, "equalising its 8000 x 8000 pixels needs about 6.6 GiB of memory"),
     "halftone": ("halftone.cli", "halftone", lambda i, o: [i, o / "h.png"],

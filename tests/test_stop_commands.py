@@ -42,7 +42,7 @@ JOBS = {
     "print-preview, error-diffusion FM": ("halftone.press.cli", "print-preview", ["--screening", "fm-ed"],
                                           ["--screening", "fm-ed"], 2500),
     "halftone dbs": ("halftone", "halftone", ["--method", "dbs"], ["--method", "dbs"], 3000),
-    "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 6000),
+    "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 7000),
 }
 
 
