@@ -267,6 +267,8 @@ def _cmd_convert(args) -> list[str]:
     for path in paths:  # every name checked before anything is computed or written
         check_output(path, protect=protect, overwrite=not args.no_overwrite)
     bits = 32 if args.float_out else args.bit_depth or (16 if ext in (".png", ".tif", ".tiff") else 8)
+    if bits == 16 and WRITE_FORMATS.get(ext) not in ("PNG", "TIFF"):
+        raise _UsageError(f"{out}: --bit-depth 16 needs a PNG or TIFF output")
     label = f"{os.path.splitext(out)[0]}-*{ext}" if args.planes else out
     encoded = _convert_bands(data, px, source, target, options, bits, label)
     if args.float_out:

@@ -48,7 +48,8 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
         from . import __version__
 
-        self.add_argument("--version", action="version", version=f"%(prog)s (printkit) {__version__}")
+        if "--version" not in self._option_string_actions:
+            self.add_argument("--version", action="version", version=f"%(prog)s (printkit) {__version__}")
 
     def error(self, message):
         raise UsageError(f"{message} (see {self.prog} --help)")
@@ -95,7 +96,10 @@ def run(prog: str, parser: argparse.ArgumentParser, body, argv=None, *, bad_inpu
     """
     bad = (UsageError, ValueError, TypeError, OSError) + tuple(bad_input)
     args = None
-    with _sigterm_as_interrupt(), _stop_watch(prog):
+    # a forced stop ends the process: only for a command line, not for main([...]) called in a
+    # Python session (a notebook's interrupt would end its kernel)
+    watch = _stop_watch(prog) if argv is None else contextlib.nullcontext()
+    with _sigterm_as_interrupt(), watch:
         try:
             args = parser.parse_args(argv)
             from .jit import compile_notice
@@ -168,28 +172,33 @@ def _stop_watch(prog: str):
                 return
             if data[0] not in (signal.SIGTERM, signal.SIGINT) or done.wait(STOP_GRACE_S):
                 continue
-            from .outputs import remove_unfinished
+            from .outputs import COMMIT_LOCK, remove_unfinished
 
+            COMMIT_LOCK.acquire(timeout=10.0)  # a set being moved into place goes in whole; held to the end
             remove_unfinished()
             for hook in list(_STOP_HOOKS):
                 with contextlib.suppress(Exception):
                     hook()
             term = data[0] == signal.SIGTERM
             with contextlib.suppress(OSError, ValueError):
+                sys.stdout.flush()
                 sys.stderr.write(f"{prog}: {'terminated' if term else 'interrupted'}\n")
                 sys.stderr.flush()
             os._exit(143 if term else 130)
 
     watcher = threading.Thread(target=watch, name="stop-watch", daemon=True)
-    watcher.start()
     try:
+        watcher.start()
         yield
     finally:
         done.set()
-        signal.set_wakeup_fd(previous)
-        os.close(w)
-        watcher.join(1.0)
-        os.close(r)
+        try:
+            signal.set_wakeup_fd(previous)
+        finally:
+            os.close(w)
+            if watcher.is_alive():
+                watcher.join(1.0)
+            os.close(r)
 
 
 def _stopped(prog: str, exc: KeyboardInterrupt) -> int:

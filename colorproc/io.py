@@ -81,7 +81,7 @@ import numpy as np
 
 from .checks import as_float_image, check_choice
 from .errors import ImageFileError, ImageTypeError, ImageValueError, PageWarning
-from .outputs import StagedFile, check_output, track, untrack
+from .outputs import COMMIT_LOCK, StagedFile, check_output, track, untrack
 
 __all__ = [
     "ALPHA_POLICIES",
@@ -1452,7 +1452,9 @@ def _atomic_write(path: str, write) -> None:
                 fh.flush()
                 os.fsync(fh.fileno())
         try:
-            os.replace(tmp, path)
+            with COMMIT_LOCK:
+                os.replace(tmp, path)
+                untrack(tmp)
         except OSError as exc:
             raise ImageFileError(path, f"could not be written ({exc.strerror or exc})") from exc
     except BaseException:

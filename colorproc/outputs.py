@@ -20,6 +20,7 @@ import re
 import secrets
 import shutil
 import stat
+import threading
 import time
 
 from .errors import ImageFileError, ImageTypeError
@@ -117,7 +118,8 @@ def staged_outputs(paths, *, protect=(), overwrite: bool = True):
             if named is exc:
                 raise
             raise named from None
-        _replace_all([(staged[p], p) for p in finals])
+        with COMMIT_LOCK:
+            _replace_all([(staged[p], p) for p in finals])
     finally:
         for tmp in staged.values():
             with contextlib.suppress(OSError):
@@ -215,6 +217,9 @@ def _new_file_beside(path: str, suffix: str) -> str:
 #: The temporaries and staging folders this process is writing, until each is renamed into place
 #: or removed: what :func:`remove_unfinished` deletes.
 _UNFINISHED: dict = {}
+#: Held while outputs are moved into place (or put back): a forced stop waits for it, so that a set
+#: is never left half replaced.
+COMMIT_LOCK = threading.RLock()
 
 
 def track(path: str, folder: bool = False) -> str:
@@ -230,7 +235,8 @@ def untrack(path: str) -> None:
 
 def remove_unfinished() -> None:
     """Delete every unfinished output of this process (for a command that is stopped while its job is
-    inside a long call and cannot run its own clean-up; :func:`colorproc.commands.run`)."""
+    inside a long call and cannot run its own clean-up; :func:`colorproc.commands.run`). The caller
+    holds :data:`COMMIT_LOCK`, so no set is being moved into place meanwhile."""
     for path, folder in list(_UNFINISHED.items()):
         for _ in range(3):  # a job thread may still be adding a file to a folder
             if folder:
@@ -271,8 +277,9 @@ class StagedFile:
             os.fsync(self._fh.fileno())
             self._fh.close()
             self._fh = None
-            os.replace(self._tmp, self.path)
-            untrack(self._tmp)
+            with COMMIT_LOCK:
+                os.replace(self._tmp, self.path)
+                untrack(self._tmp)
         except BaseException:
             self.abort()
             raise
@@ -536,28 +543,37 @@ def staged_folder(folder, names, *, protect=(), owned=None):
             present = set(os.listdir(folder))
         except FileNotFoundError:
             present = None
-        try:
-            if present is None:
-                os.rename(stage, folder)
-            elif _swappable(folder, stage, present - {os.path.basename(stage)}, owned, protect):
-                _take_attributes(stage, folder)
-                if not exchange_paths(stage, folder):
-                    old = _new_folder_in(os.path.dirname(folder), folder, _OLD_MARK)
-                    os.rmdir(old)
-                    os.rename(folder, old)
-                    os.rename(stage, folder)
-                    stage = old
-                shutil.rmtree(stage, ignore_errors=True)  # the old set
-            else:
-                _replace_all([(os.path.join(stage, n), os.path.join(folder, n)) for n in names])
-                shutil.rmtree(stage, ignore_errors=True)
-        except ImageFileError:
-            raise
-        except OSError as exc:
-            raise ImageFileError(folder, f"the outputs could not be moved into it ({exc.strerror or exc})") from None
+        with COMMIT_LOCK:
+            leftover = _commit_folder(stage, folder, present, names, owned, protect)
+        if leftover is not None:
+            shutil.rmtree(leftover, ignore_errors=True)
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
     finally:
         untrack(first_stage)
         os.close(fd)
+
+
+def _commit_folder(stage: str, folder: str, present, names, owned, protect) -> str | None:
+    """Move the staged set of :func:`staged_folder` into ``folder`` (``present``: its entries, or None
+    when it does not exist); returns the folder left to remove (the old set, or the emptied stage)."""
+    try:
+        if present is None:
+            os.rename(stage, folder)
+            return None
+        if _swappable(folder, stage, present - {os.path.basename(stage)}, owned, protect):
+            _take_attributes(stage, folder)
+            if not exchange_paths(stage, folder):
+                old = _new_folder_in(os.path.dirname(folder), folder, _OLD_MARK)
+                os.rmdir(old)
+                os.rename(folder, old)
+                os.rename(stage, folder)
+                return old
+            return stage  # the old set
+        _replace_all([(os.path.join(stage, n), os.path.join(folder, n)) for n in names])
+        return stage
+    except ImageFileError:
+        raise
+    except OSError as exc:
+        raise ImageFileError(folder, f"the outputs could not be moved into it ({exc.strerror or exc})") from None

@@ -64,7 +64,7 @@ def body(args):
 parser = Parser(prog="radiosity")
 parser.add_argument("patches")
 parser.add_argument("output")
-sys.exit(run("radiosity", parser, body, sys.argv[1:]))
+sys.exit(run("radiosity", parser, body))
 """
 
 
@@ -145,8 +145,8 @@ def test_a_long_job_exits_within_2_s_of_a_signal_and_runs_again_cleanly(name, si
     assert os.listdir(out) == [target.name]
 
 
-#: A command whose job is one long call that Python cannot interrupt (a sort of 100 M numbers, about
-#: 10 s), made while it stages an output file and a staging folder.
+#: A command whose job is one long call that Python cannot interrupt (a matrix product of 7000^2
+#: matrices, several seconds), made while it stages an output file and a staging folder.
 STUCK = """
 import sys
 import numpy as np
@@ -157,13 +157,14 @@ def body(args):
     with staged_outputs([args.file]) as tmp, staged_folder(args.folder, ["a.bin"]) as stage:
         open(tmp[args.file], "wb").write(b"partial")
         open(stage + "/a.bin", "wb").write(b"partial")
+        a = np.random.default_rng(0).random((7000, 7000))
         print("working", flush=True)
-        np.sort(np.random.default_rng(0).random(100_000_000))
+        a @ a  # one BLAS call of 7 * 10^11 multiply-adds
 
 parser = Parser(prog="stuck")
 parser.add_argument("file")
 parser.add_argument("folder")
-sys.exit(run("stuck", parser, body, sys.argv[1:]))
+sys.exit(run("stuck", parser, body))  # a command line: argv from sys.argv
 """
 
 
@@ -171,13 +172,12 @@ sys.exit(run("stuck", parser, body, sys.argv[1:]))
 def test_a_command_inside_one_long_call_is_ended_within_2_s_with_its_outputs_removed(sig, status, says, tmp_path):
     def working(child):
         assert child.stdout.readline().strip() == "working"
-        time.sleep(0.5)  # inside the sort
+        time.sleep(0.5)  # inside the product
         assert sorted(p.name for p in tmp_path.iterdir() if not p.name.startswith(".")) == []
 
     code, err, took = _signal("-c", [STUCK, str(tmp_path / "out.bin"), str(tmp_path / "set")], tmp_path, sig, working)
     assert code == status, err
     assert took < 2.0, f"exited {took:.2f} s after the signal"
-    if sig == signal.SIGTERM:  # the grace time, then ended (numpy's sort itself takes Ctrl-C)
-        assert took > 1.0, f"exited {took:.2f} s after the signal"
+    assert took > 1.0, f"exited {took:.2f} s after the signal"  # the grace time, then ended
     assert err.strip().splitlines() == [f"stuck: {says}"], err
     assert os.listdir(tmp_path) == []  # the staged file and the staging folder removed

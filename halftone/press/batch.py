@@ -194,6 +194,10 @@ def run_batch(inputs, out_dir, *, jobs: int = 1, overwrite: bool = True, schedul
         threads = max(1, (os.cpu_count() or 1) // jobs)
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("spawn"),
                                    initializer=_worker_init, initargs=(threads,))
+        from colorproc.commands import on_forced_stop
+
+        # a command ended for it (colorproc.commands) takes its workers along
+        forget = on_forced_stop(lambda: [p.kill() for p in list((getattr(pool, "_processes", None) or {}).values())])
         try:
             futures = {pool.submit(_one, f, target, options): (f, src, target) for f, src, target in todo}
             for fut in as_completed(futures):
@@ -206,11 +210,13 @@ def run_batch(inputs, out_dir, *, jobs: int = 1, overwrite: bool = True, schedul
         except BaseException:  # Ctrl-C, SIGTERM: stop now, not after the queue
             _stop_pool(pool)
             raise
+        finally:
+            forget()
         pool.shutdown(wait=True)
     return result
 
 
-def _stop_pool(pool, grace_s: float = 10.0) -> None:
+def _stop_pool(pool, grace_s: float = 1.0) -> None:
     """Cancel what has not started and stop the workers: each gets SIGTERM, which its input's clean-up
     handles (see :func:`_worker_init`), and is killed if still there after ``grace_s``."""
     procs = list((getattr(pool, "_processes", None) or {}).values())
