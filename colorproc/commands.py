@@ -29,7 +29,8 @@ import traceback
 import warnings
 
 __all__ = ["UsageError", "Terminated", "Parser", "run", "ink_limit_percent", "one_line", "raise_terminated",
-           "INK_LIMIT_FLOOR", "add_max_memory", "max_memory", "on_forced_stop", "STOP_GRACE_S"]
+           "INK_LIMIT_FLOOR", "add_max_memory", "max_memory", "on_forced_stop", "STOP_GRACE_S",
+           "stderr_is_terminal"]
 
 
 class UsageError(ValueError):
@@ -53,6 +54,15 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message):
         raise UsageError(f"{message} (see {self.prog} --help)")
+
+
+def stderr_is_terminal() -> bool:
+    """Whether stderr is a terminal: progress bars are drawn only there (a log file gets no redrawn
+    lines)."""
+    try:
+        return sys.stderr.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def one_line(exc: BaseException) -> str:

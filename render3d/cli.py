@@ -20,12 +20,11 @@ from __future__ import annotations
 
 import argparse
 import re
-import sys
 import time
 
 import numpy as np
 
-from colorproc.commands import Parser, UsageError as _UsageError, add_max_memory, max_memory, run
+from colorproc.commands import Parser, UsageError as _UsageError, add_max_memory, max_memory, run, stderr_is_terminal
 from colorproc.memory import with_small_pages
 
 from .render import MAX_PIXELS  # the largest image the command renders (width x height), 64 megapixels
@@ -134,7 +133,7 @@ def _run(args) -> tuple[str, str]:
                if v is not None}
     t0 = time.perf_counter()
     result = render(scene, w, h, method=args.method, shading=args.shading, backface=args.backface,
-                    reversed_z=args.reversed_z, progress=not args.quiet and sys.stderr.isatty(), shadows=args.shadows,
+                    reversed_z=args.reversed_z, progress=not args.quiet and stderr_is_terminal(), shadows=args.shadows,
                     shadow_samples=args.shadow_samples, max_memory=max_memory(args), **options)
     seconds = time.perf_counter() - t0
     if args.bit_depth == 32:

@@ -43,3 +43,13 @@ def imagemagick() -> list[str] | None:
         if out.returncode == 0 and out.stdout.lstrip().startswith("Version: ImageMagick"):
             return [path]
     return None
+
+
+def child_env(**extra) -> dict:
+    """The environment of a child interpreter that imports this checkout's packages (its root first
+    on ``PYTHONPATH``), with ``extra`` variables."""
+    import os
+    from pathlib import Path
+
+    root = str(Path(__file__).resolve().parents[1])
+    return {**os.environ, "PYTHONPATH": root + os.pathsep + os.environ.get("PYTHONPATH", ""), **extra}

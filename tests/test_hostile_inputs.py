@@ -18,12 +18,13 @@ import pytest
 import tifffile
 from PIL import Image
 
+from tests.helpers import child_env
+
 from colorproc.cli import main as colorproc_main
 from halftone.cli import main as halftone_main
 from halftone.press.cli import main as preview_main
 from render3d.cli import main as render3d_main
 
-ROOT = Path(__file__).resolve().parents[1]
 
 #: The four commands as ``(main, prog, argv for INPUT and an output under OUT)``.
 IMAGE_COMMANDS = {
@@ -101,7 +102,7 @@ _PEAK = ("import sys\n"
 
 def _run_measured(module: str, argv, cwd) -> tuple[int, list[str], int]:
     """Run ``module``'s ``main(argv)`` in a fresh interpreter: (status, stderr lines but the last, peak RSS bytes)."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env = child_env()
     out = subprocess.run([sys.executable, "-c", _PEAK.format(module=module), *map(str, argv)], cwd=cwd, env=env,
                          capture_output=True, text=True, timeout=300)
     lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
@@ -242,8 +243,7 @@ def test_a_float_tiff_of_huge_finite_samples_names_the_overflow(tmp_path, capsys
 def _run_child(module: str, argv) -> subprocess.CompletedProcess:
     """``python -m module argv`` with stdout and stderr in strict UTF-8 (as under a UTF-8 locale other
     than C), and output as bytes."""
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""),
-           "PYTHONIOENCODING": "utf-8:strict"}
+    env = child_env(PYTHONIOENCODING="utf-8:strict")
     return subprocess.run([sys.executable, "-m", module, *argv], env=env, capture_output=True, timeout=300)
 
 

@@ -16,7 +16,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-ROOT = Path(__file__).resolve().parents[1]
+from tests.helpers import child_env
+
 
 
 def _photo(path: Path, side: int) -> Path:
@@ -85,7 +86,7 @@ def _argv(name, args, folder: Path, src: Path | None, tag: str) -> tuple[list[st
 
 
 def _command(module: str, argv) -> tuple[list[str], dict]:
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    env = child_env()
     return [sys.executable, *(["-c"] if module == "-c" else ["-m", module]), *argv], env
 
 

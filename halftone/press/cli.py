@@ -11,7 +11,8 @@ import argparse
 import os
 import sys
 
-from colorproc.commands import Parser, UsageError as _Usage, add_max_memory, ink_limit_percent, on_forced_stop, run
+from colorproc.commands import (Parser, UsageError as _Usage, add_max_memory, ink_limit_percent, on_forced_stop, run,
+                                stderr_is_terminal)
 
 _EPILOG = """\
 examples:
@@ -120,18 +121,11 @@ def _options(args, angles) -> dict:
                 max_memory=args.max_memory, allow_paths=tuple(args.allow_path))
 
 
-def _is_terminal(stream) -> bool:
-    try:
-        return stream.isatty()
-    except (AttributeError, ValueError):
-        return False
-
-
 def _step_bar(quiet: bool, steps):
     """A progress bar over the pipeline's ``steps`` (stderr): the step running, its number of the
     total, the time so far; or nothing (``quiet``, or stderr is not a terminal: a log file gets no
     redrawn lines)."""
-    if quiet or not _is_terminal(sys.stderr):
+    if quiet or not stderr_is_terminal():
         return None, None
     from tqdm import tqdm
 
@@ -214,7 +208,7 @@ def _batch(args, angles) -> int:
         raise _Usage("-o/--outdir names the folder of one input; use --out-dir DIR with several inputs")
     out = args.out_dir or "previews"
     bar = None
-    if not args.quiet and _is_terminal(sys.stderr):
+    if not args.quiet and stderr_is_terminal():
         from tqdm import tqdm
 
         bar = tqdm(desc="print-preview", unit=" file", file=sys.stderr, leave=False)

@@ -167,14 +167,12 @@ class StreamedSource(PageSource):
 def _same_channels(path: str, loader: str, bands: int) -> bool:
     """Whether libvips gives the channels :func:`colorproc.read_image` gives: a PNG's colour type
     says how many it stores (libvips adds an alpha band for a transparent colour, ``tRNS``, which
-    read_image's 16-bit reader ignores); a TIFF must be RGB or BlackIsZero (WhiteIsZero is inverted
-    by integers in libvips and in floats in read_image)."""
+    read_image's 16-bit reader ignores); a TIFF was checked before libvips opened it
+    (:func:`_plain_tiff`)."""
     if loader == "pngload":
         with open(path, "rb") as fh:
             header = fh.read(26)
         return len(header) == 26 and {0: 1, 2: 3, 4: 2, 6: 4}.get(header[25]) == bands
-    if loader == "tiffload":
-        return _plain_tiff(path)
     return True
 
 
