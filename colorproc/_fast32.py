@@ -43,9 +43,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from . import _kernels as K
+from .jit import njit
 
 # a * b + c fused into one FMA (one rounding instead of two); nothing else relaxed. The scalar pieces
 # are compiled functions of their own that LLVM inlines, not copied into each caller by numba
@@ -466,7 +466,7 @@ def xyz_to_srgb(src, dst, m, i0, i1):
 def srgb_to_lab(src, dst, m, white, i0, i1):
     # POW_DECODE_XYZ and POW_CBRT_LAB in float32, as module constants (numba folds them into the code)
     chi = _CB_HI
-    mm = _m3(m, white, np.ones(3))  # X / Xn directly
+    mm = _m3(m, white.copy(), np.ones(3))  # X / Xn directly (a writable copy: one _m3 for all callers)
     n = src.shape[0]
     for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):
         a, cnt, X, Y, Z = _chunk(src, c)
@@ -523,7 +523,7 @@ def xyz_to_lab(src, dst, white, cc, ct, cr, i0, i1):
 
 @njit(**_OPTS)
 def lab_to_srgb(src, dst, minv, white, ec, et, er, i0, i1):
-    mm = _m3(minv, np.ones(3), white)  # X / Xn in directly
+    mm = _m3(minv, np.ones(3), white.copy())  # X / Xn in directly (a writable copy, as above)
     ke = np.float32(K.CIE_K * K.CIE_E)
     n = src.shape[0]
     for c in range(i0 // CHUNK, (i1 + CHUNK - 1) // CHUNK):

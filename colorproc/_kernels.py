@@ -20,7 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from .jit import njit
 
 TWO_PI = 2.0 * math.pi
 SQRT3 = math.sqrt(3.0)

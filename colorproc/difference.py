@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from .jit import njit
 from .parallel import run_kernel
 
 __all__ = ["delta_e_2000", "scielab", "scielab_filter", "samples_per_degree", "SCIELAB_FILTERS",

@@ -30,11 +30,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from . import cie, models
 from .checks import as_float_image, check_choice, check_int, check_real
 from .errors import ImageValueError
+from .jit import njit
 from .parallel import BATCH, run_over
 
 __all__ = ["equalize", "equalize_channel", "Equalization", "EqualizeReport", "EQUALIZE_SPACES"]

@@ -14,11 +14,15 @@ with that:
   it calls), for ``python -m benchmarks compile``.
 - :func:`compile_notice` tells the user once, when a command is about to compile, that it is doing so
   and about how long it takes.
+- :func:`njit` is the decorator every kernel of the toolkit is defined with: numba's ``njit`` with one
+  difference, that a kernel called from compiled code is compiled for its arguments' plain types,
+  never for their literal values (see :class:`Kernel`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import inspect
 import os
 import stat
 import sys
@@ -26,7 +30,10 @@ import tempfile
 import time
 from pathlib import Path
 
-__all__ = ["CompileLog", "compile_notice", "ensure_cache", "cache_folder", "PACKAGES"]
+from numba.core import types
+from numba.core.registry import CPUDispatcher
+
+__all__ = ["CompileLog", "Kernel", "compile_notice", "ensure_cache", "cache_folder", "njit", "PACKAGES"]
 
 #: The packages whose kernels numba caches (their folders sit side by side in an install).
 PACKAGES = ("colorproc", "halftone", "render3d")
@@ -185,3 +192,54 @@ def compile_notice(prog: str, estimate_s: float | None = None, say=None):
         yield
     finally:
         event.unregister("numba:compile", listener)
+
+
+
+class Kernel(CPUDispatcher):
+    """A numba CPU dispatcher whose calls from compiled code compile for the arguments' plain types.
+
+    While numba infers a caller's types, it types a constant argument, and a loop variable that
+    starts as a constant, as a literal (``Literal[int](0)``), and compiles the callee for that literal
+    before compiling it again for ``int64``: every callee of a loop that starts at 0 was compiled
+    twice, and a callee given the constants 1 and -1 once per constant. A kernel of this class is
+    typed with :func:`numba.core.types.unliteral` of each argument, so it has one signature per set of
+    plain types, except for the parameters named in ``literal_params``: a kernel that is meant to
+    compile one lean variant per constant (a direction of +1 or -1 folded into its index arithmetic)
+    names them, and gets numba's own typing for those.
+    """
+
+    #: The parameters typed as numba types them (names, and their positions).
+    literal_params: frozenset = frozenset()
+    literal_positions: frozenset = frozenset()
+
+    def get_call_template(self, args, kws):
+        keep = self.literal_positions
+        args = tuple(a if i in keep else types.unliteral(a) for i, a in enumerate(args))
+        kws = {k: v if k in self.literal_params else types.unliteral(v) for k, v in kws.items()}
+        return super().get_call_template(args, kws)
+
+
+def njit(func=None, *, cache: bool = False, literal: tuple[str, ...] = (), **options):
+    """numba's ``njit`` with the same options (``cache``, ``nogil``, ``inline``, ``fastmath``,
+    ``error_model``, ...), returning a :class:`Kernel`. ``literal``: names of the parameters whose
+    constant values each compile a variant of their own (see :class:`Kernel`); every other argument
+    is compiled for its plain type. ``@njit`` and ``@njit(**options)`` both work; signatures given up
+    front are not taken (every kernel compiles on first use)."""
+    if func is not None and not callable(func):
+        raise TypeError("colorproc.jit.njit takes no signatures: kernels compile on first use")
+    targetoptions = dict(options, nopython=True, boundscheck=options.get("boundscheck"))
+
+    def wrap(fn):
+        params = inspect.signature(fn).parameters
+        unknown = [n for n in literal if n not in params]
+        if unknown:
+            raise TypeError(f"colorproc.jit.njit: {fn.__qualname__} has no parameter {unknown[0]!r} (literal=)")
+        disp = Kernel(py_func=fn, locals={}, targetoptions=targetoptions)
+        if literal:
+            disp.literal_params = frozenset(literal)
+            disp.literal_positions = frozenset(list(params).index(n) for n in literal)
+        if cache:
+            disp.enable_caching()
+        return disp
+
+    return wrap(func) if func is not None else wrap

@@ -9,9 +9,11 @@ without the compiler caching the value or reordering the data written before it.
 from __future__ import annotations
 
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from colorproc.jit import njit
 
 #: int64 slots between two counters of a progress array (one 64-byte cache line each: no false sharing).
 STRIDE = 8

@@ -23,7 +23,8 @@ from __future__ import annotations
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from ._kernels import _GPAD, _fs_row, _g_row, fs_band4_synced, g_band4_synced
 from ._sync import STRIDE, _fetch_add

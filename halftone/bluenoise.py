@@ -47,7 +47,8 @@ import warnings
 from pathlib import Path
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 __all__ = ["ALGORITHM_VERSION", "CacheWarning", "blue_noise_mask", "blue_noise_thresholds", "cache_path",
            "default_cache_dir"]

@@ -29,9 +29,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from colorproc.checks import as_float_image
+from colorproc.jit import njit
 
 __all__ = ["direct_binary_search", "hvs_error", "autocorrelation"]
 

@@ -61,10 +61,10 @@ import functools
 import math
 
 import numpy as np
-from numba import njit
 
 from colorproc import ImageValueError
 from colorproc.checks import as_float_image
+from colorproc.jit import njit
 
 from ._validate import unknown_name
 from .matrices import bayer_matrix

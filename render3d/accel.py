@@ -72,9 +72,11 @@ from dataclasses import dataclass
 
 import numpy as np
 from llvmlite import ir
-from numba import njit, types
+from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from colorproc.jit import njit
 
 __all__ = ["BVH", "Hits", "RayQueries", "build_bvh", "LEAF_SIZE", "N_BINS", "intersect_triangle", "intersect_sphere",
            "brute_force_closest_hit"]

@@ -31,8 +31,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
+from colorproc.jit import njit
 from colorproc.parallel import run_over
 
 from .accel import _FAR_SCALE, RayQueries, _backfacing, _prims, _ray_setup, _sphere_hit, _tri_hit

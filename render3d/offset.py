@@ -35,7 +35,8 @@ transmitted ray or a shadow ray on the back side). The spawned ray then starts a
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 __all__ = ["offset_ray_origin", "INT_SCALE", "FLOAT_SCALE", "ORIGIN"]
 

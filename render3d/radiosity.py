@@ -125,9 +125,9 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from colorproc.checks import check_choice
+from colorproc.jit import njit
 from colorproc.memory import check_memory, parse_bytes
 from colorproc.parallel import run_over
 

@@ -62,8 +62,8 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numba import njit
 
+from colorproc.jit import njit
 from colorproc.parallel import run_in_batches, run_kernel
 
 from .camera import _depth_coefficients, frustum_half_extents, projection_matrix, view_matrix
@@ -144,7 +144,13 @@ def _is_top_left(dx, dy):
     return dy < 0 or (dy == 0 and dx < 0)
 
 
-@njit(cache=True, nogil=True)
+#: The arguments of :func:`_draw` and :func:`_draw_rows` that are constants at each call site, so each
+#: method's variant compiles with its own branches folded (the z-buffer's no constraints and depth
+#: test, the painter's no depth test): one variant for all rasterised 7 to 14 % slower in A/B runs.
+_DRAW_LITERALS = ("c_lo", "c_hi", "depth_test")
+
+
+@njit(cache=True, nogil=True, literal=_DRAW_LITERALS)
 def _draw(X, Y, Z, IW, VD, B, pid, cons, c_lo, c_hi, depth_test, width, height, reversed_z, far_ndc,
           ids, dbuf, vdepth, bary):
     """Rasterise one snapped triangle (window y up, 1/256 px integers) into the buffers.
@@ -158,7 +164,7 @@ def _draw(X, Y, Z, IW, VD, B, pid, cons, c_lo, c_hi, depth_test, width, height, 
                ids, dbuf, vdepth, bary, 0, height - 1)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, literal=_DRAW_LITERALS)
 def _draw_rows(X, Y, Z, IW, VD, B, pid, cons, c_lo, c_hi, depth_test, width, height, reversed_z, far_ndc,
                ids, dbuf, vdepth, bary, row_lo, row_hi):
     """:func:`_draw` restricted to the window rows (y up) ``row_lo .. row_hi``: the same samples, the

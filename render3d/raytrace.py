@@ -162,9 +162,9 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from colorproc.checks import check_choice
+from colorproc.jit import njit
 from colorproc.parallel import run_in_batches, run_over, thread_count
 
 from .accel import BVH, _closest, _sphere_hit, new_stack

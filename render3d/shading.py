@@ -70,7 +70,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from .camera import generate_rays, projection_matrix, view_matrix
 from .scene import AreaLight, DirectionalLight, PointLight

@@ -61,7 +61,8 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from .camera import look_at, view_matrix
 from .raster import rasterize

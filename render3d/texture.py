@@ -60,7 +60,7 @@ import math
 import numpy as np
 
 from colorproc.checks import choice_error
-from numba import njit
+from colorproc.jit import njit
 
 __all__ = ["TEXTURE_FILTERS", "FILTER_ALIASES", "filter_name", "MipMap", "TextureCache", "load_texture_image", "load_height_image",
            "build_mipmap", "sample", "uv_derivatives", "uv_tangents", "bump_normals"]

@@ -46,9 +46,9 @@ import hashlib
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from colorproc.checks import check_choice
+from colorproc.jit import njit
 
 __all__ = ["OVERLAP_GRID", "OVERLAP_MODELS", "InkOverlap", "DEMICHEL", "measure_overlap", "screen_overlap",
            "fm_overlap", "overlap_model", "moebius"]

@@ -32,9 +32,9 @@ from concurrent.futures import Future
 from fractions import Fraction
 
 import numpy as np
-from numba import njit
 
 from colorproc.deflate import compress as _deflate
+from colorproc.jit import njit
 from colorproc.outputs import StagedFile
 
 __all__ = ["BilevelTiffWriter", "StripTiffWriter", "DEFLATE_LEVEL", "INK_NAMES", "PLATE_COMPRESSIONS",

@@ -49,9 +49,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from colorproc.cie import LINEAR_RGB_FROM_XYZ, lab_d50_to_xyz_d65, xyz_d65_to_lab_d50
+from colorproc.jit import njit
 from colorproc.parallel import run_kernel
 from colorproc.transfer import linear_to_srgb
 

@@ -20,8 +20,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from colorproc.jit import njit
 from colorproc.parallel import run_over
 from colorproc.transfer import SRGB_ENCODE_T
 from colorproc.cie import LINEAR_RGB_FROM_XYZ

@@ -76,9 +76,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from colorproc.checks import check_choice
+from colorproc.jit import njit
 from colorproc.parallel import run_in_batches, run_over
 from colorproc.cie import D50_WHITE, XYZ_D50_FROM_D65, XYZ_FROM_LINEAR_RGB, xyz_d65_to_lab_d50
 from colorproc.transfer import srgb_to_linear

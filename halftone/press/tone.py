@@ -18,8 +18,8 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
+from colorproc.jit import njit
 from colorproc.parallel import run_kernel
 
 __all__ = ["ToneCurve", "tone_response", "tone_curves", "pixel_thresholds", "patch_thresholds",

@@ -33,7 +33,8 @@ from __future__ import annotations
 import operator
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from ..camera import _depth_coefficients, frustum_half_extents, projection_matrix, view_matrix
 from ..errors import SceneError

@@ -65,7 +65,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from colorproc.checks import choice_error
-from numba import njit
+from colorproc.jit import njit
 
 from ..camera import _depth_coefficients, frustum_half_extents, projection_matrix, view_matrix
 from ..flatten import FlatScene, flatten

@@ -63,7 +63,8 @@ import weakref
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from ..camera import _depth_coefficients, frustum_half_extents, projection_matrix, view_matrix
 from ..errors import SceneError

@@ -56,7 +56,8 @@ Result: bit for bit the z-buffer's ``primitive_id``, ``depth_buffer``, ``depth``
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from ._polyscreen import (
     EMPTY_KEY,

@@ -60,7 +60,8 @@ Sizes: see :func:`_polyscreen.check_size`.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from colorproc.jit import njit
 
 from ._polyscreen import (
     EMPTY_KEY,

@@ -55,6 +55,63 @@ def test_compile_log_counts_each_kernel_and_excludes_its_callees():
     assert not any("outer" in k for k in log.kernels if k not in mine)
 
 
+# --------------------------------------------------------------------------- njit: one signature per type
+
+
+def test_a_kernel_called_with_constants_and_a_loop_from_0_compiles_once():
+    """numba types a constant argument, and a loop variable that starts at a constant, as a literal
+    while it infers the caller; colorproc.jit.njit compiles the callee for the plain type only."""
+
+    @jit.njit
+    def step(img, y, d, flag):
+        return img[y] * d if flag else img[y]
+
+    @jit.njit
+    def band(img):
+        total, y = 0.0, 0
+        while y < img.shape[0]:
+            total += step(img, y, 1, True) + step(img, y, -1, False)
+            y += 2
+        return total
+
+    import numpy as np
+
+    img = np.arange(6.0)
+    assert band(img) == 2.0 * (0 + 2 + 4)  # rows 0, 2 and 4, each twice
+    assert isinstance(band, jit.Kernel) and isinstance(step, numba.core.registry.CPUDispatcher)
+    assert len(step.signatures) == 1
+    assert not any(isinstance(t, numba.types.Literal) for t in step.signatures[0])
+    assert [str(t) for t in step.signatures[0][1:]] == ["int64", "int64", "bool"]
+
+
+def test_a_kernel_may_name_the_parameters_whose_constants_each_compile_a_variant():
+    @jit.njit(literal=("d",))
+    def step(x, d, k):
+        return x * d + k
+
+    @jit.njit
+    def both(x):
+        return step(x, 1, 2) + step(x, -1, 3)
+
+    assert both(5.0) == (5.0 + 2) + (-5.0 + 3)
+    kinds = sorted(str(sig[1]) for sig in step.signatures)
+    assert kinds == ["Literal[int](-1)", "Literal[int](1)"]  # one variant per direction
+    assert {str(sig[2]) for sig in step.signatures} == {"int64"}  # k: plain, though a constant too
+    with pytest.raises(TypeError, match="no parameter 'e'"):
+        jit.njit(literal=("e",))(lambda x, d: x)
+
+
+def test_njit_keeps_numbas_options_and_refuses_signatures():
+    @jit.njit(nogil=True, error_model="numpy")
+    def div(a, b):
+        return a / b
+
+    assert div(1.0, 0.0) == float("inf")  # error_model numpy: no ZeroDivisionError
+    assert div.targetoptions["nogil"] is True
+    with pytest.raises(TypeError, match="no signatures"):
+        jit.njit("float64(float64)")
+
+
 def test_compile_notice_says_it_once_and_only_when_compiling():
     said = []
     _, outer = _fresh_pair()
