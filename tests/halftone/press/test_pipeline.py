@@ -192,13 +192,13 @@ def test_pipeline_writes_everything(tmp_path):
     on_disk = json.loads((out / "report.json").read_text())
     for key in ("sizes", "parameters", "ink", "color_error", "time_s"):
         assert key in on_disk and key in rep
-    assert rep["ink"]["max_total"] <= 2.6 + 1e-6
+    assert rep["ink"]["max_total_percent"] <= 260.0 + 1e-4
     assert rep["ink"]["limit_report"]["pixels_over_limit"] > 0
     assert set(rep["ink"]["area_touched"]) == set("CMYK")
     assert rep["color_error"]["p95"] >= rep["color_error"]["mean"] > 0
     assert rep["sizes"]["preview"] == [24, 32]
     assert rep["parameters"]["separation"] == "model" and rep["parameters"]["intent"] == "relative"
-    assert rep["separation"]["method"] == "model" and rep["separation"]["ink_limit"] == 2.6
+    assert rep["separation"]["method"] == "model" and rep["separation"]["ink_limit_percent"] == 260.0
     assert set(rep["tone_curves"]) == set("CMYK")
     for n, curve in rep["tone_curves"].items():
         assert len(curve["requested"]) == len(curve["measured"]) == len(curve["correction"]) == 257

@@ -14,6 +14,14 @@ from PIL import Image
 from colorproc import write_image
 from halftone.cli import main as halftone_main
 from halftone.press.pipeline import _cap_total, print_preview, srgb_icc
+from halftone.press.report import (
+    MAX_OUT_OF_GAMUT_SHARE,
+    MIN_TONE_LEVELS,
+    gamut_share,
+    screen_warnings,
+    screening_info,
+    separation_warnings,
+)
 from halftone.press.scene_input import is_scene_input
 from tests.helpers import imagemagick
 
@@ -117,9 +125,74 @@ def test_report_says_what_fm_used_and_what_it_did_not(photo, tmp_path):
 
 def test_report_warns_when_a_screen_cell_holds_few_levels(photo, tmp_path):
     low = _run(photo, tmp_path / "low", lpi=100)   # 3 device pixels a cell: 10 levels
-    assert len(low["warnings"]) == 1 and "only 10 tone levels" in low["warnings"][0]
-    assert "at least 566" in low["warnings"][0]
-    assert _run(photo, tmp_path / "ok", lpi=50)["warnings"] == []  # 6 px: 37 levels
+    cell = [w for w in low["warnings"] if "tone levels" in w]
+    assert len(cell) == 1 and "only 10 tone levels" in cell[0]
+    assert "at least 566" in cell[0]
+    assert not [w for w in _run(photo, tmp_path / "ok", dpi=600, lpi=50)["warnings"] if "tone levels" in w]
+
+
+def test_a_plate_with_few_tone_levels_is_named():
+    # 600 dpi / 100 lpi: the unrotated Y plate is a 6 x 6 supercell, 37 levels; the rotated plates
+    # sample the 64 x 64 table
+    (warning,) = screen_warnings(600, 100)
+    assert warning.startswith("the Y plate (37 levels) at 600 dpi / 100 lpi print fewer than 65 tone levels")
+    assert "at least 800 for 100 lpi" in warning
+    assert screen_warnings(1200, 150) == []  # the defaults: Y prints 65
+    assert screening_info(1200, 150)["plates"]["Y"]["tone_levels"] == MIN_TONE_LEVELS
+
+
+@pytest.mark.parametrize("angles, pairs", [
+    ((15, 75, 0, 45), []),
+    ((0, 0, 0, 0), ["C and M", "C and K", "M and K"]),
+    ((15, 80, 0, 45), []),             # M-K 35, C-M 65 = 25 modulo 90
+    ((15, 20, 0, 45), ["C and M"]),    # 5 apart
+    ((15, 100, 0, 45), ["C and M"]),   # 85 apart is 5 modulo 90 (a square lattice)
+    ((15, 75, 45, 45), []),            # Y beside K: Y is left out
+], ids=str)
+def test_screens_within_15_degrees_of_each_other_warn_of_moire(angles, pairs):
+    said = [w for w in screen_warnings(1200, 150, angles) if "moire" in w]
+    assert [w.split(" screens are")[0].removeprefix("the ") for w in said] == pairs
+
+
+def test_separation_warnings_name_the_share_of_limited_and_out_of_gamut_pixels():
+    quiet = {"pixels": 1000, "ink_limit": 3.0, "pixels_over_limit": 50}
+    contone = np.full(100, 1.0)
+    contone[:10] = 5.5  # 10 % visibly out of gamut
+    assert separation_warnings(quiet, contone) == []  # at the thresholds: 5 % and 10 %
+    contone[:30] = 5.5
+    (ink, gamut) = separation_warnings({**quiet, "pixels_over_limit": 120, "max_total_before": 3.4}, contone)
+    assert ink.startswith("12.0 % of the pixels needed more total ink than the limit of 300 %, up to 340 %")
+    assert gamut.startswith("30.0 % of the pixels are out of the printer's gamut by more than 5 CIEDE2000")
+    assert separation_warnings({**quiet, "ink_limit": None, "pixels_over_limit": 900}) == []
+    assert gamut_share(contone) == 0.3 and gamut_share(None) is None
+
+
+def test_the_report_gives_the_out_of_gamut_share_it_warns_on(photo, tmp_path):
+    rep = _run(photo, tmp_path / "r")
+    share = rep["color_error_contone"]["share_over_5"]
+    assert 0.0 <= share <= 1.0
+    assert any("out of the printer's gamut" in w for w in rep["warnings"]) == (share > MAX_OUT_OF_GAMUT_SHARE)
+
+
+def test_angles_too_close_are_printed_and_in_the_report(photo, tmp_path, capsys):
+    from halftone.press.cli import main
+
+    assert main([str(photo), "-o", str(tmp_path / "out"), "--dpi", "300", "--lpi", "50", "--ppi", "150",
+                 "--angles", "0,0,0,0", "--quiet"]) == 0
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    err = capsys.readouterr().err.splitlines()
+    moire = [w for w in report["warnings"] if "moire" in w]
+    assert len(moire) == 3 and [f"print-preview: warning: {w}" for w in moire] == [e for e in err if "moire" in e]
+
+
+def test_the_report_gives_total_ink_in_percent_only_and_the_print_size_in_mm(photo, tmp_path):
+    rep = _run(photo, tmp_path / "r", ink_limit=2.6)
+    assert rep["parameters"]["ink_limit_percent"] == 260.0 and "ink_limit" not in rep["parameters"]
+    assert rep["separation"]["ink_limit_percent"] == 260.0 and "ink_limit" not in rep["separation"]
+    assert 0 < rep["ink"]["max_total_percent"] <= 260.0 + 1e-6 and "max_total" not in rep["ink"]
+    assert rep["ink"]["limit_report"]["ink_limit_percent"] == 260.0
+    h, w = rep["sizes"]["image"]
+    assert rep["sizes"]["print_mm"] == [round(25.4 * h / 150, 2), round(25.4 * w / 150, 2)]
 
 
 def test_previews_carry_a_fixed_srgb_profile(photo, tmp_path):
