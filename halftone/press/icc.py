@@ -1,4 +1,4 @@
-"""Separation and soft proofing through an ICC output profile, with LittleCMS (Pillow's ImageCms).
+"""Separation and soft proofing through an ICC output profile, with LittleCMS.
 
 When the user has a characterised press or printer, its ICC output profile replaces the built-in
 printer model (:mod:`halftone.press.separation`) in the pipeline:
@@ -8,20 +8,21 @@ printer model (:mod:`halftone.press.separation`) in the pipeline:
   intent ``relative`` (media-relative colorimetric: display white -> paper, the default),
   ``absolute`` or ``perceptual``, and optionally black-point compensation.
 * :func:`profile_primaries`: the 16 Neugebauer primaries of the profile's printer (paper, the solid
-  inks and their overprints), read from its CMYK -> Lab table (absolute colorimetric), so that the
-  halftone simulation of the screened plates (:func:`halftone.press.printer.simulate_print`) prints
-  with that printer's paper and inks. Pillow's ImageCms exchanges Lab in 8 bits (L* in steps of
-  100/255, a* and b* in steps of 1): the primaries are known to about 0.2 L* and 0.5 a*/b*.
+  inks and their overprints), read from its CMYK -> Lab table (absolute colorimetric, in float), so
+  that the halftone simulation of the screened plates (:func:`halftone.press.printer.simulate_print`)
+  prints with that printer's paper and inks.
 * :func:`soft_proof`: CMYK -> sRGB through the profile (LittleCMS's prediction of the print as a
   whole, no screening), absolute colorimetric (the paper as paper) or relative.
 
-Pillow's ImageCms converts 8-bit images only: the separation is made from the image quantised to
-8 bits per channel and has 8-bit plates (256 levels), which the screens' 64 x 64-cell tables
-resolve (4097 levels) without banding from the separation itself.
+The transforms run at 16 bits per channel (imagecodecs' binding of LittleCMS): a 4096-step ramp
+separates into about 4040 distinct levels of a plate, where LittleCMS at 8 bits (Pillow's ImageCms)
+gives 135 at most; the Lab of the primaries is LittleCMS's float transform, where 8-bit Lab is known
+to 0.4 L* and 1 a*/b*. Pillow's ImageCms opens, checks and describes the profiles.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 
 import numpy as np
@@ -85,32 +86,50 @@ def profile_info(profile) -> dict:
             "media_white_point_xyz": [float(v) for v in p.media_white_point[0]] if p.media_white_point else None}
 
 
-def _intent(intent):
-    Image, ImageCms = _cms()
+def _intent(intent) -> int:
+    """LittleCMS's number of the rendering intent ``intent`` (one of :data:`ICC_INTENTS`)."""
     if intent not in ICC_INTENTS:
         raise ValueError(f"intent: expected one of {', '.join(ICC_INTENTS)} with an ICC profile, got {intent!r}")
-    return getattr(ImageCms.Intent, ICC_INTENTS[intent])
+    return _LCMS_INTENT[intent]
 
 
-def _srgb8(rgb) -> np.ndarray:
+#: LittleCMS's rendering intents and its black-point-compensation flag (lcms2.h).
+_LCMS_INTENT = {"perceptual": 0, "relative": 1, "absolute": 3}
+_LCMS_BLACKPOINTCOMPENSATION = 0x2000
+
+
+def _srgb16(rgb) -> np.ndarray:
     arr = np.asarray(rgb)
     if arr.ndim != 3 or arr.shape[2] != 3:
         raise ValueError(f"separate_icc: expected (H, W, 3) encoded sRGB, got shape {arr.shape}")
     if arr.dtype == np.uint8:
-        return np.ascontiguousarray(arr)
+        return arr.astype(np.uint16) * np.uint16(257)
     f = np.asarray(arr, dtype=np.float32)
     if f.size and not np.all(np.isfinite(f)):
         raise ValueError("separate_icc: the image has NaN or infinite values")
-    return np.rint(np.clip(f, 0.0, 1.0) * 255.0).astype(np.uint8)
+    return np.rint(np.clip(f, 0.0, 1.0) * 65535.0).astype(np.uint16)
 
 
-def _apply(arr8, src, dst, in_mode, out_mode, intent, flags=0):
-    Image, ImageCms = _cms()
-    h, w = arr8.shape[:2]
-    transform = ImageCms.buildTransform(src, dst, in_mode, out_mode, renderingIntent=intent, flags=flags)
-    im = Image.frombytes(in_mode, (w, h), np.ascontiguousarray(arr8).tobytes())
-    out = ImageCms.applyTransform(im, transform)
-    return np.frombuffer(out.tobytes(), np.uint8).reshape(h, w, len(out_mode) if out_mode != "LAB" else 3)
+def _transform(arr, src, dst, colorspace, outcolorspace, intent, flags=0, outdtype=None):
+    """LittleCMS (imagecodecs.cms_transform) of ``arr`` (H, W, C) from profile ``src`` to ``dst``
+    (ICC bytes or imagecodecs' built-in names)."""
+    import imagecodecs
+
+    return imagecodecs.cms_transform(np.ascontiguousarray(arr), src, dst, colorspace=colorspace,
+                                     outcolorspace=outcolorspace, intent=_intent(intent), flags=flags,
+                                     outdtype=outdtype)
+
+
+def _icc_bytes(prof) -> bytes:
+    return prof.tobytes()
+
+
+@functools.lru_cache(maxsize=4)
+def _builtin(name: str) -> bytes:
+    """LittleCMS's own profile ``name`` (``"srgb"``, ``"lab4"``: Lab D50, ICC v4) as ICC bytes."""
+    import imagecodecs
+
+    return imagecodecs.cms_profile(name)
 
 
 def limit_ink(cmyk, ink_limit):
@@ -146,18 +165,18 @@ def separate_icc(rgb, profile, *, intent: str = "relative", ink_limit: float | N
                  black_point_compensation: bool = False):
     """Separate encoded sRGB ``rgb`` (H, W, 3; float in [0, 1] or uint8) through an ICC output profile.
 
-    Returns ``(cmyk, report)``: float32 coverages (H, W, 4) in [0, 1] (multiples of 1/255) and a
+    Returns ``(cmyk, report)``: float32 coverages (H, W, 4) in [0, 1] (multiples of 1/65535) and a
     dict: ``method`` ``"icc"``, the profile's description, intent, the ink-limit report of
     :func:`limit_ink`."""
     Image, ImageCms = _cms()
+    _intent(intent)
     prof = load_profile(profile)
-    arr8 = _srgb8(rgb)
-    flags = int(ImageCms.Flags.BLACKPOINTCOMPENSATION) if black_point_compensation else 0
-    cmyk8 = _apply(arr8, ImageCms.createProfile("sRGB"), prof, "RGB", "CMYK", _intent(intent), flags)
-    cmyk = cmyk8.astype(np.float32) / np.float32(255.0)
+    flags = _LCMS_BLACKPOINTCOMPENSATION if black_point_compensation else 0
+    cmyk16 = _transform(_srgb16(rgb), _builtin("srgb"), _icc_bytes(prof), "rgb", "cmyk", intent, flags)
+    cmyk = cmyk16.astype(np.float32) / np.float32(65535.0)
     cmyk, rep = limit_ink(cmyk, ink_limit)
     return cmyk, {"method": "icc", "profile": ImageCms.getProfileDescription(prof).strip(), "intent": intent,
-                  "black_point_compensation": bool(black_point_compensation), "precision_bits": 8, **rep}
+                  "black_point_compensation": bool(black_point_compensation), "precision_bits": 16, **rep}
 
 
 def profile_primaries(profile) -> np.ndarray:
@@ -165,15 +184,11 @@ def profile_primaries(profile) -> np.ndarray:
     :func:`halftone.press.printer.combination_index` order): each ink combination (solid or none, per
     plate) converted to Lab by the profile (absolute colorimetric, D50), then to XYZ as the built-in
     primaries are (Bradford to D65)."""
-    Image, ImageCms = _cms()
     prof = load_profile(profile)
-    combos = np.array([[255 * ((i >> 3) & 1), 255 * ((i >> 2) & 1), 255 * ((i >> 1) & 1), 255 * (i & 1)]
-                       for i in range(16)], np.uint8).reshape(1, 16, 4)
-    lab8 = _apply(combos, prof, ImageCms.createProfile("LAB", 5000), "CMYK", "LAB",
-                  ImageCms.Intent.ABSOLUTE_COLORIMETRIC).reshape(16, 3)
-    # Pillow's LAB bytes: L* scaled to 0..255, a* and b* as signed bytes
-    ab = lab8[:, 1:].view(np.int8).astype(np.float64)
-    lab = np.stack([lab8[:, 0] * (100.0 / 255.0), ab[:, 0], ab[:, 1]], axis=-1)
+    combos = np.array([[100.0 * ((i >> 3) & 1), 100.0 * ((i >> 2) & 1), 100.0 * ((i >> 1) & 1), 100.0 * (i & 1)]
+                       for i in range(16)], np.float32).reshape(1, 16, 4)  # float CMYK: percent
+    lab = _transform(combos, _icc_bytes(prof), _builtin("lab4"), "cmyk", "lab", "absolute",
+                     outdtype=np.float32).reshape(16, 3).astype(np.float64)
     xyz = lab_d50_to_xyz_d65(lab)
     return np.maximum(xyz, 1e-6)
 
@@ -181,11 +196,11 @@ def profile_primaries(profile) -> np.ndarray:
 def soft_proof(cmyk, profile, *, intent: str = "absolute") -> np.ndarray:
     """The profile's prediction of a separation's print as encoded sRGB float32 (H, W, 3):
     CMYK -> sRGB by LittleCMS, ``absolute`` (paper as paper, like the preview) or ``relative``."""
-    Image, ImageCms = _cms()
+    _intent(intent)
     prof = load_profile(profile)
     c = np.asarray(cmyk, dtype=np.float32)
     if c.ndim != 3 or c.shape[2] != 4:
         raise ValueError(f"soft_proof: expected (H, W, 4) coverages, got shape {c.shape}")
-    c8 = np.rint(np.clip(c, 0.0, 1.0) * 255.0).astype(np.uint8)
-    rgb8 = _apply(c8, prof, ImageCms.createProfile("sRGB"), "CMYK", "RGB", _intent(intent))
-    return rgb8.astype(np.float32) / np.float32(255.0)
+    c16 = np.rint(np.clip(c, 0.0, 1.0) * 65535.0).astype(np.uint16)
+    rgb16 = _transform(c16, _icc_bytes(prof), _builtin("srgb"), "cmyk", "rgb", intent)
+    return rgb16.astype(np.float32) / np.float32(65535.0)

@@ -232,7 +232,7 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
                        "tone_linearisation": curves is not None,
                        "printer_model": "Neugebauer + Yule-Nielsen, " + (
                            PRIMARY_SOURCE if icc_profile is None else
-                           "primaries from the ICC profile (absolute colorimetric, 8-bit Lab through "
+                           "primaries from the ICC profile (absolute colorimetric, float Lab through "
                            "LittleCMS)"),
                        "ink_overlap": separation.overlap.describe()},
         "profile": profile,

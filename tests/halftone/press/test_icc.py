@@ -1,13 +1,15 @@
-"""Separation and soft proofing through an ICC output profile (LittleCMS through Pillow's ImageCms).
+"""Separation and soft proofing through an ICC output profile (LittleCMS at 16 bits and in float).
 
 The CMYK profile is Ghostscript's SWOP profile (Debian's ``ghostscript`` package, which ``.ci/run``
-installs); without it these tests skip and say so. The references are LittleCMS itself, driven
-directly through ImageCms, and the profile's own colorimetry."""
+installs); without it these tests skip and say so. The references are LittleCMS at 8 bits, driven
+through Pillow's ImageCms (a second binding, whose results the 16-bit ones must round to), and the
+profile's own colorimetry."""
 
 from __future__ import annotations
 
 import glob
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,15 +44,34 @@ def _image():
 
 @needs_profile
 def test_separation_is_littlecms():
-    # the separation equals LittleCMS's own sRGB -> CMYK of the 8-bit image, byte for byte
-    img = _image()
+    # on 8-bit input the 16-bit separation rounds to LittleCMS's own 8-bit one (through Pillow)
+    img = np.rint(_image() * 255) / np.float32(255)
     cmyk, rep = icc.separate_icc(img, PROFILE, intent="relative", ink_limit=None)
     src = Image.fromarray(np.rint(img * 255).astype(np.uint8), "RGB")
     ref = ImageCms.profileToProfile(src, ImageCms.createProfile("sRGB"), PROFILE,
                                     renderingIntent=ImageCms.Intent.RELATIVE_COLORIMETRIC, outputMode="CMYK")
-    np.testing.assert_array_equal(np.rint(cmyk * 255).astype(np.uint8), np.asarray(ref))
+    np.testing.assert_allclose(cmyk, np.asarray(ref) / 255.0, atol=0.75 / 255)
     assert cmyk.dtype == np.float32 and rep["method"] == "icc" and "SWOP" in rep["profile"]
+    assert rep["precision_bits"] == 16
     assert np.all(cmyk[:6, :8] == 0)  # display white -> paper: no ink (relative intent)
+
+
+@needs_profile
+def test_a_ramp_separates_into_thousands_of_levels():
+    # 4096 steps from white to cyan: 8-bit LittleCMS gives at most 256 levels of the C plate (135 here)
+    t = np.linspace(0.0, 1.0, 4096, dtype=np.float32)
+    ramp = np.stack([1.0 - t, np.ones_like(t), np.ones_like(t)], axis=-1)[None]
+    cmyk, _ = icc.separate_icc(ramp, PROFILE, ink_limit=None)
+    assert len(np.unique(cmyk[..., 0])) >= 4000
+    assert np.all(np.diff(cmyk[0, :, 0]) >= 0)  # and in order
+
+
+@needs_profile
+def test_black_point_compensation_reaches_littlecms():
+    black = np.zeros((1, 1, 3), np.float32)
+    plain, _ = icc.separate_icc(black, PROFILE, ink_limit=None)
+    bpc, rep = icc.separate_icc(black, PROFILE, ink_limit=None, black_point_compensation=True)
+    assert rep["black_point_compensation"] and not np.allclose(plain, bpc)
 
 
 @needs_profile
@@ -69,14 +90,24 @@ def test_ink_limit_is_honoured_on_every_pixel():
 def test_primaries_are_the_profiles_solids():
     prim = icc.profile_primaries(PROFILE)
     lab = xyz_d65_to_lab_d50(prim)
-    # LittleCMS's absolute Lab of each solid combination, read directly
+    # LittleCMS's absolute Lab of each solid combination at 8 bits, read through Pillow: L* in steps
+    # of 100/255, a* and b* in steps of 1, so the float values are within half a step
     tr = ImageCms.buildTransform(PROFILE, ImageCms.createProfile("LAB", 5000), "CMYK", "LAB",
                                  renderingIntent=ImageCms.Intent.ABSOLUTE_COLORIMETRIC)
-    for inks in ((0, 0, 0, 0), (1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1), (1, 1, 0, 0)):
+    for i in range(16):
+        inks = ((i >> 3) & 1, (i >> 2) & 1, (i >> 1) & 1, i & 1)
         im = Image.frombytes("CMYK", (1, 1), bytes(255 * v for v in inks))
         raw = np.frombuffer(ImageCms.applyTransform(im, tr).tobytes(), np.uint8)
         ref = [float(raw[0]) * 100 / 255, float(raw[1:2].view(np.int8)[0]), float(raw[2:3].view(np.int8)[0])]
-        np.testing.assert_allclose(lab[combination_index(*inks)], ref, atol=1e-6)
+        assert np.all(np.abs(lab[combination_index(*inks)] - ref) <= [50 / 255 + 1e-3, 0.5 + 1e-3, 0.5 + 1e-3])
+    # within 0.05 CIEDE2000 of LittleCMS's float transform of the solids (16-bit CMYK in)
+    import imagecodecs
+    from colorproc import delta_e_2000
+
+    combos = np.array([[65535 * ((i >> s) & 1) for s in (3, 2, 1, 0)] for i in range(16)], np.uint16)[None]
+    ref16 = imagecodecs.cms_transform(combos, Path(PROFILE).read_bytes(), imagecodecs.cms_profile("lab4"),
+                                      colorspace="cmyk", outcolorspace="lab", intent=3, outdtype=np.float32)[0]
+    assert delta_e_2000(lab, ref16).max() < 0.05
     # a SWOP press: dull paper, and no overprint lighter than its inks
     assert 80 < lab[0, 0] < 95 and lab[15, 0] < lab[1, 0] < lab[0, 0]
     assert not np.allclose(prim, PRIMARIES_XYZ)
