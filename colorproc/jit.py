@@ -30,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import numba
 from numba.core import types
 from numba.core.registry import CPUDispatcher
 
@@ -234,6 +235,8 @@ def njit(func=None, *, cache: bool = False, literal: tuple[str, ...] = (), **opt
         unknown = [n for n in literal if n not in params]
         if unknown:
             raise TypeError(f"colorproc.jit.njit: {fn.__qualname__} has no parameter {unknown[0]!r} (literal=)")
+        if numba.config.DISABLE_JIT:  # NUMBA_DISABLE_JIT=1: the plain Python function, as numba's njit gives
+            return fn
         disp = Kernel(py_func=fn, locals={}, targetoptions=targetoptions)
         if literal:
             disp.literal_params = frozenset(literal)

@@ -112,6 +112,15 @@ def test_njit_keeps_numbas_options_and_refuses_signatures():
         jit.njit("float64(float64)")
 
 
+def test_njit_gives_the_python_function_when_numba_is_disabled(monkeypatch):
+    monkeypatch.setattr(numba.config, "DISABLE_JIT", True)
+
+    def twice(x):
+        return 2 * x
+
+    assert jit.njit(cache=True)(twice) is twice
+
+
 def test_compile_notice_says_it_once_and_only_when_compiling():
     said = []
     _, outer = _fresh_pair()
