@@ -15,7 +15,8 @@ import warnings
 
 import numpy as np
 
-from .commands import Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent, max_memory, run
+from .commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent, max_memory,
+                       run)
 from .memory import with_small_pages
 
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
@@ -108,7 +109,7 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--from", dest="source", metavar="SPACE", default=None,
                    help="space of the input's values (default: rgb, or linear_rgb for camera RAW)")
     c.add_argument("--gcr", type=float, default=None, help="CMYK: grey-component replacement 0..1 (default 1)")
-    c.add_argument("--ink-limit", type=float, default=None, help="CMYK: total ink limit in percent, 100 to 400 (e.g. 300; default none)")
+    c.add_argument("--ink-limit", type=float, default=None, help=f"CMYK: {INK_LIMIT_HELP}; default none")
     c.add_argument("--float", dest="float_out", action="store_true", help="write exact values as a 32-bit float TIFF")
     c.add_argument("--planes", action="store_true", help="write one grey file per channel (OUT-<channel>.ext)")
 

@@ -308,6 +308,9 @@ def max_memory(args) -> int:
 #: less reads as the library's fraction (3.0 = 300 %) given by mistake.
 INK_LIMIT_FLOOR = 4.0
 
+#: The ``--ink-limit`` help of every command (the range :func:`ink_limit_percent` takes).
+INK_LIMIT_HELP = f"total ink limit in percent, above {INK_LIMIT_FLOOR:g} and at most 400 (e.g. 300)"
+
 
 def ink_limit_percent(value, flag: str = "--ink-limit") -> float:
     """``--ink-limit`` in percent, checked, as the fraction the library takes (300 -> 3.0)."""

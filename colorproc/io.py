@@ -1099,18 +1099,20 @@ def read_image(
 
 
 def _quantise(f: np.ndarray, bits: int, path: str, stacklevel: int) -> np.ndarray:
-    """Clip to [0, 1] (warning with the count), scale to ``2**bits - 1`` and round to nearest
-    (in bands of rows of about 4 MiB, so that no full-size temporary is made)."""
+    """Scale to ``2**bits - 1``, round to nearest and clip to the codes (the same codes as clipping
+    to [0, 1] first), in bands of rows of about 4 MiB so that no full-size temporary is made. The
+    warning counts the values whose code the clipping changed: a value a rounding step outside
+    [0, 1] (L* = -6e-8 on black) rounds to the end code anyway and is not counted."""
     out = np.empty(f.shape, dtype=np.uint8 if bits == 8 else np.uint16)
     scale = f.dtype.type(2**bits - 1) if f.dtype.kind == "f" else 2**bits - 1
     rows = max(1, (4 << 20) // max(1, f[:1].nbytes)) if f.ndim else 1
     n = 0
     for a in range(0, f.shape[0] if f.ndim else 1, rows):
         part = f[a:a + rows] if f.ndim else f
-        n += int(np.count_nonzero(part < 0)) + int(np.count_nonzero(part > 1))
-        q = np.clip(part, 0, 1)
-        q *= scale
+        q = part * scale
         np.rint(q, out=q)
+        n += int(np.count_nonzero(q < 0)) + int(np.count_nonzero(q > scale))
+        np.clip(q, 0, scale, out=q)
         if f.ndim:
             out[a:a + rows] = q
         else:

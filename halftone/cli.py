@@ -18,7 +18,8 @@ import argparse
 
 import numpy as np
 
-from colorproc.commands import Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent, max_memory, run
+from colorproc.commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent,
+                                max_memory, run)
 from colorproc.memory import with_small_pages
 
 __all__ = ["main"]
@@ -40,7 +41,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--angles", default="15,75,0,45", help="cmyk-am: C,M,Y,K screen angles in degrees")
     p.add_argument("--spot", default="round", help="cmyk-am: spot shape (round, euclidean, elliptical, line, diamond)")
     p.add_argument("--gcr", type=float, default=0.8, help="cmyk-*: grey-component replacement 0..1 (default 0.8)")
-    p.add_argument("--ink-limit", type=float, default=300.0, help="cmyk-*: total ink limit in percent, 100 to 400 (default 300)")
+    p.add_argument("--ink-limit", type=float, default=300.0, help=f"cmyk-*: {INK_LIMIT_HELP}; default 300")
     add_max_memory(p)
     p.add_argument("--list", action="store_true", help="print every method and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")

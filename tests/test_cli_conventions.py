@@ -146,6 +146,31 @@ def test_a_fraction_given_as_ink_limit_is_refused_in_every_command(main, prog, a
     assert sorted(p.name for p in tmp_path.iterdir()) == ["photo.png"]
 
 
+@pytest.mark.parametrize("main, argv", [(colorproc_main, ["convert", "--help"]), (halftone_main, ["--help"]),
+                                        (preview_main, ["--help"])])
+def test_every_command_states_the_ink_limit_it_takes(main, argv, capsys):
+    with pytest.raises(SystemExit):
+        main(argv)
+    assert " ".join(capsys.readouterr().out.split()).count(" ".join(_cli.INK_LIMIT_HELP.split())) == 1
+    assert _cli.ink_limit_percent(50) == 0.5  # what the help says is taken: above 4, up to 400
+    with pytest.raises(_cli.UsageError):
+        _cli.ink_limit_percent(_cli.INK_LIMIT_FLOOR)
+
+
+def test_no_overwrite_on_one_input_skips_it_and_says_so(tmp_path, capsys):
+    src, _ = _photo(tmp_path)
+    out = tmp_path / "pv"
+    argv = [str(src), "-o", str(out), "--dpi", "300", "--lpi", "60", "--ppi", "75"]
+    rc, _, _ = _call(preview_main, argv + ["--quiet"], capsys)
+    assert rc == 0
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    rc, said, _ = _call(preview_main, argv + ["--no-overwrite"], capsys)
+    assert rc == 0 and said.strip() == f"print-preview: skipped {src}: {out} already holds its outputs (--no-overwrite)"
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    rc, _, err = _call(preview_main, argv + ["--no-overwrite", "--lpi", "0"], capsys)  # options still checked
+    assert rc == 2 and "lpi" in err
+
+
 # --- several outputs: all of them or none --------------------------------------------------------------
 
 

@@ -11,8 +11,8 @@ import argparse
 import os
 import sys
 
-from colorproc.commands import (Parser, UsageError as _Usage, add_max_memory, ink_limit_percent, on_forced_stop, run,
-                                stderr_is_terminal)
+from colorproc.commands import (INK_LIMIT_HELP, Parser, UsageError as _Usage, add_max_memory, ink_limit_percent,
+                                on_forced_stop, run, stderr_is_terminal)
 
 _EPILOG = """\
 examples:
@@ -58,13 +58,13 @@ def _parser():
     p.add_argument("-o", "--outdir", metavar="OUTDIR", help="output directory of one input (default: its name + '-preview')")
     p.add_argument("--out-dir", metavar="DIR", help="batch: one sub-folder per input in DIR")
     p.add_argument("--jobs", type=int, default=1, help="batch: parallel worker processes (default 1)")
-    p.add_argument("--no-overwrite", action="store_true", help="batch: skip inputs whose outputs exist")
+    p.add_argument("--no-overwrite", action="store_true", help="skip an input whose output folder already holds its report.json (one input or a batch)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="batch on Dask: 'local' or a scheduler address")
     p.add_argument("--dpi", type=float, default=600.0, help="device resolution (default 600)")
     p.add_argument("--lpi", type=float, default=100.0, help="screen ruling (default 100)")
     p.add_argument("--ppi", type=float, default=150.0, help="resolution of the input and the preview (default 150)")
     p.add_argument("--gcr", type=float, default=0.8, help="grey-component replacement 0..1 (default 0.8)")
-    p.add_argument("--ink-limit", type=float, default=300.0, help="total ink limit in percent, 100 to 400 (default 300)")
+    p.add_argument("--ink-limit", type=float, default=300.0, help=f"{INK_LIMIT_HELP}; default 300")
     p.add_argument("--angles", default="15,75,0,45", help="screen angles C,M,Y,K in degrees (default 15,75,0,45)")
     p.add_argument("--spot", default="round", help="spot shape: round, euclidean, elliptical, line, diamond")
     p.add_argument("--yn-n", type=float, default=1.7, help="Yule-Nielsen exponent (default 1.7)")
@@ -169,6 +169,10 @@ def _single(args, angles) -> int:
         options = PressOptions(**_options(args, angles))
     except (ValueError, TypeError) as exc:
         raise _Usage(str(exc)) from None
+    if args.no_overwrite and os.path.isfile(os.path.join(outdir, "report.json")):
+        if not args.quiet:
+            print(f"print-preview: skipped {src}: {outdir} already holds its outputs (--no-overwrite)")
+        return 0
     plan = planned_steps(src, options)
     bar, progress = _step_bar(args.quiet, plan)
     helper = warm.start(options) if plan[0] == "render" else None  # compiles the print kernels meanwhile

@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import struct
 import time
+import warnings
 import zlib
 
 import cv2
@@ -746,6 +747,22 @@ def test_clipping_warning_counts_values(tmp_path):
     assert record[0].filename == __file__  # points at the caller
     px = _levels(read_image(tmp_path / "c.png").pixels, 8)
     assert px[0, 0, 0] == 0 and px[1, 1, 1] == 255 and px[2, 2, 2] == 255
+
+
+@pytest.mark.parametrize("bits", [8, 16])
+def test_values_a_rounding_step_outside_are_not_counted_as_clipped(tmp_path, bits):
+    step = 1.0 / (2**bits - 1)
+    f = np.full((2, 3), 0.5)
+    f[0, 0], f[0, 1] = -0.49 * step, 1.0 + 0.49 * step  # round to 0 and to the top code anyway
+    f[1, 0], f[1, 1] = -0.51 * step, 1.0 + 0.51 * step  # rounded, outside the codes: changed by the clip
+    with pytest.warns(ClippingWarning, match="2 of 6 values"):
+        write_image(tmp_path / "c.png", f, bit_depth=bits)
+    px = _levels(read_image(tmp_path / "c.png").pixels, bits)
+    assert px[0, 0] == px[1, 0] == 0 and px[0, 1] == px[1, 1] == 2**bits - 1
+    f[1, 0], f[1, 1] = -1e-9, 1.0 + 1e-9
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ClippingWarning)  # nothing a code away: no warning
+        write_image(tmp_path / "d.png", f, bit_depth=bits)
 
 
 def test_quantisation_rounds_to_nearest(tmp_path):
