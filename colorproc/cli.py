@@ -323,8 +323,8 @@ def _convert_bands(data, px, source: str, target: str, options: dict, bits: int,
             result = np.empty((H,) + q.shape[1:], q.dtype)
         result[a:a + rows] = q
     if clipped:
-        print(f"colorproc: warning: {out}: {clipped} of {result.size} values were outside [0, 1] and were "
-              f"clipped to write {bits}-bit data", file=sys.stderr)
+        print(f"colorproc: warning: {out}: {clipped} of {result.size} values were more than half a step outside "
+              f"[0, 1] and were clipped to write {bits}-bit data", file=sys.stderr)
     return result
 
 

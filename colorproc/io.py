@@ -58,8 +58,9 @@ Writing
 -------
 :func:`write_image` writes PNG (1, 8, 16 bit), TIFF (1, 8, 16 bit, 32-bit float, CMYK), JPEG (8 bit,
 grey, RGB, CMYK), BMP (1, 8 bit grey or RGB) and WebP (8 bit, lossless by default). Quantisation is the
-only place values are clipped: to [0, 1], then rounded to the nearest level, with a
-:class:`ClippingWarning` giving the count when any value was outside [0, 1]. NaN or infinite input
+only place values are clipped: to [0, 1] and rounded to the nearest level, with a
+:class:`ClippingWarning` giving the count of values whose level the clipping changed (more than half a
+step outside [0, 1]). NaN or infinite input
 raises :class:`~colorproc.errors.ImageValueError`. Writes are atomic (a temporary file in the same
 directory, fsync, :func:`os.replace`), so a failed write leaves any existing file untouched and no
 partial file behind; ``protect=`` names files (typically the input) that must never be overwritten.
@@ -147,7 +148,8 @@ _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 class ClippingWarning(UserWarning):
-    """Values outside [0, 1] were clipped while quantising for a file; ``count`` says how many."""
+    """Values more than half a step outside [0, 1] were clipped while quantising for a file; ``count``
+    says how many."""
 
     def __init__(self, message: str, count: int = 0):
         super().__init__(message)
@@ -1120,8 +1122,8 @@ def _quantise(f: np.ndarray, bits: int, path: str, stacklevel: int) -> np.ndarra
     if n:
         warnings.warn(
             ClippingWarning(
-                f"{path}: {n} of {f.size} values were outside [0, 1] and were clipped to write "
-                f"{bits}-bit data",
+                f"{path}: {n} of {f.size} values were more than half a step outside [0, 1] and were "
+                f"clipped to write {bits}-bit data",
                 n,
             ),
             stacklevel=stacklevel,

@@ -84,8 +84,6 @@ def cache_folder() -> str:
     """Where this process's kernels are cached: ``NUMBA_CACHE_DIR`` when set (by the user, or by
     :func:`ensure_cache`), the packages' own ``__pycache__`` folders when they are writable, else
     the user's cache folder."""
-    import numba
-
     if numba.config.CACHE_DIR:
         return str(numba.config.CACHE_DIR)
     if _install_writable():
@@ -97,8 +95,6 @@ def ensure_cache() -> str | None:
     """Make sure numba can cache the kernels; returns the folder chosen here, or None when numba's
     own choice (beside the sources, or the user's cache folder) works or the user set
     ``NUMBA_CACHE_DIR``. Called once, when :mod:`colorproc` is imported."""
-    import numba
-
     if numba.config.CACHE_DIR or _install_writable():
         return None
     if _writable_folder(_user_cache_root()):
@@ -220,27 +216,31 @@ class Kernel(CPUDispatcher):
         return super().get_call_template(args, kws)
 
 
-def njit(func=None, *, cache: bool = False, literal: tuple[str, ...] = (), **options):
+def njit(func=None, *, cache: bool = False, literal: tuple[str, ...] = (), locals: dict | None = None,
+         **options):
     """numba's ``njit`` with the same options (``cache``, ``nogil``, ``inline``, ``fastmath``,
     ``error_model``, ...), returning a :class:`Kernel`. ``literal``: names of the parameters whose
     constant values each compile a variant of their own (see :class:`Kernel`); every other argument
-    is compiled for its plain type. ``@njit`` and ``@njit(**options)`` both work; signatures given up
-    front are not taken (every kernel compiles on first use)."""
+    is compiled for its plain type (``literal_params`` are not kept when a kernel is pickled to
+    another process: there it compiles for plain types). ``@njit`` and ``@njit(**options)`` both
+    work; signatures given up front are not taken (every kernel compiles on first use)."""
     if func is not None and not callable(func):
         raise TypeError("colorproc.jit.njit takes no signatures: kernels compile on first use")
     targetoptions = dict(options, nopython=True, boundscheck=options.get("boundscheck"))
 
     def wrap(fn):
         params = inspect.signature(fn).parameters
-        unknown = [n for n in literal if n not in params]
+        positional = [n for n, q in params.items() if q.kind in (q.POSITIONAL_ONLY, q.POSITIONAL_OR_KEYWORD)]
+        unknown = [n for n in literal if n not in positional]
         if unknown:
-            raise TypeError(f"colorproc.jit.njit: {fn.__qualname__} has no parameter {unknown[0]!r} (literal=)")
+            raise TypeError(f"colorproc.jit.njit: {fn.__qualname__} has no positional parameter {unknown[0]!r} "
+                            "(literal=)")
         if numba.config.DISABLE_JIT:  # NUMBA_DISABLE_JIT=1: the plain Python function, as numba's njit gives
             return fn
-        disp = Kernel(py_func=fn, locals={}, targetoptions=targetoptions)
+        disp = Kernel(py_func=fn, locals=dict(locals or {}), targetoptions=targetoptions)
         if literal:
             disp.literal_params = frozenset(literal)
-            disp.literal_positions = frozenset(list(params).index(n) for n in literal)
+            disp.literal_positions = frozenset(positional.index(n) for n in literal)
         if cache:
             disp.enable_caching()
         return disp

@@ -112,16 +112,18 @@ def _cpu_seconds(pid: int) -> float | None:
 
 
 def _wait_until_working(child, short_cpu: float) -> None:
-    """Wait until the long job has used 1.5 CPU seconds more than the whole short job did (start-up,
-    the kernels loaded from the cache and a small job): it is inside its long work by then, however
-    fast the machine. Without /proc: a fixed 7 s."""
-    deadline = time.monotonic() + 120.0
+    """Wait until the long job's own process has used 1.5 CPU seconds more than the whole short job
+    did (start-up, loading the kernels and a small job; capped at 7 s, for a short job that compiled
+    the kernels on an empty cache or ran helper processes): it is inside its long work by then,
+    however fast the machine. Waits 60 s at most; without /proc, a fixed 7 s."""
+    threshold = min(short_cpu, 5.5) + 1.5
+    deadline = time.monotonic() + 60.0
     while time.monotonic() < deadline and child.poll() is None:
         used = _cpu_seconds(child.pid)
         if used is None:
             time.sleep(7.0)
             break
-        if used >= short_cpu + 1.5:
+        if used >= threshold:
             break
         time.sleep(0.05)
     assert child.poll() is None, child.communicate()

@@ -14,10 +14,11 @@ printer model (:mod:`halftone.press.separation`) in the pipeline:
 * :func:`soft_proof`: CMYK -> sRGB through the profile (LittleCMS's prediction of the print as a
   whole, no screening), absolute colorimetric (the paper as paper) or relative.
 
-The transforms run at 16 bits per channel (imagecodecs' binding of LittleCMS): a 4096-step ramp
-separates into about 4040 distinct levels of a plate, where LittleCMS at 8 bits (Pillow's ImageCms)
-gives 135 at most; the Lab of the primaries is LittleCMS's float transform, where 8-bit Lab is known
-to 0.4 L* and 1 a*/b*. Pillow's ImageCms opens, checks and describes the profiles.
+The transforms run at 16 bits per channel (imagecodecs' binding of LittleCMS): a 4096-step ramp from
+white to cyan separates into 4044 distinct levels of the C plate through Ghostscript's SWOP profile,
+where LittleCMS at 8 bits (Pillow's ImageCms) gives 135; the Lab of the primaries is LittleCMS's float
+transform, where 8-bit Lab knows them to about 0.2 L* and 0.5 a*/b*. Pillow's ImageCms opens, checks
+and describes the profiles.
 """
 
 from __future__ import annotations
@@ -34,8 +35,8 @@ from colorproc.cie import lab_d50_to_xyz_d65
 __all__ = ["ICC_INTENTS", "load_profile", "profile_info", "separate_icc", "profile_primaries", "soft_proof",
            "limit_ink"]
 
-#: Rendering intents of the ICC path (ImageCms names in the values).
-ICC_INTENTS = {"relative": "RELATIVE_COLORIMETRIC", "absolute": "ABSOLUTE_COLORIMETRIC", "perceptual": "PERCEPTUAL"}
+#: Rendering intents of the ICC path, with LittleCMS's numbers for them (lcms2.h).
+ICC_INTENTS = {"relative": 1, "absolute": 3, "perceptual": 0}
 
 
 def _cms():
@@ -90,11 +91,10 @@ def _intent(intent) -> int:
     """LittleCMS's number of the rendering intent ``intent`` (one of :data:`ICC_INTENTS`)."""
     if intent not in ICC_INTENTS:
         raise ValueError(f"intent: expected one of {', '.join(ICC_INTENTS)} with an ICC profile, got {intent!r}")
-    return _LCMS_INTENT[intent]
+    return ICC_INTENTS[intent]
 
 
-#: LittleCMS's rendering intents and its black-point-compensation flag (lcms2.h).
-_LCMS_INTENT = {"perceptual": 0, "relative": 1, "absolute": 3}
+#: LittleCMS's black-point-compensation flag (lcms2.h).
 _LCMS_BLACKPOINTCOMPENSATION = 0x2000
 
 

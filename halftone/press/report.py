@@ -79,7 +79,8 @@ def screen_warnings(dpi: float, lpi: float, angles=DEFAULT_ANGLES, spot="round")
         if few:
             names = " and ".join(f"the {n} plate ({info[n]['tone_levels']} levels)" for n in few)
             need = int(np.ceil(lpi * np.sqrt(MIN_TONE_LEVELS - 1)))
-            out.append(f"{names} at {dpi:g} dpi / {lpi:g} lpi print fewer than {MIN_TONE_LEVELS} tone levels, so "
+            verb = "prints" if len(few) == 1 else "print"
+            out.append(f"{names} at {dpi:g} dpi / {lpi:g} lpi {verb} fewer than {MIN_TONE_LEVELS} tone levels, so "
                        f"smooth tints band; raise the dpi (at least {need} for {lpi:g} lpi) or lower the lpi")
     for i, a in enumerate(PLATE_NAMES):
         for j in range(i + 1, len(PLATE_NAMES)):
@@ -105,9 +106,9 @@ def separation_warnings(separation: dict, contone_errors=None) -> list[str]:
     limit = separation.get("ink_limit")
     if limit is not None and limited / n > MAX_INK_LIMITED_SHARE:
         before = separation.get("max_total_before")
-        upto = f", up to {100.0 * before:.0f} %" if before is not None else ""
-        out.append(f"{100.0 * limited / n:.1f} % of the pixels needed more total ink than the limit of "
-                   f"{100.0 * limit:.0f} %{upto}: they print at the limit, darker tones lose detail")
+        upto = f" (they needed up to {100.0 * before:.0f} %)" if before is not None else ""
+        out.append(f"{100.0 * limited / n:.1f} % of the pixels print at the total ink limit of "
+                   f"{100.0 * limit:.0f} %{upto}: their colours were limited, dark tones lose detail")
     share = gamut_share(contone_errors)
     if share is not None and share > MAX_OUT_OF_GAMUT_SHARE:
         out.append(f"{100.0 * share:.1f} % of the pixels are out of the printer's gamut by more than "

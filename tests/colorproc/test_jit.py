@@ -97,8 +97,10 @@ def test_a_kernel_may_name_the_parameters_whose_constants_each_compile_a_variant
     kinds = sorted(str(sig[1]) for sig in step.signatures)
     assert kinds == ["Literal[int](-1)", "Literal[int](1)"]  # one variant per direction
     assert {str(sig[2]) for sig in step.signatures} == {"int64"}  # k: plain, though a constant too
-    with pytest.raises(TypeError, match="no parameter 'e'"):
+    with pytest.raises(TypeError, match="no positional parameter 'e'"):
         jit.njit(literal=("e",))(lambda x, d: x)
+    with pytest.raises(TypeError, match="no positional parameter 'k'"):  # keyword-only: no position
+        jit.njit(literal=("k",))(lambda x, *rest, k=1: x)
 
 
 def test_njit_keeps_numbas_options_and_refuses_signatures():

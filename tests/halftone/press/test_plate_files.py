@@ -135,7 +135,7 @@ def test_a_plate_with_few_tone_levels_is_named():
     # 600 dpi / 100 lpi: the unrotated Y plate is a 6 x 6 supercell, 37 levels; the rotated plates
     # sample the 64 x 64 table
     (warning,) = screen_warnings(600, 100)
-    assert warning.startswith("the Y plate (37 levels) at 600 dpi / 100 lpi print fewer than 65 tone levels")
+    assert warning.startswith("the Y plate (37 levels) at 600 dpi / 100 lpi prints fewer than 65 tone levels")
     assert "at least 800 for 100 lpi" in warning
     assert screen_warnings(1200, 150) == []  # the defaults: Y prints 65
     assert screening_info(1200, 150)["plates"]["Y"]["tone_levels"] == MIN_TONE_LEVELS
@@ -161,7 +161,7 @@ def test_separation_warnings_name_the_share_of_limited_and_out_of_gamut_pixels()
     assert separation_warnings(quiet, contone) == []  # at the thresholds: 5 % and 10 %
     contone[:30] = 5.5
     (ink, gamut) = separation_warnings({**quiet, "pixels_over_limit": 120, "max_total_before": 3.4}, contone)
-    assert ink.startswith("12.0 % of the pixels needed more total ink than the limit of 300 %, up to 340 %")
+    assert ink.startswith("12.0 % of the pixels print at the total ink limit of 300 % (they needed up to 340 %)")
     assert gamut.startswith("30.0 % of the pixels are out of the printer's gamut by more than 5 CIEDE2000")
     assert separation_warnings({**quiet, "ink_limit": None, "pixels_over_limit": 900}) == []
     assert gamut_share(contone) == 0.3 and gamut_share(None) is None
