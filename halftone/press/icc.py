@@ -120,10 +120,6 @@ def _transform(arr, src, dst, colorspace, outcolorspace, intent, flags=0, outdty
                                      outdtype=outdtype)
 
 
-def _icc_bytes(prof) -> bytes:
-    return prof.tobytes()
-
-
 @functools.lru_cache(maxsize=4)
 def _builtin(name: str) -> bytes:
     """LittleCMS's own profile ``name`` (``"srgb"``, ``"lab4"``: Lab D50, ICC v4) as ICC bytes."""
@@ -172,7 +168,7 @@ def separate_icc(rgb, profile, *, intent: str = "relative", ink_limit: float | N
     _intent(intent)
     prof = load_profile(profile)
     flags = _LCMS_BLACKPOINTCOMPENSATION if black_point_compensation else 0
-    cmyk16 = _transform(_srgb16(rgb), _builtin("srgb"), _icc_bytes(prof), "rgb", "cmyk", intent, flags)
+    cmyk16 = _transform(_srgb16(rgb), _builtin("srgb"), prof.tobytes(), "rgb", "cmyk", intent, flags)
     cmyk = cmyk16.astype(np.float32) / np.float32(65535.0)
     cmyk, rep = limit_ink(cmyk, ink_limit)
     return cmyk, {"method": "icc", "profile": ImageCms.getProfileDescription(prof).strip(), "intent": intent,
@@ -187,7 +183,7 @@ def profile_primaries(profile) -> np.ndarray:
     prof = load_profile(profile)
     combos = np.array([[100.0 * ((i >> 3) & 1), 100.0 * ((i >> 2) & 1), 100.0 * ((i >> 1) & 1), 100.0 * (i & 1)]
                        for i in range(16)], np.float32).reshape(1, 16, 4)  # float CMYK: percent
-    lab = _transform(combos, _icc_bytes(prof), _builtin("lab4"), "cmyk", "lab", "absolute",
+    lab = _transform(combos, prof.tobytes(), _builtin("lab4"), "cmyk", "lab", "absolute",
                      outdtype=np.float32).reshape(16, 3).astype(np.float64)
     xyz = lab_d50_to_xyz_d65(lab)
     return np.maximum(xyz, 1e-6)
@@ -202,5 +198,5 @@ def soft_proof(cmyk, profile, *, intent: str = "absolute") -> np.ndarray:
     if c.ndim != 3 or c.shape[2] != 4:
         raise ValueError(f"soft_proof: expected (H, W, 4) coverages, got shape {c.shape}")
     c16 = np.rint(np.clip(c, 0.0, 1.0) * 65535.0).astype(np.uint16)
-    rgb16 = _transform(c16, _icc_bytes(prof), _builtin("srgb"), "cmyk", "rgb", intent)
+    rgb16 = _transform(c16, prof.tobytes(), _builtin("srgb"), "cmyk", "rgb", intent)
     return rgb16.astype(np.float32) / np.float32(65535.0)
