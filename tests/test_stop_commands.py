@@ -6,7 +6,6 @@ leaves no file; the same command then runs cleanly to the end."""
 from __future__ import annotations
 
 import os
-import resource
 import signal
 import subprocess
 import sys
@@ -96,39 +95,6 @@ def _finish(module: str, argv, cwd) -> subprocess.CompletedProcess:
     return subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
 
 
-def _children_cpu() -> float:
-    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return usage.ru_utime + usage.ru_stime
-
-
-def _cpu_seconds(pid: int) -> float | None:
-    """CPU seconds (user + system, all threads) process ``pid`` has used; None where /proc is not."""
-    try:
-        with open(f"/proc/{pid}/stat") as f:
-            fields = f.read().rsplit(")", 1)[1].split()
-    except OSError:
-        return None
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def _wait_until_working(child, short_cpu: float) -> None:
-    """Wait until the long job's own process has used 1.5 CPU seconds more than the whole short job
-    did (start-up, loading the kernels and a small job; capped at 7 s, for a short job that compiled
-    the kernels on an empty cache or ran helper processes): it is inside its long work by then,
-    however fast the machine. Waits 60 s at most; without /proc, a fixed 7 s."""
-    threshold = min(short_cpu, 5.5) + 1.5
-    deadline = time.monotonic() + 60.0
-    while time.monotonic() < deadline and child.poll() is None:
-        used = _cpu_seconds(child.pid)
-        if used is None:
-            time.sleep(7.0)
-            break
-        if used >= threshold:
-            break
-        time.sleep(0.05)
-    assert child.poll() is None, child.communicate()
-
-
 def _signal(module: str, argv, cwd, sig, working) -> tuple[int, str, float]:
     """Start the command, wait for ``working(child)``, send ``sig``: (status, stderr, seconds to exit)."""
     command, env = _command(module, argv)
@@ -156,15 +122,17 @@ def test_a_long_job_exits_within_2_s_of_a_signal_and_runs_again_cleanly(name, si
     warm = tmp_path / "warm"
     warm.mkdir()
     argv, _ = _argv(name, short_args, warm, small, "warm")
-    cpu0 = _children_cpu()
     done = _finish(module, argv, tmp_path)
-    short_cpu = _children_cpu() - cpu0
     assert done.returncode == 0, done.stderr
     out.mkdir()
     before = {p.name: p.read_bytes() for p in inputs.iterdir()}
 
     argv, _ = _argv(name, long_args, out, big, "long")
-    status, err, took = _signal(module, argv, tmp_path, sig, lambda child: _wait_until_working(child, short_cpu))
+    def working(child):
+        time.sleep(7.0)  # start-up and the kernels loaded from the cache: working by now
+        assert child.poll() is None, child.communicate()
+
+    status, err, took = _signal(module, argv, tmp_path, sig, working)
     term = sig == signal.SIGTERM
     assert status == (143 if term else 130), err
     assert took < 2.0, f"exited {took:.2f} s after the signal"
