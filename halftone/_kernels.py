@@ -511,7 +511,7 @@ def _vc_diffuse_row(orow, vi, kk, th, tab, R, rev, mod, white):  # pragma: no co
 
 
 @njit(cache=True, nogil=True)
-def varcoeff_fixed(src, work, out, tab, amp, key, mod, serpentine, zero, one, s255, white):
+def varcoeff_fixed(src, work, out, tab, amp, key, mod, serpentine, zero, one, s255, white, R, y0):
     """Bi-level variable-coefficient error diffusion (Ostromoukhov, Zhou-Fang) in 28-bit fixed point.
 
     ``src`` (H, W) float32/float64 input as given: clamped to [0, 1] (``zero``, ``one`` of its dtype);
@@ -528,20 +528,23 @@ def varcoeff_fixed(src, work, out, tab, amp, key, mod, serpentine, zero, one, s2
     turns those into a branch, which the unpredictable pattern mispredicts at every other pixel.
     ``out`` is written through its integer view (``white``: the bits of 1.0, or 0). Right-to-left
     rows (``serpentine``, odd rows) mirror the kernel; error leaving the image is dropped. One line
-    of ``W + 2`` (index = column + 1). Returns True when some input was NaN or outside [0, 1].
+    of ``W + 2`` (index = column + 1): ``R``, zero for the top of an image; a page diffused in bands
+    of rows passes each band the line the band above left (updated in place) and ``y0``, the page
+    row of ``src``'s first row (the rows' direction and the threshold noise follow it), and gets the
+    bits of the whole page. Returns True when some input was NaN or outside [0, 1].
     """
     H, W = src.shape
     lin = work.shape[0] > 0
     mid = (np.int64(1) << FIX_BITS) >> 1
-    R = np.zeros(W + 2, dtype=np.int64)
     vi = np.empty(W, dtype=np.int64)
     kk = np.empty(W, dtype=np.int64)
     th = np.empty(W if mod else 0, dtype=np.int64)
     flag = False
     for y in range(H):
-        flag |= _vc_prepare(src[y], work[y] if lin else work[0:0, 0:0].ravel(), lin, amp, key, y, mod,
+        g = y0 + y
+        flag |= _vc_prepare(src[y], work[y] if lin else work[0:0, 0:0].ravel(), lin, amp, key, g, mod,
                             mid, zero, one, s255, vi, kk, th)
-        _vc_diffuse_row(out[y], vi, kk, th, tab, R, serpentine and (y & 1) == 1, mod, white)
+        _vc_diffuse_row(out[y], vi, kk, th, tab, R, serpentine and (g & 1) == 1, mod, white)
     return flag
 
 

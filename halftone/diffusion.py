@@ -34,7 +34,7 @@ from . import _kernels as K
 from ._validate import MAX_LEVELS, as_light_image, check_range, unknown_name
 
 __all__ = ["DiffusionKernel", "DIFFUSION_KERNELS", "DIFFUSION_ALIASES", "VARIABLE_METHODS",
-           "diffusion_kernel", "error_diffusion", "variable_method"]
+           "VariableRows", "diffusion_kernel", "error_diffusion", "variable_method"]
 
 
 @dataclass(frozen=True)
@@ -384,21 +384,71 @@ def _fs(img, out, line, serp, mid, lo, hi, threads: int) -> bool:
     return bool(K.fs_diffuse(img, out, line, serp, mid, lo, hi))
 
 
-def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int = 1) -> np.ndarray:
-    """Ostromoukhov / Zhou-Fang: weights chosen by each pixel's input level (see halftone.varcoeff)."""
+def _variable_tables(method: str, seed):
+    """``(tab, amp, key, mod)`` of :func:`halftone._kernels.varcoeff_fixed` for the canonical
+    ``method`` (``"ostromoukhov"`` or ``"zhou-fang"``) and Zhou-Fang's noise ``seed``."""
     from . import varcoeff
 
     mod = method == "zhou-fang"
     key = varcoeff.noise_key(seed) if mod else np.uint64(0)
-    # without linear light the kernel clamps, finds the levels and checks the values in its own
-    # pass, and reads 8-bit input as it is (v / 255 in float64)
-    raw8 = not linear and _is_raw8(image)
-    arr = image if raw8 else as_light_image(image, check=linear)
     if method == "ostromoukhov":
         wtab, strength = varcoeff.ostromoukhov_weights(), np.zeros(256)
     else:
         wtab, strength = varcoeff.zhou_fang_weights(), varcoeff.zhou_fang_strength()
     tab, amp = varcoeff.fixed_tables(wtab, strength)
+    return tab, amp, key, mod
+
+
+class VariableRows:
+    """Bi-level variable-coefficient error diffusion (Ostromoukhov, Zhou-Fang; serpentine, as
+    :func:`error_diffusion` runs them by default) of an image given in bands of rows from the top:
+    each band continues the error the band above left, so the bands together get the bits of
+    :func:`error_diffusion` on the whole image, with one error line of the image's width held
+    between them.
+
+    ``width``: the image's width in pixels; ``method``: a name or alias of :data:`VARIABLE_METHODS`;
+    ``seed``: Zhou-Fang's threshold noise. :meth:`push` diffuses the next band ((rows, width) float32
+    or float64 light intensities, 0 = black, 1 = white; NaN raises, values outside [0, 1] are
+    clipped with a :class:`colorproc.ClippingWarning`) and returns it as 0.0 / 1.0 of the same
+    dtype. Bands may be pushed from any thread, one at a time.
+    """
+
+    def __init__(self, width: int, method: str = "ostromoukhov", *, seed: int = 0):
+        canonical = variable_method(method)
+        if canonical is None:
+            raise unknown_name("variable-coefficient method", method, VARIABLE_METHODS)
+        self.method = canonical
+        self.width = int(width)
+        self._tab, self._amp, self._key, self._mod = _variable_tables(canonical, seed)
+        self._line = np.zeros(self.width + 2, dtype=np.int64)
+        self.rows_done = 0
+
+    def push(self, light) -> np.ndarray:
+        arr = np.asarray(light)
+        if arr.dtype not in (np.float32, np.float64):
+            raise TypeError(f"VariableRows.push: expected float32 or float64 light intensities, got {arr.dtype}")
+        if arr.ndim != 2 or arr.shape[1] != self.width:
+            raise ValueError(f"VariableRows.push: expected a band of shape (rows, {self.width}), got {arr.shape}")
+        arr = np.ascontiguousarray(arr)
+        one = arr.dtype.type(1)
+        ints = np.int32 if arr.dtype == np.float32 else np.int64
+        out = np.empty(arr.shape, dtype=arr.dtype)
+        flag = K.varcoeff_fixed(arr, np.zeros((0, 0)), out.view(ints), self._tab, self._amp, self._key, self._mod,
+                                True, one - one, one, arr.dtype.type(255.0), one.view(ints), self._line,
+                                self.rows_done)
+        self.rows_done += arr.shape[0]
+        if flag:
+            check_range(arr, "image", stacklevel=3)  # raises for NaN; the output is already clipped
+        return out
+
+
+def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int = 1) -> np.ndarray:
+    """Ostromoukhov / Zhou-Fang: weights chosen by each pixel's input level (see halftone.varcoeff)."""
+    tab, amp, key, mod = _variable_tables(method, seed)
+    # without linear light the kernel clamps, finds the levels and checks the values in its own
+    # pass, and reads 8-bit input as it is (v / 255 in float64)
+    raw8 = not linear and _is_raw8(image)
+    arr = image if raw8 else as_light_image(image, check=linear)
     odt = np.dtype(np.float64) if raw8 else arr.dtype
     out = np.empty(arr.shape, dtype=odt)
     planes = [arr] if arr.ndim == 2 else [arr[..., c] for c in range(arr.shape[2])]
@@ -421,7 +471,7 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
 
             flag |= varcoeff_pipelined(*args)
         else:
-            flag |= K.varcoeff_fixed(*args)
+            flag |= K.varcoeff_fixed(*args, np.zeros(p.shape[1] + 2, dtype=np.int64), 0)
         if arr.ndim == 3:
             out[..., c] = o
     if flag:

@@ -20,7 +20,12 @@ coverage 0 (none) .. 1 (solid), output ``bool`` with ``True`` = ink.
     Each plate diffused on its own (``error-diffusion`` means Ostromoukhov's variable
     coefficients with serpentine rows: blue noise without the artefacts of fixed kernels at
     light and dark tones). Error diffusion runs along rows over the whole plate, so it cannot
-    be tiled: ``origin`` must be ``(0, 0)``.
+    be tiled across: ``origin`` must be ``(0, 0)``.
+
+:class:`FMBands` screens a page given band by band from the top (blue noise, or the
+variable-coefficient diffusions carrying each plate's error line from band to band), with the
+bits of :func:`screen_cmyk_fm` on the whole page; the four plates of a band are diffused on
+parallel threads.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ from colorproc.checks import as_float_image
 
 from .bluenoise import blue_noise_thresholds
 
-__all__ = ["FM_METHODS", "PLATE_TRANSFORMS", "screen_cmyk_fm", "plate_thresholds"]
+__all__ = ["FM_METHODS", "PLATE_TRANSFORMS", "FMBands", "screen_cmyk_fm", "plate_thresholds"]
 
 FM_METHODS = ("blue-noise", "error-diffusion")
 
@@ -59,6 +64,91 @@ def plate_thresholds(k: int, size: int = 64, seed: int = 0) -> np.ndarray:
     return np.ascontiguousarray(t)
 
 
+def _blue_noise(arr, y0: int, x0: int, size: int, seed: int, out) -> None:
+    """Blue-noise plates of the coverages ``arr`` (rows, W, 4) whose first pixel lies at page
+    position ``(y0, x0)``, into ``out`` (rows, W, 4) bool."""
+    H, W = arr.shape[:2]
+    ys = (np.arange(H) + y0) % size
+    xs = (np.arange(W) + x0) % size
+    for k in range(4):
+        t = plate_thresholds(k, size, seed)
+        np.greater(arr[:, :, k], t[ys[:, None], xs[None, :]], out=out[:, :, k])
+
+
+def _method_key(method) -> str:
+    key = str(method).strip().lower().replace("_", "-")
+    if key in ("blue-noise", "bluenoise", "blue"):
+        return "blue-noise"
+    return "ostromoukhov" if key in ("error-diffusion", "ed") else key
+
+
+def _check_coverages(arr, who: str):
+    from colorproc import ImageValueError
+
+    if arr.ndim != 3 or arr.shape[2] != 4:
+        raise ValueError(f"{who}: cmyk must be (H, W, 4) (C, M, Y, K), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ImageValueError(f"{who}: cmyk contains NaN or infinite values")
+    if arr.size and (arr.min() < 0 or arr.max() > 1):
+        raise ImageValueError(f"{who}: coverages must lie in [0, 1], got [{arr.min():g}, {arr.max():g}]")
+
+
+class FMBands:
+    """FM screening of a page's four plates given in bands of rows from the top.
+
+    ``width``: the page's width in pixels; ``method``: ``"blue-noise"`` or a variable-coefficient
+    diffusion (``"error-diffusion"`` = ``"ostromoukhov"``, ``"zhou-fang"``), as for
+    :func:`screen_cmyk_fm`; ``size``, ``seed``: the blue-noise mask; ``threads``: threads the four
+    plates of a band are diffused on (default :func:`colorproc.parallel.thread_count`).
+    :meth:`push` screens the next band ((rows, width, 4) coverages in [0, 1], float32 or float64)
+    and returns its (rows, width, 4) bool plates, True = ink: together the bits of
+    :func:`screen_cmyk_fm` on the whole page (blue noise from the band's position; diffusion
+    carrying each plate's error line, :class:`halftone.diffusion.VariableRows`). The fixed
+    diffusion kernels run over whole plates only (:func:`screen_cmyk_fm`).
+    """
+
+    def __init__(self, width: int, method: str = "blue-noise", *, size: int = 64, seed: int = 0,
+                 threads: int | None = None):
+        from .diffusion import VariableRows, variable_method
+
+        self.width = int(width)
+        self.method = _method_key(method)
+        self.size, self.seed = int(size), int(seed)
+        self.threads = threads
+        self._rows = None
+        if self.method != "blue-noise":
+            if variable_method(self.method) is None:
+                raise ValueError(f"FMBands: unknown method {method!r}; use blue-noise, error-diffusion "
+                                 "(ostromoukhov) or zhou-fang (the fixed diffusion kernels run over whole "
+                                 "plates: screen_cmyk_fm)")
+            self._rows = [VariableRows(self.width, self.method, seed=self.seed) for _ in range(4)]
+        self.rows_done = 0
+
+    def push(self, cmyk, check: bool = True) -> np.ndarray:
+        """The next band's plates (``check=False``: the coverages are known to be valid)."""
+        arr = np.asarray(cmyk)
+        if arr.dtype not in (np.float32, np.float64):
+            arr = np.asarray(as_float_image(arr, "cmyk", ndim=(3,)), dtype=np.float64)
+        if check:
+            _check_coverages(arr, "FMBands")
+        if arr.ndim != 3 or arr.shape[1:] != (self.width, 4):
+            raise ValueError(f"FMBands: expected a band of shape (rows, {self.width}, 4), got {arr.shape}")
+        out = np.empty(arr.shape, dtype=np.bool_)
+        if self._rows is None:
+            _blue_noise(arr, self.rows_done, 0, self.size, self.seed, out)
+        else:
+            from colorproc.parallel import run_in_batches
+
+            def plates(a, b):
+                for k in range(a, b):
+                    # light intensities (1 = white) diffused: ink where the plate prints black
+                    np.less(self._rows[k].push(1.0 - arr[:, :, k]), 0.5, out=out[:, :, k])
+
+            run_in_batches(4, plates, 1, threads=self.threads)
+        self.rows_done += arr.shape[0]
+        return out
+
+
 def _check_origin(origin):
     try:
         y0, x0 = (int(v) for v in origin)
@@ -74,35 +164,26 @@ def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int
     outside raise :class:`colorproc.ImageValueError`). Returns (H, W, 4) bool, True = ink. See the
     module docstring for the methods; ``size`` and ``seed`` choose the blue-noise mask."""
     arr = as_float_image(cmyk, "cmyk", ndim=(3,))
-    if arr.shape[2] != 4:
-        raise ValueError(f"screen_cmyk_fm: cmyk must be (H, W, 4) (C, M, Y, K), got shape {arr.shape}")
-    from colorproc import ImageValueError
-
-    if not np.all(np.isfinite(arr)):
-        raise ImageValueError("screen_cmyk_fm: cmyk contains NaN or infinite values")
-    if arr.size and (arr.min() < 0 or arr.max() > 1):
-        raise ImageValueError(f"screen_cmyk_fm: coverages must lie in [0, 1], got [{arr.min():g}, {arr.max():g}]")
+    _check_coverages(arr, "screen_cmyk_fm")
     y0, x0 = _check_origin(origin)
-    key = str(method).strip().lower().replace("_", "-")
+    key = _method_key(method)
     H, W = arr.shape[:2]
-    out = np.empty((H, W, 4), dtype=np.bool_)
-    if key in ("blue-noise", "bluenoise", "blue"):
-        ys = (np.arange(H) + y0) % size
-        xs = (np.arange(W) + x0) % size
-        for k in range(4):
-            t = plate_thresholds(k, size, seed)
-            np.greater(arr[:, :, k], t[ys[:, None], xs[None, :]], out=out[:, :, k])
+    if key == "blue-noise":
+        out = np.empty((H, W, 4), dtype=np.bool_)
+        _blue_noise(arr, y0, x0, size, seed, out)
         return out
-    from .diffusion import error_diffusion
+    from .diffusion import error_diffusion, variable_method
 
-    name = "ostromoukhov" if key in ("error-diffusion", "ed") else key
     if (y0, x0) != (0, 0):
         raise ValueError("screen_cmyk_fm: error diffusion runs over the whole plate and cannot be tiled "
                          f"(origin must be (0, 0), got {origin!r})")
+    if variable_method(key) is not None:
+        return FMBands(W, key, seed=seed).push(arr, check=False)
+    out = np.empty((H, W, 4), dtype=np.bool_)
     try:
         for k in range(4):
             # error_diffusion halftones light intensities (1 = white): ink where it prints black
-            out[:, :, k] = error_diffusion(1.0 - arr[:, :, k], name) < 0.5
+            out[:, :, k] = error_diffusion(1.0 - arr[:, :, k], key) < 0.5
     except ValueError as exc:
         if "unknown" in str(exc).lower():
             raise ValueError(f"screen_cmyk_fm: unknown method {method!r}; use one of {', '.join(FM_METHODS)} "

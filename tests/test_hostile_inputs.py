@@ -148,7 +148,7 @@ OVER_LIMIT = {
     "halftone cmyk-am": ("halftone.cli", "halftone", lambda i, o: [i, o / "p.tif", "--method", "cmyk-am"],
                          2000, "16000 x 16000 plates (2000 x 2000 pixels at 150 ppi to 1200 dpi) needs about 7.8 GiB"),
     "print-preview": ("halftone.press.cli", "print-preview", lambda i, o: [i, "-o", o / "pv", "--quiet",
-                                                                        "--screening", "fm"],
+                                                                        "--screening", "floyd-steinberg"],
                       4000, "a 4000 x 4000 page at 150 ppi printed at 600 dpi (held whole) needs about 8.7 GiB"),
     "render3d": ("render3d.cli", "render3d", lambda i, o: ["cornell-box", "-o", o / "r.png", "--size", "6000x4000"],
                  None, "a 6000 x 4000 render by zbuffer needs about 15.4 GiB of memory"),

@@ -83,14 +83,16 @@ SEPARATIONS = ("model", "naive")
 #: Luminance equalisations before the separation.
 EQUALIZE_SPACES = ("yiq", "hsi", "lab")
 #: Screenings besides any :func:`halftone.dither` method name.
+#: The screenings that run in one pass over bands of rows (:class:`halftone.press.screening.PageScreener`).
+BANDED_SCREENINGS = ("am", "fm", "fm-ed")
 SCREENINGS = {"am": "AM (halftone.screen_cmyk)", "fm": "FM blue noise (halftone.screen_cmyk_fm)",
               "fm-ed": "FM error diffusion, Ostromoukhov (halftone.screen_cmyk_fm)"}
 
-#: The largest plate a job makes (device pixels per plate) when it screens in bands (AM with a
+#: The largest plate a job makes (device pixels per plate) when it screens in bands (AM or FM with a
 #: whole-number dpi / ppi): 4.3 G, an A0 page at 1200 dpi is 2.2 G. Override with
 #: ``max_device_pixels``.
 MAX_BANDED_PIXELS = 1 << 32
-#: ... and when it holds the plates whole (FM, named methods, a fractional dpi / ppi): 268 M, about
+#: ... and when it holds the plates whole (named methods, a fractional dpi / ppi): 268 M, about
 #: 30 bytes each while screening and simulating (an A4 page at 1200 dpi is 140 M).
 MAX_WHOLE_PIXELS = 1 << 28
 
@@ -251,9 +253,10 @@ class PressOptions:
 
     @property
     def banded(self) -> bool:
-        """True when the page is screened and simulated in one pass over bands (AM screens with a
-        whole number of device pixels per input pixel); else step by step, the plates held whole."""
-        return self.am and float(self.factor).is_integer()
+        """True when the page is screened and simulated in one pass over bands (AM or FM screens,
+        :data:`BANDED_SCREENINGS`, with a whole number of device pixels per input pixel); else step
+        by step, the plates held whole."""
+        return self.screening in BANDED_SCREENINGS and float(self.factor).is_integer()
 
     @property
     def separation_method(self) -> str:

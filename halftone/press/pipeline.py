@@ -445,6 +445,10 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
 #: calibrated on the pipeline benchmark (peaks of 278, 310 and 365 MiB for pages 2480, 4961 and
 #: 9933 pixels wide at f = 4, the interpreter and its libraries about 230 MiB of each).
 BAND_BYTES_PER_PIXEL = 130
+#: ... and, for FM screens, per device pixel of a band (the upsampled coverages, the plates, a
+#: plate's light and halftone on each thread, the simulation's primaries): calibrated on a 2500 x 2500
+#: page at f = 4, whose FM bands peaked 95 (blue noise) and 152 MiB (error diffusion) above AM's.
+FM_BAND_BYTES_PER_DEVICE_PIXEL = 60
 #: ... and, held whole, per input pixel (the page, its equalisation, separation, simulation and the
 #: comparison's copies) and per device pixel (the upsampled coverages and the plates).
 WHOLE_BYTES_PER_PIXEL = 100
@@ -460,7 +464,8 @@ def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
     f2 = opts.factor ** 2
     fixed = COMPARE_PIXELS * 48 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
     if opts.banded:
-        band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + 4 * f2)
+        fm = 0 if opts.am else FM_BAND_BYTES_PER_DEVICE_PIXEL
+        band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + (4 + fm) * f2)
         # Group 4 plates are coded from the whole packed plate: the four of them kept, and a plate's
         # inverted copy while it is coded
         whole_plates = 0 if opts.plate_compression in STREAMED_COMPRESSIONS else H * W * f2 * 5 / 8
@@ -478,12 +483,13 @@ def check_page(shape, opts: PressOptions, *, held: bool = True) -> tuple[int, in
     limit = opts.device_limit()
     if Hd * Wd > limit:
         why = "" if opts.max_device_pixels is not None else (
-            " (screened in bands)" if opts.banded else " (held whole: FM, a named method or a fractional dpi / ppi)")
+            " (screened in bands)" if opts.banded else " (held whole: a named method or a fractional dpi / ppi)")
         raise ValueError(f"{Wd} x {Hd} device pixels per plate ({shape[1]} x {shape[0]} pixels "
                          f"at {opts.ppi:g} ppi, printed at {opts.dpi:g} dpi) is more than the limit of "
                          f"{limit:,}{why}; lower the dpi, raise the ppi, or pass a larger max_device_pixels")
     advice = ("lower the dpi or raise the ppi" if opts.banded else
-              "AM screening with a whole number of device pixels per input pixel runs in bands; or lower the dpi")
+              "AM and FM screening with a whole number of device pixels per input pixel run in bands; "
+              "or lower the dpi")
     check_memory(estimate_memory(shape, opts, held=held), opts.memory_limit(),
                  f"a {shape[1]} x {shape[0]} page at {opts.ppi:g} ppi printed at {opts.dpi:g} dpi"
                  f" ({'in bands' if opts.banded else 'held whole'})", advice)
@@ -629,7 +635,8 @@ def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool,
             plates = _PlateFiles(folder, Wd, Hd, opts, pool, writers)
             sim, inked, kept = screen_simulate_bands(cmyk, dpi, opts.ppi, opts.lpi, opts.angles, opts.spot,
                                                      yn_n=opts.yn_n, curves=curves, sinks=plates.sinks,
-                                                     keep_rows=(y0, y0 + s), primaries=primaries)
+                                                     keep_rows=(y0, y0 + s), primaries=primaries,
+                                                     screening=opts.screening)
             for w in writers:
                 w.close()
             plates.close()
@@ -817,7 +824,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
         writers.append(proof_writer)
     screener = PageScreener(W, H, opts.dpi, opts.ppi, opts.lpi, opts.angles, opts.spot, yn_n=opts.yn_n,
                             curves=curves, sinks=plates.sinks, keep_rows=(y0, y0 + s), primaries=primaries,
-                            who="print_preview")
+                            who="print_preview", screening=opts.screening)
     separated = Separated(None, None, ink_overlap, primaries, None)
     comparison = BandComparison(H, W, separated, opts, equalised=eq is not None, proof=proof_writer is not None)
     ink, report = _InkSums(), None
@@ -906,7 +913,7 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
     ``soft-proof.png`` with a ``profile`` (the profile's own rendering of the separation, absolute
     colorimetric), and ``report.json`` (:func:`halftone.press.report.build_report`).
 
-    AM screens with a whole number of device pixels per input pixel (:attr:`PressOptions.banded`,
+    AM and FM screens with a whole number of device pixels per input pixel (:attr:`PressOptions.banded`,
     the usual case) run as one pass over bands of rows (:func:`stream_page`): the input is decoded
     band by band where the file allows it (:func:`halftone.press.source.open_source`), and every
     stage works on the band, so memory is flat in the page. Otherwise the stages run on the whole

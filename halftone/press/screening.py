@@ -29,9 +29,9 @@ from colorproc.cie import LINEAR_RGB_FROM_XYZ
 from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
                       _table_layout, _u64)
 from .tone import _interp_one
-from .printer import Simulation, _check_n, check_primaries
+from .printer import Simulation, _check_n, check_primaries, simulate_print
 
-__all__ = ["PageScreener", "screen_and_simulate", "screen_simulate_bands"]
+__all__ = ["FM_SCREENINGS", "PageScreener", "screen_and_simulate", "screen_simulate_bands"]
 
 @njit(cache=True, nogil=True)
 def _table_value(r, N):  # pragma: no cover - compiled
@@ -187,15 +187,21 @@ def _check_cmyk(arr, who):
         raise ImageValueError(f"{who}: coverages must be finite and in [0, 1]")
 
 
+def _whole_factor(dpi, ppi, who) -> int:
+    """``dpi / ppi``, which must be a whole number."""
+    ratio = float(dpi) / float(ppi)
+    f = int(round(ratio))
+    if f < 1 or abs(ratio - f) > 1e-9:
+        raise ValueError(f"{who}: dpi / ppi must be a whole number, got {dpi} / {ppi}")
+    return f
+
+
 class _BandScreens:
     """The screens of one page prepared for :func:`_am_band`: rank tables and fixed-point geometry."""
 
     def __init__(self, dpi, ppi, lpi, angles, spot, yn_n, who, primaries=None):
         p = _check_geometry(dpi, lpi, who)
-        ratio = float(dpi) / float(ppi)
-        f = int(round(ratio))
-        if f < 1 or abs(ratio - f) > 1e-9:
-            raise ValueError(f"{who}: dpi / ppi must be a whole number, got {dpi} / {ppi}")
+        f = _whole_factor(dpi, ppi, who)
         spots = [spot] * 4 if isinstance(spot, str) else list(spot)
         angles = [_check_angle(a, who) for a in angles]
         if len(angles) != 4 or len(spots) != 4:
@@ -241,6 +247,45 @@ class _BandScreens:
         return packed, srgb, xyz, ink
 
 
+class _FMBandScreens:
+    """FM screening (:class:`halftone.fm.FMBands`) and the simulated print of one page's bands, with
+    :meth:`_BandScreens.run`'s products: the band's coverages upsampled to device resolution by
+    nearest neighbour, screened, packed and simulated (:func:`halftone.press.printer.simulate_print`,
+    each contone pixel the Yule-Nielsen mean of its ``f x f`` device pixels)."""
+
+    def __init__(self, width, dpi, ppi, method, yn_n, who, primaries=None):
+        from ..fm import FMBands
+
+        self.f = _whole_factor(dpi, ppi, who)
+        self.dpi, self.ppi = float(dpi), float(ppi)
+        self.n = _check_n(yn_n)
+        self.primaries = check_primaries(primaries, who)
+        self._fm = FMBands(int(width) * self.f, method)
+
+    def run(self, arr, row0, who, check=True, curves=None, packed=None):
+        arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
+        if check:
+            _check_cmyk(arr, who)
+        if int(row0) != self._fm.rows_done:
+            raise ValueError(f"{who}: FM bands come in page order (device row {self._fm.rows_done} next, "
+                             f"got {row0})")
+        H, W = arr.shape[:2]
+        f = self.f
+        device = np.repeat(np.repeat(arr, f, axis=0), f, axis=1) if f > 1 else arr
+        plates = self._fm.push(device, check=False)
+        shape = (4, H * f, (W * f + 7) // 8)
+        if packed is None or packed.shape != shape:
+            packed = np.empty(shape, dtype=np.uint8)
+        for k in range(4):  # bit 1 = paper, most significant bit first, the row's last byte padded with 0
+            packed[k] = np.packbits(~plates[:, :, k], axis=1)
+        sim = simulate_print(plates, self.dpi, yn_n=self.n, view_ppi=self.ppi, primaries=self.primaries)
+        ink = plates.reshape(H, f * W * f, 4).sum(axis=1, dtype=np.int64)
+        return packed, sim.srgb, sim.xyz, ink
+
+
+#: The FM screenings a :class:`PageScreener` runs in bands, and their :class:`halftone.fm.FMBands` method.
+FM_SCREENINGS = {"fm": "blue-noise", "fm-ed": "error-diffusion"}
+
 _NO_CURVES = (np.zeros((4, 1)), np.zeros((4, 1)), np.zeros((4, 1)), np.ones(4, np.int64), np.zeros((4, 2), np.int64))
 
 
@@ -258,10 +303,13 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
 
 
 class PageScreener:
-    """The four AM screens and the simulated print of one page, fed its contone bands in page order.
+    """The four screens and the simulated print of one page, fed its contone bands in page order.
 
     ``width``, ``height``: the page in contone pixels; ``dpi``, ``ppi`` (``dpi / ppi`` a whole number
     ``f``), ``lpi``, ``angles``, ``spot``, ``yn_n``, ``primaries`` as for :func:`screen_and_simulate`;
+    ``screening``: ``"am"`` (those AM screens), or FM: ``"fm"`` (blue noise) or ``"fm-ed"``
+    (Ostromoukhov's error diffusion), the bits of :func:`halftone.screen_cmyk_fm` on the page
+    upsampled by nearest neighbour (``lpi``, ``angles``, ``spot`` then unused; no ``curves``);
     ``curves``: four :class:`halftone.press.tone.ToneCurve` applied inside the pass (monotone maps
     of [0, 1]); ``sinks``: four callables (C, M, Y, K), each given every band's ``(rows, ceil(W f /
     8))`` packed rows in page order (:meth:`halftone.press.plates.BilevelTiffWriter.write_rows`; the
@@ -276,8 +324,15 @@ class PageScreener:
 
     def __init__(self, width, height, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
                  yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, primaries=None,
-                 who: str = "PageScreener"):
-        self._job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
+                 who: str = "PageScreener", screening: str = "am"):
+        if screening == "am":
+            self._job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
+        elif screening in FM_SCREENINGS:
+            if curves is not None:
+                raise ValueError(f"{who}: tone curves are for AM screens; FM dots are one device pixel")
+            self._job = _FMBandScreens(width, dpi, ppi, FM_SCREENINGS[screening], yn_n, who, primaries)
+        else:
+            raise ValueError(f"{who}: screening must be am, {' or '.join(FM_SCREENINGS)}, got {screening!r}")
         self.who = who
         self.f = f = self._job.f
         self.width, self.height = int(width), int(height)
@@ -328,11 +383,11 @@ class PageScreener:
 
 def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
                           yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, band_rows=None,
-                          progress=None, primaries=None):
+                          progress=None, primaries=None, screening: str = "am"):
     """:func:`screen_and_simulate` over a whole page band by band, keeping no plate in memory
     (a :class:`PageScreener` fed bands of ``band_rows`` contone rows, default about 256 device rows).
 
-    ``curves``, ``sinks``, ``keep_rows``, ``primaries`` as for :class:`PageScreener`; ``progress``:
+    ``curves``, ``sinks``, ``keep_rows``, ``primaries``, ``screening`` as for :class:`PageScreener`; ``progress``:
     optional callable given the number of contone rows done after each band.
 
     Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.press.printer.Simulation` of the
@@ -344,7 +399,7 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
     _check_cmyk(arr, who)
     H, W = arr.shape[:2]
     page = PageScreener(W, H, dpi, ppi, lpi, angles, spot, yn_n=yn_n, curves=curves, sinks=sinks,
-                        keep_rows=keep_rows, primaries=primaries, who=who)
+                        keep_rows=keep_rows, primaries=primaries, who=who, screening=screening)
     if band_rows is None:
         band_rows = max(1, 256 // page.f)
     band_rows = int(band_rows)

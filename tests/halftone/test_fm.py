@@ -82,3 +82,29 @@ def test_bad_input():
         screen_cmyk_fm(bad)
     with pytest.raises(ImageValueError):
         screen_cmyk_fm(_flat(1.5, 0, 0, 0, 8))
+
+
+@pytest.mark.parametrize("method", ["blue-noise", "error-diffusion", "zhou-fang"])
+def test_bands_give_the_whole_page(method):
+    # any split into bands (odd heights: serpentine rows and the blue-noise tile follow the page row)
+    from halftone.fm import FMBands
+
+    rng = np.random.default_rng(4)
+    img = rng.uniform(0, 1, (91, 77, 4)).astype(np.float32)
+    whole = screen_cmyk_fm(img, method)
+    for rows in (1, 13, 64, 91):
+        bands = FMBands(77, method, threads=2)
+        got = np.concatenate([bands.push(img[a:a + rows]) for a in range(0, 91, rows)])
+        np.testing.assert_array_equal(got, whole)
+
+
+def test_bands_bad_input():
+    from halftone.fm import FMBands
+
+    with pytest.raises(ValueError, match="whole plates"):
+        FMBands(8, "floyd-steinberg")
+    bands = FMBands(8)
+    with pytest.raises(ValueError, match=r"\(rows, 8, 4\)"):
+        bands.push(_flat(0.5, 0.5, 0.5, 0.5, 6))
+    with pytest.raises(ImageValueError):
+        bands.push(_flat(1.5, 0, 0, 0, 8))

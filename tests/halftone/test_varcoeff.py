@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import halftone
+from colorproc import ImageValueError
 from halftone import metrics as M
 from halftone.diffusion import error_diffusion
 from halftone.varcoeff import (
@@ -192,3 +193,36 @@ def test_zhou_fang_anisotropy_far_below_raster_fs(level):
     a_zf = M.anisotropy_db(M.flat_patches(zf, level, size=64, count=16))
     a_fs = M.anisotropy_db(M.flat_patches(fs, level, size=64, count=16))
     assert a_zf <= a_fs - 15.0, (a_zf, a_fs)
+
+
+@pytest.mark.parametrize("method, seed", [("ostromoukhov", 0), ("zhou-fang", 7)])
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_bands_carry_the_error_to_the_plain_reference(small, method, seed, dtype):
+    # bands of odd heights (the direction of the rows and the threshold noise follow the page row)
+    from halftone.diffusion import VariableRows
+
+    img = small.astype(dtype)
+    table, strength = ((ostromoukhov_weights(), None) if method == "ostromoukhov"
+                       else (zhou_fang_weights(), zhou_fang_strength()))
+    want = reference(img, table, strength, seed if strength is not None else None)
+    for rows in (1, 3, 5, 17):
+        bands = VariableRows(img.shape[1], method, seed=seed)
+        got = np.concatenate([bands.push(img[a:a + rows]) for a in range(0, img.shape[0], rows)])
+        assert got.dtype == dtype and bands.rows_done == img.shape[0]
+        np.testing.assert_array_equal(got, want)
+
+
+def test_bands_bad_input(small):
+    from halftone.diffusion import VariableRows
+
+    with pytest.raises(ValueError, match="variable-coefficient method"):
+        VariableRows(23, "floyd-steinberg")
+    bands = VariableRows(23)
+    with pytest.raises(ValueError, match=r"\(rows, 23\)"):
+        bands.push(small[:, :20])
+    with pytest.raises(TypeError, match="float32 or float64"):
+        bands.push((small * 255).astype(np.uint8))
+    bad = small[:4].copy()
+    bad[1, 1] = np.nan
+    with pytest.raises(ImageValueError, match="NaN"):
+        bands.push(bad)

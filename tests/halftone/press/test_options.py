@@ -48,7 +48,9 @@ def test_options_are_canonical_and_derived_values_follow():
     opts = PressOptions(dpi=1200, lpi=150, ppi=300, screening="Stochastic", intent=" Relative ", overlap="SCREEN")
     assert (opts.dpi, opts.ppi, opts.lpi) == (1200.0, 300.0, 150.0)
     assert (opts.screening, opts.intent, opts.overlap) == ("fm", "relative", "screen")
-    assert not opts.banded and opts.device_limit() == MAX_WHOLE_PIXELS
+    assert opts.banded and opts.device_limit() == MAX_BANDED_PIXELS  # FM runs in bands, as AM does
+    named = opts.replace(screening="floyd-steinberg")
+    assert not named.banded and named.device_limit() == MAX_WHOLE_PIXELS
     am = opts.replace(screening="am")
     assert am.banded and am.factor == 4.0 and am.device_limit() == MAX_BANDED_PIXELS
     assert PressOptions(dpi=1000, ppi=300).banded is False  # a fractional dpi / ppi is screened whole
@@ -88,10 +90,11 @@ def _photo():
     return np.clip(img, 0, 1).astype(np.float32)
 
 
-@pytest.mark.parametrize("screening, equalize", [("am", None), ("am", "yiq"), ("fm", None)])
+@pytest.mark.parametrize("screening, equalize", [("am", None), ("am", "yiq"), ("fm", None), ("fm-ed", None),
+                                                  ("floyd-steinberg", None)])
 def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening, equalize):
     # a script composing the whole-page stages gets the same plates, preview and colour error as
-    # print_preview, which runs AM jobs over bands of rows (the equalisation in two passes)
+    # print_preview, which runs AM and FM jobs over bands of rows (the equalisation in two passes)
     from colorproc import read_image
 
     opts = PressOptions(dpi=600, lpi=100, ppi=150, screening=screening, equalize=equalize)
@@ -116,7 +119,7 @@ def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening
         _read(tmp_path / "pp" / "separation.tif").pixels.shape[:2], separated.cmyk.shape[:2])
     loupe_image = loupe(screened, opts, separated.primaries)
     assert list(loupe_image.shape[:2]) == report["sizes"]["loupe"]
-    if screening == "am":  # the banded stage wrote its plates into the folder as it screened
+    if opts.banded:  # the banded stage wrote its plates into the folder as it screened
         for n in "CMYK":
             ours = read_image(folder / f"plate-{n}.tif").pixels
             theirs = read_image(tmp_path / "pp" / f"plate-{n}.tif").pixels
@@ -124,8 +127,9 @@ def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening
     else:
         assert screened.plates is not None and screened.plates.shape[:2] == tuple(report["sizes"]["device"])
     saved = json.loads((tmp_path / "pp" / "report.json").read_text())
-    assert saved["parameters"]["screening_pass"] == ("banded (halftone.press.screening)" if screening == "am"
+    assert saved["parameters"]["screening_pass"] == ("banded (halftone.press.screening)" if opts.banded
                                                      else "step by step")
+    assert opts.banded == (screening != "floyd-steinberg")
 
 
 def test_a_job_over_its_memory_limit_is_refused_before_it_starts(tmp_path, monkeypatch):
@@ -138,8 +142,11 @@ def test_a_job_over_its_memory_limit_is_refused_before_it_starts(tmp_path, monke
     assert estimate_memory((1000, 4960), opts, held=False) > estimate_memory((1000, 2480), opts, held=False)
     g4 = opts.replace(plate_compression="group4")  # its plates are coded whole
     assert estimate_memory((10_000, 2480), g4, held=False) > estimate_memory((10_000, 2480), opts, held=False) + 10**8
-    fm = opts.replace(screening="fm")
-    assert estimate_memory((1000, 1000), fm, held=True) > 16 * 1000 * 1000 * 30  # 16 device pixels a pixel
+    named = opts.replace(screening="floyd-steinberg")  # held whole
+    assert estimate_memory((1000, 1000), named, held=True) > 16 * 1000 * 1000 * 30  # 16 device pixels a pixel
+    fm = opts.replace(screening="fm")  # in bands: more than AM's bands, far less than the page
+    assert estimate_memory((10_000, 2480), opts, held=False) < estimate_memory((10_000, 2480), fm, held=False) \
+        < estimate_memory((10_000, 2480), named, held=False) / 20
 
     import halftone.press.pipeline as pipeline
 
@@ -150,8 +157,8 @@ def test_a_job_over_its_memory_limit_is_refused_before_it_starts(tmp_path, monke
     monkeypatch.setattr(pipeline, "stream_page", never)
     with pytest.raises(MemoryLimitError, match=r"needs about .* MiB of memory, more than the limit of 1 MiB"):
         print_preview(_photo(), tmp_path / "out", max_memory="1M")
-    with pytest.raises(MemoryLimitError, match="held whole.*runs in bands"):
-        print_preview(_photo(), tmp_path / "out", screening="fm", max_memory="2M")
+    with pytest.raises(MemoryLimitError, match="held whole.*run in bands"):
+        print_preview(_photo(), tmp_path / "out", screening="floyd-steinberg", max_memory="2M")
     assert list(tmp_path.iterdir()) == []
 
 
@@ -162,13 +169,13 @@ def test_the_command_refuses_it_in_one_line_without_taking_the_memory(tmp_path):
     from colorproc import write_image
 
     src = tmp_path / "big.png"
-    write_image(src, np.zeros((1500, 2000, 3), np.uint8))  # FM at 8 device pixels a pixel: about 6 GB
+    write_image(src, np.zeros((1500, 2000, 3), np.uint8))  # held whole at 8 device pixels a pixel: about 6 GB
     code = ("import resource, subprocess, sys\n"
             "p = subprocess.run(sys.argv[1:], capture_output=True, text=True)\n"
             "print(p.returncode, resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)\n"
             "sys.stderr.write(p.stderr)\n")
     out = subprocess.run([sys.executable, "-c", code, sys.executable, "-m", "halftone.press.cli", str(src),
-                          "-o", str(tmp_path / "out"), "--screening", "fm", "--dpi", "1200", "--ppi", "150",
+                          "-o", str(tmp_path / "out"), "--screening", "floyd-steinberg", "--dpi", "1200", "--ppi", "150",
                           "--max-memory", "1G", "--quiet"], capture_output=True, text=True, timeout=300)
     rc, peak_kib = (int(v) for v in out.stdout.split())
     assert rc == 2

@@ -499,6 +499,8 @@ def test_cli_batch(tmp_path, capsys):
 
 @pytest.mark.parametrize("screening", ["fm", "fm-ed", "o8x8", "floyd-steinberg"])
 def test_fm_and_named_screenings(tmp_path, screening, capsys):
+    from PIL import Image
+
     from colorproc import write_image
     from halftone.fm import screen_cmyk_fm
     from halftone.press.overlap import DEMICHEL, fm_overlap
@@ -514,7 +516,12 @@ def test_fm_and_named_screenings(tmp_path, screening, capsys):
     plates = screen_plates(upsample(cmyk, 300, 75), screening)
     if screening == "fm":
         np.testing.assert_array_equal(plates, screen_cmyk_fm(upsample(cmyk, 300, 75)))
+    # FM runs in bands: the plate files hold the whole page's bits
+    fm = screening in ("fm", "fm-ed")
+    assert rep["parameters"]["screening_pass"] == ("banded (halftone.press.screening)" if fm else "step by step")
     for i, n in enumerate("CMYK"):
+        with Image.open(tmp_path / "o" / f"plate-{n}.tif") as im:
+            np.testing.assert_array_equal(~np.asarray(im, dtype=bool), plates[..., i])
         assert rep["ink"]["area_touched"][n] == pytest.approx(float(plates[..., i].mean()))
         # the screen keeps each plate's mean ink within a little of the contone's
         assert abs(plates[..., i].mean() - cmyk[..., i].mean()) < 0.03

@@ -172,3 +172,30 @@ def test_separation_tiff_reads_back(tmp_path):
     assert img.dpi == pytest.approx((150.0, 150.0))
     with pytest.raises(ValueError, match="coverages"):
         write_separation(tmp_path / "bad.tif", cmyk[..., :3], 150.0)
+
+
+@pytest.mark.parametrize("screening", ["fm", "fm-ed"])
+def test_fm_bands_equal_the_whole_page(screening):
+    # FM in bands: the plates of halftone.screen_cmyk_fm on the upsampled page, packed as the AM
+    # bands are, and simulate_print's simulation of them
+    from halftone.fm import screen_cmyk_fm
+    from halftone.press.screening import screen_simulate_bands
+
+    rng = np.random.default_rng(9)
+    cmyk = rng.uniform(0, 1, (23, 19, 4)).astype(np.float32)
+    plates = screen_cmyk_fm(upsample(cmyk, 1200, 300), "blue-noise" if screening == "fm" else "error-diffusion")
+    sim = simulate_print(plates, 1200, view_ppi=300)
+    got = [[] for _ in range(4)]
+    bsim, inked, kept = screen_simulate_bands(cmyk, 1200, 300, 150, band_rows=5, screening=screening,
+                                              sinks=[lambda rows, g=g: g.append(rows.copy()) for g in got],
+                                              keep_rows=(10, 50))
+    for k in range(4):
+        np.testing.assert_array_equal(unpack_plates(np.concatenate(got[k])[None], 19 * 4)[..., 0], plates[..., k])
+    np.testing.assert_array_equal(unpack_plates(kept, 19 * 4), plates[10:50])
+    np.testing.assert_array_equal(inked, plates.sum(axis=(0, 1)))
+    np.testing.assert_allclose(bsim.xyz, sim.xyz, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(bsim.srgb, sim.srgb, rtol=1e-6, atol=1e-7)
+    with pytest.raises(ValueError, match="tone curves"):
+        screen_simulate_bands(cmyk, 1200, 300, 150, screening=screening, curves=[None] * 4)
+    with pytest.raises(ValueError, match="screening"):
+        screen_simulate_bands(cmyk, 1200, 300, 150, screening="fm-sparkle")
