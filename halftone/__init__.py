@@ -47,6 +47,7 @@ __all__ = [
     "VARIABLE_METHODS",
     "diffusion_kernel",
     "dither",
+    "method_catalog",
     "direct_binary_search",
     "error_diffusion",
     "BAYER_D2",
@@ -84,6 +85,47 @@ METHODS: list[str] = (
 
 _ORDERED_ALIASES = {"bayer2": "o2x2", "bayer4": "o4x4", "bayer8": "o8x8", "ordered": "o8x8",
                     "bayer": "o8x8", "clustered": "clustered3", "d3": "o3x3"}
+_OTHER_ALIASES = {"bluenoise": "blue-noise", "void-and-cluster": "blue-noise", "white-noise": "random",
+                  "direct-binary-search": "dbs"}
+
+#: Who published each error-diffusion kernel, for :func:`method_catalog`.
+_DIFFUSION_CREDITS = {
+    "floyd-steinberg": "Floyd and Steinberg 1976", "jarvis-judice-ninke": "Jarvis, Judice and Ninke 1976",
+    "stucki": "Stucki 1981", "burkes": "Burkes 1988", "sierra": "Sierra 1989, three rows",
+    "sierra-2": "Sierra, two rows", "sierra-lite": "Sierra Lite", "atkinson": "Atkinson, 3/4 of the error",
+}
+_OTHER_DESCRIPTIONS = {
+    "ostromoukhov": "error diffusion with coefficients by tone, serpentine (Ostromoukhov 2001)",
+    "zhou-fang": "Ostromoukhov's method with threshold modulation, serpentine (Zhou and Fang 2003)",
+    "pattern2": "pixel-grid patterns 2x2, output twice as large", "pattern3": "pixel-grid patterns 3x3, output "
+    "three times as large", "random": "white-noise thresholds", "blue-noise": "ordered dither with a 64x64 "
+    "void-and-cluster blue-noise mask", "dbs": "direct binary search (grey only; slow)",
+}
+
+
+def method_catalog() -> list[tuple[str, str, tuple[str, ...]]]:
+    """``(name, one-line description, aliases)`` of every method of :data:`METHODS`, in its order."""
+    from .diffusion import _VARIABLE_ALIASES
+
+    aliases: dict[str, list[str]] = {}
+    for table in (DIFFUSION_ALIASES, _VARIABLE_ALIASES, _ORDERED_ALIASES, _OTHER_ALIASES):
+        for alias, name in table.items():
+            if alias != name and "_" not in alias:
+                aliases.setdefault(name, []).append(alias)
+    rows = []
+    for name in METHODS:
+        if name in DIFFUSION_KERNELS:
+            n = len(DIFFUSION_KERNELS[name].weights)
+            text = f"error diffusion to {n} neighbours ({_DIFFUSION_CREDITS.get(name, name)})"
+        elif name in THRESHOLD_MAPS:
+            text = THRESHOLD_MAPS[name]
+        elif name.startswith("clustered"):
+            k = name[len("clustered"):]
+            text = f"ordered {k}x{k}, clustered dot"
+        else:
+            text = _OTHER_DESCRIPTIONS[name]
+        rows.append((name, text, tuple(aliases.get(name, ()))))
+    return rows
 
 
 def dither(image, method: str = "floyd-steinberg", **options):
@@ -145,7 +187,7 @@ def dither(image, method: str = "floyd-steinberg", **options):
         _only(options, ("seed", "amplitude"), method)
         return random_dither(image, **options)
 
-    if key in ("blue-noise", "bluenoise", "void-and-cluster"):
+    if key in ("blue-noise", "bluenoise", "void-and-cluster"):  # names of _OTHER_ALIASES
         _only(options, ("size", "sigma", "seed", "levels"), method)
         mask_opts = {k: options.pop(k) for k in ("size", "sigma", "seed") if k in options}
         return ordered_dither(image, blue_noise_thresholds(**mask_opts), **options)

@@ -1,7 +1,7 @@
-"""The ``python -m halftone`` command: halftone an image file by any method of the package.
+"""The ``halftone`` command (also ``python -m halftone``): halftone an image file by any method of the package.
 
-``python -m halftone IN OUT --method floyd-steinberg [--serpentine] [--linear] [--levels N]``;
-``python -m halftone IN OUT --method cmyk-am --lpi 150 --dpi 1200`` (or ``cmyk-fm``, FM blue noise;
+``halftone IN OUT --method floyd-steinberg [--serpentine] [--linear] [--levels N]``;
+``halftone IN OUT --method cmyk-am --lpi 150 --dpi 1200`` (or ``cmyk-fm``, FM blue noise;
 ``cmyk-fm-ed``, FM error diffusion) separates the image into CMYK (:func:`halftone.press.pipeline.separate`,
 ``--gcr``, ``--ink-limit``), takes it to be at ``--ppi`` (default: the file's resolution, else 150),
 upsamples it to ``--dpi`` and screens the four plates (``--angles``, ``--spot``); they are written as
@@ -28,7 +28,19 @@ _LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = Parser(prog="python -m halftone", description=__doc__.splitlines()[0])
+    p = Parser(prog="halftone", description="Halftone an image file by any method of the package.",
+               formatter_class=argparse.RawDescriptionHelpFormatter,
+               epilog="examples:\n"
+                      "  halftone photo.png dots.png\n"
+                      "      Floyd-Steinberg error diffusion, a 1-bit PNG\n"
+                      "  halftone photo.png dots.tif --method ostromoukhov --linear\n"
+                      "      Ostromoukhov's variable coefficients in linear light, a Group 4 TIFF\n"
+                      "  halftone photo.png ordered.png --method bayer8 --levels 4\n"
+                      "      8x8 Bayer ordered dither to four grey levels\n"
+                      "  halftone photo.jpg plates.tif --method cmyk-am --lpi 150 --dpi 1200\n"
+                      "      four AM plates plates-C.tif .. plates-K.tif\n"
+                      "  halftone --list\n"
+                      "      every method with a line on what it does and its other names")
     p.add_argument("input", nargs="?", help="image file to read (PNG, JPEG, TIFF, BMP, WebP, RAW)")
     p.add_argument("output", nargs="?", help="file to write (.png, .tif: 1-bit when bi-level)")
     p.add_argument("--method", "-m", default="floyd-steinberg", help="halftone method (see --list)")
@@ -43,12 +55,25 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--gcr", type=float, default=0.8, help="cmyk-*: grey-component replacement 0..1 (default 0.8)")
     p.add_argument("--ink-limit", type=float, default=300.0, help=f"cmyk-*: {INK_LIMIT_HELP}; default 300")
     add_max_memory(p)
-    p.add_argument("--list", action="store_true", help="print every method and exit")
+    p.add_argument("--list", action="store_true", help="print every method, what it does and its other names, and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     return p
 
 
 CMYK_METHODS = ("cmyk-am", "cmyk-fm", "cmyk-fm-ed")
+_CMYK_DESCRIPTIONS = ("four 1-bit CMYK plates, AM screens (--lpi, --angles, --spot)",
+                      "four 1-bit CMYK plates, FM blue noise", "four 1-bit CMYK plates, FM error diffusion "
+                      "(Ostromoukhov)")
+
+
+def _method_list() -> str:
+    """``--list``: one line per method, its description and aliases."""
+    from . import method_catalog
+
+    rows = method_catalog() + [(m, d, ()) for m, d in zip(CMYK_METHODS, _CMYK_DESCRIPTIONS)]
+    width = max(len(name) for name, _, _ in rows)
+    return "\n".join(f"{name:<{width}}  {text}" + (f" (also {', '.join(aliases)})" if aliases else "")
+                     for name, text, aliases in rows)
 
 #: The largest plate (device pixels) that the cmyk-* methods hold in memory.
 MAX_PLATE_PIXELS = 400_000_000
@@ -162,7 +187,7 @@ def main(argv=None) -> int:
 
     def body(args):
         if args.list:
-            print("\n".join(list(METHODS) + list(CMYK_METHODS)))
+            print(_method_list())
             return 0
         print(f"wrote {_run(args)}")
         return 0

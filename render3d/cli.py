@@ -1,6 +1,6 @@
-"""The ``python -m render3d`` command: render a scene to an image file.
+"""The ``render3d`` command (also ``python -m render3d``): render a scene to an image file.
 
-``python -m render3d SCENE -o out.png --method zbuffer --shading phong --size 1024x1024``
+``render3d SCENE -o out.png --method zbuffer --shading phong --size 1024x1024``
 
 SCENE is a bundled scene name (``--list`` names them), a JSON scene file or a Wavefront OBJ file
 (framed by a default camera and lights). ``--size WxH`` (or one number, the width, the height
@@ -55,13 +55,13 @@ def parse_size(text: str, aspect: float) -> tuple[int, int]:
 
 def _parser() -> argparse.ArgumentParser:
     p = Parser(
-        prog="python -m render3d", description=__doc__.splitlines()[0],
+        prog="render3d", description="Render a scene to an image file.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="examples:\n"
-               "  python -m render3d cornell-box -o cbox.png --method raycast --size 512\n"
-               "  python -m render3d still-life -o still.png --method auto --exposure auto --shadows\n"
-               "  python -m render3d model.obj -o model.png --shading gouraud --backface\n"
-               "  python -m render3d --list")
+               "  render3d cornell-box -o cbox.png --method raycast --size 512\n"
+               "  render3d still-life -o still.png --method auto --exposure auto --shadows\n"
+               "  render3d model.obj -o model.png --shading gouraud --backface\n"
+               "  render3d --list")
     p.add_argument("scene", nargs="?", help="bundled scene name, JSON scene file or OBJ file")
     p.add_argument("-o", "--output", help="image file to write (.png, .tif)")
     p.add_argument("--method", "-m", default="zbuffer", help="visible-surface or rendering method, or auto "
@@ -170,11 +170,15 @@ def main(argv=None) -> int:
 
     from . import scenes
     from .errors import Render3dError
-    from .render import methods
+    from .render import method_catalog
 
     def body(args):
         if args.list:
-            print("methods: auto, " + ", ".join(methods()))
+            rows = method_catalog()
+            width = max(len(name) for name, _, _ in rows)
+            print("methods:")
+            for name, text, aliases in rows:
+                print(f"  {name:<{width}}  {text}" + (f" (also {', '.join(aliases)})" if aliases else ""))
             print("shadings: flat, gouraud, phong")
             print("scenes: " + ", ".join(scenes.names()))
             return 0

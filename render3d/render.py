@@ -107,6 +107,30 @@ def methods() -> list[str]:
     return _visibility.names() + [k for k in RENDERERS if k not in _visibility.METHODS]
 
 
+_DESCRIPTIONS = {
+    "auto": "the method the scene's materials need (render3d.auto)",
+    "zbuffer": "z-buffer (Catmull 1974): a depth test at every pixel",
+    "abuffer": "A-buffer (Carpenter 1984): coverage masks, antialiased edges and transparency",
+    "scanline": "scan line (Watkins 1970): spans of the active edges, row by row",
+    "painter": "painter's algorithm (Newell, Newell and Sancha 1972): polygons sorted by depth",
+    "bsp": "BSP tree (Fuchs, Kedem and Naylor 1980): back to front from the eye",
+    "warnock": "area subdivision (Warnock 1969)",
+    "octree": "octree: cells of space front to back",
+    "raycast": "ray casting (Appel 1968): the first hit of a ray per pixel",
+    "raytrace": "recursive ray tracing (Whitted 1980): mirrors, glass, shadows (--spp, --max-depth)",
+    "radiosity": "radiosity (Goral et al. 1984): diffuse light between patches",
+    "two-pass": "radiosity for the diffuse light, ray tracing for the rest (Wallace, Cohen and Greenberg 1987)",
+}
+
+
+def method_catalog() -> list[tuple[str, str, tuple[str, ...]]]:
+    """``(name, one-line description, aliases)`` of ``"auto"`` and every method of :func:`methods`."""
+    aliases: dict[str, list[str]] = {}
+    for alias, name in {**_visibility._ALIASES, **_RENDERER_ALIASES}.items():
+        aliases.setdefault(name, []).append(alias)
+    return [(name, _DESCRIPTIONS[name], tuple(aliases.get(name, ()))) for name in ["auto", *methods()]]
+
+
 def _canonical(method) -> str:
     key = str(method).strip().lower().replace("_", "-")
     key = _RENDERER_ALIASES.get(key, key)

@@ -547,8 +547,8 @@ def test_staged_outputs_give_new_files_the_umask_mode(tmp_path):
 # --- one version, four console scripts ---------------------------------------------------------------
 
 
-@pytest.mark.parametrize("main, prog", [(colorproc_main, "colorproc"), (halftone_main, "python -m halftone"),
-                                        (render3d_main, "python -m render3d"), (preview_main, "print-preview")])
+@pytest.mark.parametrize("main, prog", [(colorproc_main, "colorproc"), (halftone_main, "halftone"),
+                                        (render3d_main, "render3d"), (preview_main, "print-preview")])
 def test_every_command_says_its_version(main, prog, capsys):
     import colorproc
 
@@ -571,3 +571,16 @@ def test_the_version_is_written_once_and_every_command_is_a_console_script():
     assert "version" in meta["dynamic"] and "version" not in meta
     assert colorproc.__version__ == halftone.__version__ == render3d.__version__ == version("printkit")
     assert sorted(meta["scripts"]) == ["colorproc", "halftone", "print-preview", "render3d"]
+
+
+@pytest.mark.parametrize("main, argv", [(colorproc_main, []), (colorproc_main, ["convert"]),
+                                        (colorproc_main, ["equalize"]), (halftone_main, []),
+                                        (render3d_main, []), (preview_main, [])])
+def test_every_help_has_examples_and_no_markup(main, argv, capsys):
+    with pytest.raises(SystemExit) as done:
+        main([*argv, "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    assert "examples:" in text or "example:" in text, text[-400:]
+    for markup in ("``", ":func:", ":class:", ":data:", ":mod:"):
+        assert markup not in text, markup

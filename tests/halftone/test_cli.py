@@ -50,8 +50,20 @@ def test_levels_and_rgb(tmp_path):
 
 
 def test_list(capsys):
+    # one line per method: its name, what it does, its other names; every other name is the method
+    from halftone import dither, method_catalog
+
     assert main(["--list"]) == 0
-    assert capsys.readouterr().out.split() == METHODS + ["cmyk-am", "cmyk-fm", "cmyk-fm-ed"]
+    lines = capsys.readouterr().out.splitlines()
+    assert [line.split()[0] for line in lines] == METHODS + ["cmyk-am", "cmyk-fm", "cmyk-fm-ed"]
+    assert all(len(line.split()) > 3 for line in lines)
+    img = np.linspace(0, 1, 64).reshape(8, 8)
+    catalog = method_catalog()
+    assert [name for name, _, _ in catalog] == METHODS
+    for name, text, aliases in catalog:
+        assert text and (not aliases or f"(also {', '.join(aliases)})" in lines[METHODS.index(name)])
+        for alias in aliases:
+            np.testing.assert_array_equal(dither(img, alias), dither(img, name), err_msg=alias)
 
 
 def test_errors_one_line_exit_2(tmp_path, capsys):

@@ -38,9 +38,17 @@ def obj_file(tmp_path):
 
 
 def test_list(capsys):
+    # a line per method with what it does and its other names, each of which names that method
+    from render3d.render import _canonical, method_catalog, methods
+
     assert main(["--list"]) == 0
     out = capsys.readouterr().out
-    assert "zbuffer" in out and "cornell-box" in out and "still-life" in out and "auto" in out
+    assert "cornell-box" in out and "still-life" in out
+    catalog = method_catalog()
+    assert [name for name, _, _ in catalog] == ["auto", *methods()]
+    for name, text, aliases in catalog:
+        assert f"  {name} " in out and text in out
+        assert all(_canonical(alias) == name for alias in aliases), name
 
 
 def test_renders_a_bundled_scene_like_the_library(tmp_path):
