@@ -15,8 +15,8 @@ import warnings
 
 import numpy as np
 
-from .commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent, max_memory,
-                       run)
+from .commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+                       ink_limit_percent, max_memory, output_of, run)
 from .memory import with_small_pages
 
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
@@ -94,6 +94,7 @@ def _parser() -> argparse.ArgumentParser:
     def common(sp):
         sp.add_argument("input", nargs="?", metavar="IN", help="input image (PNG, JPEG, TIFF, BMP, WebP, camera RAW)")
         sp.add_argument("output", nargs="?", metavar="OUT", help="output image; its extension chooses the format")
+        add_output_option(sp, "output image, instead of OUT")
         sp.add_argument("--demo", action="store_true", help="use the bundled demo photograph as input (then give only OUT)")
         sp.add_argument("--bit-depth", type=int, choices=(8, 16), help="bits per sample of the output (default: 16 for PNG/TIFF, 8 for JPEG/BMP/WebP)")
         sp.add_argument("--no-overwrite", action="store_true", help="refuse to replace an existing output file")
@@ -126,15 +127,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _paths(args):
-    if args.demo:
-        if args.output is not None:
+    output = output_of(args)
+    if args.demo:  # the one positional argument is OUT
+        if args.input is not None and output is not None:
             raise _UsageError("with --demo give only OUT (the demo photograph is the input)")
-        if args.input is None:
+        if args.input is None and output is None:
             raise _UsageError("missing OUT")
-        return None, args.input
-    if args.input is None or args.output is None:
-        raise _UsageError("expected IN and OUT (or --demo OUT)")
-    return args.input, args.output
+        return None, output if output is not None else args.input
+    if args.input is None or output is None:
+        raise _UsageError("expected IN and OUT (or -o OUT; or --demo OUT)")
+    return args.input, output
 
 
 #: Bytes a command holds at its peak per pixel (the decoded image and its float pixels, the output

@@ -288,6 +288,21 @@ def _say_above_bars(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
+def add_output_option(parser, help: str) -> None:
+    """``-o OUT`` / ``--output OUT``: the output of every command (a command with a positional OUT
+    takes that too; :func:`output_of`)."""
+    parser.add_argument("-o", "--output", dest="output_option", metavar="OUT", help=help)
+
+
+def output_of(args):
+    """The output ``args`` name by ``-o`` or by the positional OUT (None when neither); a
+    :class:`UsageError` when both are given."""
+    given, option = getattr(args, "output", None), getattr(args, "output_option", None)
+    if given is not None and option is not None:
+        raise UsageError(f"give the output once, as -o {option} or as OUT {given}, not both")
+    return option if option is not None else given
+
+
 def add_max_memory(parser) -> None:
     """The ``--max-memory SIZE`` option of every command (the job's estimate is checked against it
     before the job allocates; :mod:`colorproc.memory`)."""

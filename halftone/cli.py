@@ -18,8 +18,8 @@ import argparse
 
 import numpy as np
 
-from colorproc.commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, ink_limit_percent,
-                                max_memory, run)
+from colorproc.commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+                                ink_limit_percent, max_memory, output_of, run)
 from colorproc.memory import with_small_pages
 
 __all__ = ["main"]
@@ -43,6 +43,7 @@ def _parser() -> argparse.ArgumentParser:
                       "      every method with a line on what it does and its other names")
     p.add_argument("input", nargs="?", help="image file to read (PNG, JPEG, TIFF, BMP, WebP, RAW)")
     p.add_argument("output", nargs="?", help="file to write (.png, .tif: 1-bit when bi-level)")
+    add_output_option(p, "file to write, instead of the positional output")
     p.add_argument("--method", "-m", default="floyd-steinberg", help="halftone method (see --list)")
     p.add_argument("--serpentine", action="store_true", help="error diffusion: alternate row direction")
     p.add_argument("--linear", action="store_true", help="error diffusion: diffuse in linear light")
@@ -145,8 +146,9 @@ def _run(args) -> str:
 
     from . import dither
 
+    args.output = output_of(args)
     if not args.input or not args.output:
-        raise _UsageError("give an input and an output file (or --list)")
+        raise _UsageError("give an input and an output file (or -o OUT; or --list)")
     method = str(args.method).strip().lower().replace("_", "-")
     if method in CMYK_METHODS:
         return _run_cmyk(args, method)

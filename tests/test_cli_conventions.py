@@ -584,3 +584,24 @@ def test_every_help_has_examples_and_no_markup(main, argv, capsys):
     assert "examples:" in text or "example:" in text, text[-400:]
     for markup in ("``", ":func:", ":class:", ":data:", ":mod:"):
         assert markup not in text, markup
+
+
+@pytest.mark.parametrize("main, argv", [(colorproc_main, ["convert", "{src}", "-o", "{out}.tif", "--to", "lab"]),
+                                        (colorproc_main, ["equalize", "-o", "{out}.png", "{src}"]),
+                                        (colorproc_main, ["equalize", "--demo", "-o", "{out}.png"]),
+                                        (halftone_main, ["{src}", "-o", "{out}.png", "--method", "bayer4"])])
+def test_every_command_names_its_output_with_o(main, argv, tmp_path, capsys):
+    # -o OUT wherever a positional OUT is taken; both at once is one line and status 2
+    src, _ = _photo(tmp_path)
+    args = [a.format(src=src, out=tmp_path / "written") for a in argv]
+    quiet = ["--quiet"] if main is colorproc_main else []
+    assert main([*args, *quiet]) == 0, capsys.readouterr().err
+    assert [p.name for p in tmp_path.glob("written*")] == [os.path.basename(args[args.index("-o") + 1])]
+    capsys.readouterr()
+    if "--demo" in args:
+        return
+    at = args.index(str(src)) + 1  # IN OUT -o OUT
+    assert main([*args[:at], str(tmp_path / "other.png"), *args[at:], *quiet]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "give the output once" in err, err
+    assert not (tmp_path / "other.png").exists()

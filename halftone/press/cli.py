@@ -45,7 +45,7 @@ plates are dpi/ppi times larger; a scene is rendered at --print-width millimetre
 camera's resolution) at --ppi. Outputs in OUTDIR: preview.png, loupe.png, plate-C/M/Y/K.tif (1-bit,
 at --dpi), separation.tif (CMYK contone), report.json (and soft-proof.png with --profile). Nothing is
 left in OUTDIR when a step fails.
-With several inputs (or --out-dir) each gets OUT_DIR/<name>-preview, a manifest records what is
+With several inputs (or --out-dir) each gets OUTDIR/<name>-preview, a manifest records what is
 done, an interrupted run resumes, and a failing input is reported without stopping the others.
 """
 
@@ -55,8 +55,9 @@ def _parser():
                 epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("inputs", metavar="INPUT", nargs="+",
                    help="image, camera RAW, scene (JSON, OBJ, bundled name), 'demo', or a folder (batch)")
-    p.add_argument("-o", "--outdir", metavar="OUTDIR", help="output directory of one input (default: its name + '-preview')")
-    p.add_argument("--out-dir", metavar="DIR", help="batch: one sub-folder per input in DIR")
+    p.add_argument("-o", "--outdir", metavar="OUTDIR", help="the output folder: one input's outputs (default: its "
+                   "name + '-preview'), or with several inputs one sub-folder per input (default: previews)")
+    p.add_argument("--out-dir", metavar="DIR", help="a batch into DIR, one sub-folder per input, even of one input")
     p.add_argument("--jobs", type=int, default=1, help="batch: parallel worker processes (default 1)")
     p.add_argument("--no-overwrite", action="store_true", help="skip an input whose output folder already holds its report.json (one input or a batch)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="batch on Dask: 'local' or a scheduler address")
@@ -208,9 +209,9 @@ def _single(args, angles) -> int:
 def _batch(args, angles) -> int:
     from .batch import run_batch
 
-    if args.outdir:
-        raise _Usage("-o/--outdir names the folder of one input; use --out-dir DIR with several inputs")
-    out = args.out_dir or "previews"
+    if args.outdir and args.out_dir and os.path.abspath(args.outdir) != os.path.abspath(args.out_dir):
+        raise _Usage(f"give the batch's folder once, as -o {args.outdir} or as --out-dir {args.out_dir}, not both")
+    out = args.out_dir or args.outdir or "previews"
     bar = None
     if not args.quiet and stderr_is_terminal():
         from tqdm import tqdm

@@ -492,7 +492,10 @@ def test_cli_batch(tmp_path, capsys):
     out = capsys.readouterr()
     assert rc == 0 and "2 skipped" in out.out
     rc, err = _run(args + ["-o", str(tmp_path / "x")], capsys)
-    assert rc == 2 and "--out-dir" in err
+    assert rc == 2 and "give the batch's folder once" in err and not (tmp_path / "x").exists()
+    # -o names a batch's folder as it names one input's
+    rc = main([str(folder), "-o", str(tmp_path / "o"), "--dpi", "300", "--lpi", "60", "--ppi", "75", "--quiet"])
+    assert rc == 0 and sorted(p.name for p in (tmp_path / "o").glob("*-preview")) == ["p0-preview", "p1-preview"]
     rc, err = _run(args + ["--jobs", "0"], capsys)
     assert rc == 2 and "--jobs" in err
 
