@@ -29,7 +29,7 @@ from colorproc.cie import LINEAR_RGB_FROM_XYZ
 from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
                       _table_layout, _u64)
 from .tone import _interp_one
-from .printer import Simulation, _check_n, check_primaries, simulate_print
+from .printer import Simulation, _check_n, check_primaries
 
 __all__ = ["FM_SCREENINGS", "PageScreener", "screen_and_simulate", "screen_simulate_bands"]
 
@@ -163,19 +163,86 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
         ink[r, 1] = i1
         ink[r, 2] = i2
         ink[r, 3] = i3
-        # the mean of XYZ^(1/n) over the contone pixel's device pixels, to the power n (Yule-Nielsen);
-        # the powers in float32 (the outputs' precision: powf is several times cheaper than pow)
-        yn32 = np.float32(yn)
-        for c in range(W):
-            X = np.float32(max(acc[c, 0] * inv_area, 0.0)) ** yn32
-            Y = np.float32(max(acc[c, 1] * inv_area, 0.0)) ** yn32
-            Z = np.float32(max(acc[c, 2] * inv_area, 0.0)) ** yn32
-            xyz[r, c, 0] = X
-            xyz[r, c, 1] = Y
-            xyz[r, c, 2] = Z
-            for ch in range(3):
-                lin = m_rgb[ch, 0] * np.float64(X) + m_rgb[ch, 1] * np.float64(Y) + m_rgb[ch, 2] * np.float64(Z)
-                srgb[r, c, ch] = _encode32(np.float32(min(max(lin, 0.0), 1.0)))
+        _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
+
+
+@njit(cache=True, nogil=True)
+def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r):  # pragma: no cover - compiled
+    """Contone row ``r`` of the simulated print from ``acc`` (W, 3), each pixel's sum of XYZ^(1/n)
+    over its device pixels: the mean to the power n (Yule-Nielsen) into ``xyz``, encoded sRGB into
+    ``srgb``; the powers in float32 (the outputs' precision: powf is several times cheaper than pow)."""
+    yn32 = np.float32(yn)
+    for c in range(acc.shape[0]):
+        X = np.float32(max(acc[c, 0] * inv_area, 0.0)) ** yn32
+        Y = np.float32(max(acc[c, 1] * inv_area, 0.0)) ** yn32
+        Z = np.float32(max(acc[c, 2] * inv_area, 0.0)) ** yn32
+        xyz[r, c, 0] = X
+        xyz[r, c, 1] = Y
+        xyz[r, c, 2] = Z
+        for ch in range(3):
+            lin = m_rgb[ch, 0] * np.float64(X) + m_rgb[ch, 1] * np.float64(Y) + m_rgb[ch, 2] * np.float64(Z)
+            srgb[r, c, ch] = _encode32(np.float32(min(max(lin, 0.0), 1.0)))
+
+
+@njit(cache=True, nogil=True)
+def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, lo, hi):  # pragma: no cover - compiled
+    """Contone rows ``lo .. hi - 1`` of screened device plates ``plates`` ((rows f, W f, 4) bool,
+    True = ink): each device pixel's ink combination picks its primary's XYZ^(1/n) in ``lut``
+    (16, 3), summed per contone pixel and finished by :func:`_finish_row`; the plates packed 8
+    pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
+    contone row."""
+    W = srgb.shape[1]
+    Wd = W * f
+    nb = packed.shape[2]
+    inv_area = 1.0 / (f * f)
+    for r in range(lo, hi):
+        acc = np.zeros((W, 3))
+        i0 = i1 = i2 = i3 = 0
+        for dy in range(f):
+            yd = r * f + dy
+            row = plates[yd]
+            b0 = b1 = b2 = b3 = 0
+            for c in range(W):
+                a0 = 0.0
+                a1 = 0.0
+                a2 = 0.0
+                for dx in range(f):
+                    xd = c * f + dx
+                    k0, k1, k2, k3 = int(row[xd, 0]), int(row[xd, 1]), int(row[xd, 2]), int(row[xd, 3])
+                    idx = (k0 << 3) | (k1 << 2) | (k2 << 1) | k3
+                    i0 += k0
+                    i1 += k1
+                    i2 += k2
+                    i3 += k3
+                    b0 = (b0 << 1) | (1 - k0)
+                    b1 = (b1 << 1) | (1 - k1)
+                    b2 = (b2 << 1) | (1 - k2)
+                    b3 = (b3 << 1) | (1 - k3)
+                    if (xd & 7) == 7:
+                        q = xd >> 3
+                        packed[0, yd, q] = b0
+                        packed[1, yd, q] = b1
+                        packed[2, yd, q] = b2
+                        packed[3, yd, q] = b3
+                        b0 = b1 = b2 = b3 = 0
+                    a0 += lut[idx, 0]
+                    a1 += lut[idx, 1]
+                    a2 += lut[idx, 2]
+                acc[c, 0] += a0
+                acc[c, 1] += a1
+                acc[c, 2] += a2
+            rem = Wd & 7
+            if rem:
+                q = nb - 1
+                packed[0, yd, q] = b0 << (8 - rem)
+                packed[1, yd, q] = b1 << (8 - rem)
+                packed[2, yd, q] = b2 << (8 - rem)
+                packed[3, yd, q] = b3 << (8 - rem)
+        ink[r, 0] = i0
+        ink[r, 1] = i1
+        ink[r, 2] = i2
+        ink[r, 3] = i3
+        _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
 
 
 def _check_cmyk(arr, who):
@@ -250,16 +317,16 @@ class _BandScreens:
 class _FMBandScreens:
     """FM screening (:class:`halftone.fm.FMBands`) and the simulated print of one page's bands, with
     :meth:`_BandScreens.run`'s products: the band's coverages upsampled to device resolution by
-    nearest neighbour, screened, packed and simulated (:func:`halftone.press.printer.simulate_print`,
-    each contone pixel the Yule-Nielsen mean of its ``f x f`` device pixels)."""
+    nearest neighbour, screened, then packed and simulated in one pass (:func:`_fm_band`: each
+    contone pixel the Yule-Nielsen mean of its ``f x f`` device pixels, as
+    :func:`halftone.press.printer.simulate_print` computes it, to float rounding)."""
 
     def __init__(self, width, dpi, ppi, method, yn_n, who, primaries=None):
         from ..fm import FMBands
 
         self.f = _whole_factor(dpi, ppi, who)
-        self.dpi, self.ppi = float(dpi), float(ppi)
         self.n = _check_n(yn_n)
-        self.primaries = check_primaries(primaries, who)
+        self.lut = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / self.n))
         self._fm = FMBands(int(width) * self.f, method)
 
     def run(self, arr, row0, who, check=True, curves=None, packed=None):
@@ -276,11 +343,15 @@ class _FMBandScreens:
         shape = (4, H * f, (W * f + 7) // 8)
         if packed is None or packed.shape != shape:
             packed = np.empty(shape, dtype=np.uint8)
-        for k in range(4):  # bit 1 = paper, most significant bit first, the row's last byte padded with 0
-            packed[k] = np.packbits(~plates[:, :, k], axis=1)
-        sim = simulate_print(plates, self.dpi, yn_n=self.n, view_ppi=self.ppi, primaries=self.primaries)
-        ink = plates.reshape(H, f * W * f, 4).sum(axis=1, dtype=np.int64)
-        return packed, sim.srgb, sim.xyz, ink
+        srgb = np.empty((H, W, 3), dtype=np.float32)
+        xyz = np.empty((H, W, 3), dtype=np.float32)
+        ink = np.empty((H, 4), dtype=np.int64)
+
+        def rows(a, b):
+            _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, a, b)
+
+        run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))
+        return packed, srgb, xyz, ink
 
 
 #: The FM screenings a :class:`PageScreener` runs in bands, and their :class:`halftone.fm.FMBands` method.

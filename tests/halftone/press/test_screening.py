@@ -193,8 +193,8 @@ def test_fm_bands_equal_the_whole_page(screening):
         np.testing.assert_array_equal(unpack_plates(np.concatenate(got[k])[None], 19 * 4)[..., 0], plates[..., k])
     np.testing.assert_array_equal(unpack_plates(kept, 19 * 4), plates[10:50])
     np.testing.assert_array_equal(inked, plates.sum(axis=(0, 1)))
-    np.testing.assert_allclose(bsim.xyz, sim.xyz, rtol=1e-6, atol=1e-7)
-    np.testing.assert_allclose(bsim.srgb, sim.srgb, rtol=1e-6, atol=1e-7)
+    np.testing.assert_allclose(bsim.xyz, sim.xyz, rtol=2e-6, atol=1e-7)  # float32 powers, as the AM pass
+    np.testing.assert_allclose(bsim.srgb, sim.srgb, atol=2e-6)
     with pytest.raises(ValueError, match="tone curves"):
         screen_simulate_bands(cmyk, 1200, 300, 150, screening=screening, curves=[None] * 4)
     with pytest.raises(ValueError, match="screening"):
