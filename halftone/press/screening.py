@@ -190,7 +190,8 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, lo, hi):  # prag
     True = ink): each device pixel's ink combination picks its primary's XYZ^(1/n) in ``lut``
     (16, 3), summed per contone pixel and finished by :func:`_finish_row`; the plates packed 8
     pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
-    contone row."""
+    contone row. The inner loop repeats :func:`_am_band`'s: sharing it through a row of ink
+    flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300)."""
     W = srgb.shape[1]
     Wd = W * f
     nb = packed.shape[2]
