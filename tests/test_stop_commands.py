@@ -21,9 +21,13 @@ from tests.helpers import child_env
 
 
 def _photo(path: Path, side: int) -> Path:
-    y, x = np.mgrid[0:side, 0:side] / side
-    rgb = np.stack([x, y, 0.5 + 0.5 * np.sin(6 * x * y)], axis=-1)
-    Image.fromarray((rgb * 255).astype(np.uint8)).save(path)
+    # ramps and a wave, made in float32 a channel at a time (the 7000^2 page in float64 took 9 s)
+    t = np.arange(side, dtype=np.float32) / np.float32(side)
+    rgb = np.empty((side, side, 3), np.uint8)
+    rgb[..., 0] = t[None, :] * 255
+    rgb[..., 1] = t[:, None] * 255
+    rgb[..., 2] = (0.5 + 0.5 * np.sin(6 * np.outer(t, t))) * 255
+    Image.fromarray(rgb).save(path, compress_level=1)
     return path
 
 
@@ -39,9 +43,9 @@ JOBS = {
                                  ["cornell-box", "--render-method", "two-pass", "--print-width", "60"],
                                  ["cornell-box", "--render-method", "zbuffer", "--print-width", "5"], None),
     "print-preview, FM screening": ("halftone.press.cli", "print-preview", ["--screening", "fm"],
-                                    ["--screening", "fm"], 2500),
+                                    ["--screening", "fm"], 4000),
     "print-preview, error-diffusion FM": ("halftone.press.cli", "print-preview", ["--screening", "fm-ed"],
-                                          ["--screening", "fm-ed"], 2500),
+                                          ["--screening", "fm-ed"], 4000),
     "halftone dbs": ("halftone", "halftone", ["--method", "dbs"], ["--method", "dbs"], 3000),
     "colorproc convert": ("colorproc", "colorproc", ["convert", "--to", "cmyk"], ["convert", "--to", "cmyk"], 7000),
 }

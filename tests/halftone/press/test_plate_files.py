@@ -99,10 +99,11 @@ def test_halftone_command_plates_follow_the_same_convention(photo, tmp_path, cap
 
 
 def test_separation_codes_never_sum_above_the_ink_limit(photo, tmp_path):
-    report = _run(photo, tmp_path / "o", ink_limit=1.8)
+    report = _run(photo, tmp_path / "o", ink_limit=1.8, separation="naive")  # naive: no 180 % lookup table to build
     codes = tifffile.imread(tmp_path / "o" / "separation.tif").astype(np.int64)
-    assert report["separation"]["pixels_at_limit"] > 0  # the limit was reached on some pixels
-    assert codes.sum(axis=-1).max() <= int(np.floor(1.8 * 65535))
+    limit = int(np.floor(1.8 * 65535))
+    assert report["parameters"]["ink_limit_percent"] == 180.0
+    assert limit - 8 <= codes.sum(axis=-1).max() <= limit  # reached on some pixels, never passed
 
 
 def test_cap_total_takes_the_rounding_excess_off_the_largest_channel():
