@@ -15,7 +15,7 @@ import warnings
 
 import numpy as np
 
-from .commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+from .commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
                        ink_limit_percent, max_memory, output_of, run)
 from .memory import with_small_pages
 
@@ -109,8 +109,10 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--to", required=True, metavar="SPACE", help=f"target space: {', '.join(SPACES)}")
     c.add_argument("--from", dest="source", metavar="SPACE", default=None,
                    help="space of the input's values (default: rgb, or linear_rgb for camera RAW)")
-    c.add_argument("--gcr", type=float, default=None, help="CMYK: grey-component replacement 0..1 (default 1)")
-    c.add_argument("--ink-limit", type=float, default=None, help=f"CMYK: {INK_LIMIT_HELP}; default none")
+    c.add_argument("--gcr", type=float, default=None,
+                   help=f"CMYK: grey-component replacement 0..1 (default {PRINT_DEFAULTS['gcr']:g}; 1: K = min(C, M, Y))")
+    c.add_argument("--ink-limit", type=float, default=None,
+                   help=f"CMYK: {INK_LIMIT_HELP}; default {PRINT_DEFAULTS['ink_limit_percent']:g} (400: none)")
     c.add_argument("--float", dest="float_out", action="store_true", help="write exact values as a 32-bit float TIFF")
     c.add_argument("--planes", action="store_true", help="write one grey file per channel (OUT-<channel>.ext)")
 
@@ -248,6 +250,9 @@ def _cmd_convert(args) -> list[str]:
         options["ink_limit"] = ink_limit_percent(args.ink_limit)
     if options and target != "cmyk":
         raise _UsageError("--gcr and --ink-limit apply only to --to cmyk")
+    if target == "cmyk":  # the print defaults of every command
+        options.setdefault("gcr", PRINT_DEFAULTS["gcr"])
+        options.setdefault("ink_limit", PRINT_DEFAULTS["ink_limit_percent"] / 100.0)
     ext = os.path.splitext(out)[1].lower()
     if args.float_out:
         if ext not in (".tif", ".tiff"):

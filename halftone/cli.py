@@ -18,7 +18,7 @@ import argparse
 
 import numpy as np
 
-from colorproc.commands import (INK_LIMIT_HELP, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
                                 ink_limit_percent, max_memory, output_of, run)
 from colorproc.memory import with_small_pages
 
@@ -48,13 +48,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--serpentine", action="store_true", help="error diffusion: alternate row direction")
     p.add_argument("--linear", action="store_true", help="error diffusion: diffuse in linear light")
     p.add_argument("--levels", type=int, default=2, help="output levels (default 2: black and white)")
-    p.add_argument("--lpi", type=float, default=150.0, help="cmyk-am: screen ruling (default 150)")
-    p.add_argument("--dpi", type=float, default=1200.0, help="cmyk-*: device resolution (default 1200)")
-    p.add_argument("--ppi", type=float, default=None, help="cmyk-*: input resolution (default: the file's, else 150)")
+    d = PRINT_DEFAULTS
+    p.add_argument("--lpi", type=float, default=d["lpi"], help=f"cmyk-am: screen ruling (default {d['lpi']:g})")
+    p.add_argument("--dpi", type=float, default=d["dpi"], help=f"cmyk-*: device resolution (default {d['dpi']:g})")
+    p.add_argument("--ppi", type=float, default=None,
+                   help=f"cmyk-*: input resolution (default: the file's, else {d['ppi']:g})")
     p.add_argument("--angles", default="15,75,0,45", help="cmyk-am: C,M,Y,K screen angles in degrees")
     p.add_argument("--spot", default="round", help="cmyk-am: spot shape (round, euclidean, elliptical, line, diamond)")
-    p.add_argument("--gcr", type=float, default=0.8, help="cmyk-*: grey-component replacement 0..1 (default 0.8)")
-    p.add_argument("--ink-limit", type=float, default=300.0, help=f"cmyk-*: {INK_LIMIT_HELP}; default 300")
+    p.add_argument("--gcr", type=float, default=d["gcr"], help=f"cmyk-*: grey-component replacement 0..1 (default {d['gcr']:g})")
+    p.add_argument("--ink-limit", type=float, default=d["ink_limit_percent"],
+                   help=f"cmyk-*: {INK_LIMIT_HELP}; default {d['ink_limit_percent']:g}")
     add_max_memory(p)
     p.add_argument("--list", action="store_true", help="print every method, what it does and its other names, and exit")
     p.add_argument("--debug", action="store_true", help="show tracebacks")
@@ -119,7 +122,7 @@ def _run_cmyk(args, method: str) -> str:
     for target in targets:  # every plate's name checked before anything is computed or written
         check_output(target, protect=[args.input])
     data = read_image(args.input, alpha="composite", max_memory=max_memory(args))
-    ppi = args.ppi if args.ppi is not None else float((data.dpi or (150.0, 150.0))[0])
+    ppi = args.ppi if args.ppi is not None else float(data.dpi[0]) if data.dpi else PRINT_DEFAULTS["ppi"]
     Hd, Wd = device_shape(data.pixels.shape, args.dpi, ppi)
     H, W = data.pixels.shape[:2]
     if Hd * Wd > MAX_PLATE_PIXELS:

@@ -605,3 +605,27 @@ def test_every_command_names_its_output_with_o(main, argv, tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "give the output once" in err, err
     assert not (tmp_path / "other.png").exists()
+
+
+def test_one_set_of_print_defaults(tmp_path, capsys):
+    # print-preview, halftone's cmyk-* methods, the print options and colorproc's CMYK take theirs
+    # from colorproc.commands.PRINT_DEFAULTS
+    from colorproc.commands import PRINT_DEFAULTS
+    from halftone.cli import _parser as halftone_parser
+    from halftone.press.cli import _parser as preview_parser
+    from halftone.press.options import PressOptions
+
+    d = PRINT_DEFAULTS
+    pp = preview_parser().parse_args(["x.png"])
+    ht = halftone_parser().parse_args(["x.png", "y.tif"])
+    opts = PressOptions()
+    for args in (pp, ht):
+        assert (args.dpi, args.lpi, args.gcr, args.ink_limit) == (d["dpi"], d["lpi"], d["gcr"], d["ink_limit_percent"])
+    assert (opts.dpi, opts.lpi, opts.ppi, opts.gcr) == (d["dpi"], d["lpi"], d["ppi"], d["gcr"])
+    assert opts.ink_limit * 100 == d["ink_limit_percent"] and pp.ppi == d["ppi"]
+    src, _ = _photo(tmp_path)
+    a, b = tmp_path / "a.tif", tmp_path / "b.tif"
+    assert colorproc_main(["convert", str(src), str(a), "--to", "cmyk", "--quiet"]) == 0
+    assert colorproc_main(["convert", str(src), str(b), "--to", "cmyk", "--gcr", "0.8", "--ink-limit", "300",
+                           "--quiet"]) == 0
+    np.testing.assert_array_equal(read_image(a).pixels, read_image(b).pixels)

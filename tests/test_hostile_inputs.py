@@ -118,7 +118,8 @@ MEASURED = {
     "colorproc convert": ("colorproc.cli", "colorproc", lambda i, o: ["convert", i, o / "c.tif", "--to", "lab"]),
     "colorproc equalize": ("colorproc.cli", "colorproc", lambda i, o: ["equalize", i, o / "e.png"]),
     "halftone": ("halftone.cli", "halftone", lambda i, o: [i, o / "h.png"]),
-    "print-preview": ("halftone.press.cli", "print-preview", lambda i, o: [i, "-o", o / "pv", "--quiet"]),
+    "print-preview": ("halftone.press.cli", "print-preview", lambda i, o: [i, "-o", o / "pv", "--quiet", "--dpi", "600",
+                                                                        "--lpi", "100"]),
 }
 
 
@@ -148,7 +149,8 @@ OVER_LIMIT = {
     "halftone cmyk-am": ("halftone.cli", "halftone", lambda i, o: [i, o / "p.tif", "--method", "cmyk-am"],
                          2000, "16000 x 16000 plates (2000 x 2000 pixels at 150 ppi to 1200 dpi) needs about 7.8 GiB"),
     "print-preview": ("halftone.press.cli", "print-preview", lambda i, o: [i, "-o", o / "pv", "--quiet",
-                                                                        "--screening", "floyd-steinberg"],
+                                                                        "--screening", "floyd-steinberg",
+                                                                        "--dpi", "600", "--lpi", "100"],
                       4000, "a 4000 x 4000 page at 150 ppi printed at 600 dpi (held whole) needs about 8.7 GiB"),
     "render3d": ("render3d.cli", "render3d", lambda i, o: ["cornell-box", "-o", o / "r.png", "--size", "6000x4000"],
                  None, "a 6000 x 4000 render by zbuffer needs about 15.4 GiB of memory"),

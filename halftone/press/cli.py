@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from colorproc.commands import (INK_LIMIT_HELP, Parser, UsageError as _Usage, add_max_memory, ink_limit_percent,
+from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, Parser, UsageError as _Usage, add_max_memory, ink_limit_percent,
                                 on_forced_stop, run, stderr_is_terminal)
 
 _EPILOG = """\
@@ -61,11 +61,14 @@ def _parser():
     p.add_argument("--jobs", type=int, default=1, help="batch: parallel worker processes (default 1)")
     p.add_argument("--no-overwrite", action="store_true", help="skip an input whose output folder already holds its report.json (one input or a batch)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="batch on Dask: 'local' or a scheduler address")
-    p.add_argument("--dpi", type=float, default=600.0, help="device resolution (default 600)")
-    p.add_argument("--lpi", type=float, default=100.0, help="screen ruling (default 100)")
-    p.add_argument("--ppi", type=float, default=150.0, help="resolution of the input and the preview (default 150)")
-    p.add_argument("--gcr", type=float, default=0.8, help="grey-component replacement 0..1 (default 0.8)")
-    p.add_argument("--ink-limit", type=float, default=300.0, help=f"{INK_LIMIT_HELP}; default 300")
+    d = PRINT_DEFAULTS
+    p.add_argument("--dpi", type=float, default=d["dpi"], help=f"device resolution (default {d['dpi']:g})")
+    p.add_argument("--lpi", type=float, default=d["lpi"], help=f"screen ruling (default {d['lpi']:g})")
+    p.add_argument("--ppi", type=float, default=d["ppi"],
+                   help=f"resolution of the input and the preview (default {d['ppi']:g})")
+    p.add_argument("--gcr", type=float, default=d["gcr"], help=f"grey-component replacement 0..1 (default {d['gcr']:g})")
+    p.add_argument("--ink-limit", type=float, default=d["ink_limit_percent"],
+                   help=f"{INK_LIMIT_HELP}; default {d['ink_limit_percent']:g}")
     p.add_argument("--angles", default="15,75,0,45", help="screen angles C,M,Y,K in degrees (default 15,75,0,45)")
     p.add_argument("--spot", default="round", help="spot shape: round, euclidean, elliptical, line, diamond")
     p.add_argument("--yn-n", type=float, default=1.7, help="Yule-Nielsen exponent (default 1.7)")

@@ -69,6 +69,7 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from colorproc.checks import check_choice, check_real
+from colorproc.commands import PRINT_DEFAULTS
 from colorproc.memory import memory_limit, parse_bytes
 
 from ..screens import DEFAULT_ANGLES, SPOT_SHAPES
@@ -136,11 +137,11 @@ class PressOptions:
     """Every option of a print job (the fields are documented in :mod:`halftone.press.options`),
     checked and canonicalised when the object is made; ``replace(**changes)`` makes a checked copy."""
 
-    dpi: float = 600.0
-    lpi: float = 100.0
-    ppi: float = 150.0
-    gcr: float = 0.8
-    ink_limit: float | None = 3.0
+    dpi: float = PRINT_DEFAULTS["dpi"]
+    lpi: float = PRINT_DEFAULTS["lpi"]
+    ppi: float = PRINT_DEFAULTS["ppi"]
+    gcr: float = PRINT_DEFAULTS["gcr"]
+    ink_limit: float | None = PRINT_DEFAULTS["ink_limit_percent"] / 100.0
     angles: tuple = DEFAULT_ANGLES
     spot: object = "round"
     yn_n: float = 1.7

@@ -32,7 +32,7 @@ exclusion; the model stays linear in them, so :mod:`halftone.press.printer` and 
 the departure term ``sum_T D_T(v) r_T`` (``r_T`` the Moebius transform of the primaries'
 ``XYZ ** (1/n)``) to the Demichel sum, with its exact derivative for the solver.
 
-Measured (tests): 30 random four-ink patches at 600 dpi / 100 lpi (the pipeline's defaults) screened
+Measured (tests): 30 random four-ink patches at 600 dpi / 100 lpi screened
 at an arbitrary origin, tone-linearised: mean 0.58, max 1.58 CIEDE2000 from the Demichel prediction;
 mean 0.20, max 0.76 from this model, whatever the sample (256, 384 or 1024 pixels square); what is
 left is the Y plate's quantisation (with the printed staircase in the product: mean 0.07, max 0.21).

@@ -5,9 +5,9 @@ The lower-level steps are functions scripts can call and compose::
 
     rgb = load("photo.jpg")                       # gamma-encoded sRGB float32 (H, W, 3)
     cmyk, ink = separate(rgb, gcr=0.8, ink_limit=3.0)  # printer-model separation (relative intent)
-    curves = tone_curves(600, 100)                      # measured per-plate tone response
-    plates = screen(cmyk, dpi=600, lpi=100, ppi=150, curves=curves)   # (H*4, W*4, 4) bool, True = ink
-    sim = simulate(plates, dpi=600, ppi=150)            # simulated print at 150 ppi
+    curves = tone_curves(1200, 150)                     # measured per-plate tone response
+    plates = screen(cmyk, dpi=1200, lpi=150, ppi=150, curves=curves)  # (H*8, W*8, 4) bool, True = ink
+    sim = simulate(plates, dpi=1200, ppi=150)           # simulated print at 150 ppi
 
 The job's stages take the checked options (:class:`halftone.press.options.PressOptions`) and what
 the stages before them made; :func:`print_preview` composes them and writes the outputs::
@@ -40,7 +40,7 @@ Notes
   b* -2), not mapped to display white. ``report["color_error"]`` compares it with the original as it
   is; ``report["color_error_media_relative"]`` first maps the paper back to display white (the
   relative intent's own yardstick). Both include the halftone texture the preview shows at its
-  resolution (at 150 ppi a 100 lpi cell spans 1.5 preview pixels); ``report["color_error_contone"]``
+  resolution (at 150 ppi a 150 lpi cell spans one preview pixel); ``report["color_error_contone"]``
   is the separation alone (the model's contone colour of the separation vs the image).
 """
 
@@ -59,6 +59,7 @@ import numpy as np
 
 import colorproc
 from colorproc.checks import check_choice, warn_if_narrow
+from colorproc.commands import PRINT_DEFAULTS
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
 from colorproc.memory import check_memory, with_small_pages
@@ -229,7 +230,7 @@ def upsample(cmyk, dpi, ppi) -> np.ndarray:
     return arr[rows][:, cols]
 
 
-def screen(cmyk, dpi=600, lpi=100, angles=DEFAULT_ANGLES, spot="round", *, ppi=None, curves=None) -> np.ndarray:
+def screen(cmyk, dpi=PRINT_DEFAULTS["dpi"], lpi=PRINT_DEFAULTS["lpi"], angles=DEFAULT_ANGLES, spot="round", *, ppi=None, curves=None) -> np.ndarray:
     """Screen a contone CMYK image with AM screens at the device resolution.
 
     ``cmyk`` is at ``ppi`` (None: already at device resolution); ``curves`` (four
@@ -268,7 +269,7 @@ def screen_plates(device_cmyk, screening: str) -> np.ndarray:
         out[..., k] = np.asarray(dither(1.0 - arr[..., k], key)) < 0.5
     return out
 
-def simulate(plates, dpi=600, ppi=None, yn_n: float = 1.7, *, primaries=None):
+def simulate(plates, dpi=PRINT_DEFAULTS["dpi"], ppi=None, yn_n: float = 1.7, *, primaries=None):
     """The simulated print of ``plates`` seen at ``ppi`` (see :func:`halftone.press.printer.simulate_print`;
     ``primaries``: the printer's, e.g. :func:`halftone.press.icc.profile_primaries`)."""
     return simulate_print(plates, dpi, yn_n=yn_n, view_ppi=ppi, primaries=primaries)

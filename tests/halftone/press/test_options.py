@@ -15,8 +15,8 @@ from halftone.press.pipeline import (check_page, compare, equalise, load_source,
 
 @pytest.mark.parametrize("field, value, message", [
     ("dpi", 0, "dpi and ppi must be positive"),
-    ("ppi", 1200, r"ppi \(1200.0\) must not exceed the device dpi"),
-    ("lpi", 600, r"lpi must be in \(0, dpi\)"),
+    ("ppi", 2400, r"ppi \(2400.0\) must not exceed the device dpi"),
+    ("lpi", 1200, r"lpi must be in \(0, dpi\)"),
     ("gcr", 1.5, r"gcr: expected a value in \[0, 1\]"),
     ("gcr", "much", "gcr: expected a number"),
     ("ink_limit", 300, r"ink_limit: expected a total ink in \(0, 4\]"),

@@ -328,7 +328,7 @@ def _bad_cases(tmp_path):
         "angles3": [str(good), "--angles", "15,75,0"],
         "option": [str(good), "--equalize", "foo"],
         "sizes": [str(good), "--dpi", "100", "--ppi", "300"],
-        "lpi": [str(good), "--lpi", "900"],
+        "lpi": [str(good), "--lpi", "1500"],
         "under-file": [str(good), "-o", str(afile / "sub")],
         "no-parent": [str(good), "-o", str(tmp_path / "a" / "b" / "c")],
         "separation": [str(good), "--separation", "icc"],
