@@ -15,8 +15,8 @@ import warnings
 
 import numpy as np
 
-from .commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
-                       ink_limit_percent, max_memory, output_of, run)
+from .commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, STDIO, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+                       ink_limit_percent, max_memory, output_of, run, standard_streams)
 from .memory import with_small_pages
 
 __all__ = ["main", "ENCODED_RANGES", "encode_channels", "decode_channels"]
@@ -92,8 +92,10 @@ def _parser() -> argparse.ArgumentParser:
     sub.required = True
 
     def common(sp):
-        sp.add_argument("input", nargs="?", metavar="IN", help="input image (PNG, JPEG, TIFF, BMP, WebP, camera RAW)")
-        sp.add_argument("output", nargs="?", metavar="OUT", help="output image; its extension chooses the format")
+        sp.add_argument("input", nargs="?", metavar="IN",
+                        help="input image (PNG, JPEG, TIFF, BMP, WebP, camera RAW; - reads standard input)")
+        sp.add_argument("output", nargs="?", metavar="OUT", help="output image; its extension chooses the format "
+                        "(- writes standard output: PNG, or TIFF for CMYK and --float)")
         add_output_option(sp, "output image, instead of OUT")
         sp.add_argument("--demo", action="store_true", help="use the bundled demo photograph as input (then give only OUT)")
         sp.add_argument("--bit-depth", type=int, choices=(8, 16), help="bits per sample of the output (default: 16 for PNG/TIFF, 8 for JPEG/BMP/WebP)")
@@ -192,7 +194,8 @@ def _write(args, out, image, *, mode=None, bit_depth=None, protect=(), dpi=None,
     """Write ``out``; warnings name ``label`` (the final name when ``out`` is a staged temporary)."""
     from . import io
 
-    label = out if label is None else label
+    if label is None:
+        label = "<stdout>" if getattr(args, "piped", False) else out
 
     ext = os.path.splitext(out)[1].lower()
     if bit_depth is None:
@@ -353,9 +356,11 @@ def _cmd_equalize(args) -> list[str]:
                               clip_limit=args.clip_limit, tiles=args.tiles, return_report=True)
     _write(args, out, result, bit_depth=args.bit_depth, protect=[src] if src else [], dpi=data.dpi,
            icc=data.icc_profile if data.encoding == "srgb" else None)
-    if not args.quiet:
-        print(f"{out}: equalised {report.space.upper()} ({report.method}); "
-              f"{100 * report.fraction_out_of_gamut:.1f} % of pixels left the gamut ({report.gamut})")
+    if not args.quiet:  # on stderr when the image goes to standard output
+        piped = getattr(args, "piped", False)
+        print(f"{'<stdout>' if piped else out}: equalised {report.space.upper()} ({report.method}); "
+              f"{100 * report.fraction_out_of_gamut:.1f} % of pixels left the gamut ({report.gamut})",
+              file=sys.stderr if piped else sys.stdout)
     return [out]
 
 
@@ -366,8 +371,15 @@ def main(argv=None) -> int:
 
     def body(args):
         t0 = time.perf_counter()
-        written = _cmd_convert(args) if args.command == "convert" else _cmd_equalize(args)
-        if not args.quiet and args.command == "convert":
+        given, output = _paths(args)
+        if output == STDIO and getattr(args, "planes", False):
+            raise _UsageError("--planes writes one file per channel; give OUT, not - (standard output)")
+        suffix = ".tif" if getattr(args, "float_out", False) or getattr(args, "to", None) == "cmyk" else ".png"
+        with standard_streams(given, output, suffix) as (src, out):
+            args.input, args.output, args.output_option = (None if args.demo else src), out, None
+            args.piped = output == STDIO
+            written = _cmd_convert(args) if args.command == "convert" else _cmd_equalize(args)
+        if not args.quiet and args.command == "convert" and output != STDIO:
             print(f"wrote {', '.join(written)} ({time.perf_counter() - t0:.2f} s)")
         return 0
 

@@ -288,6 +288,52 @@ def _say_above_bars(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
 
+#: The name that means standard input (as IN) or standard output (as OUT).
+STDIO = "-"
+
+
+@contextlib.contextmanager
+def standard_streams(src, out, suffix: str = ".png"):
+    """``(src, out)`` as paths a command reads and writes, where either may be :data:`STDIO`:
+    standard input is copied into a temporary file first (formats are told by their content), and
+    an output to standard output is written to a temporary ``out`` (``suffix`` chooses its format),
+    then copied to standard output whole once the command has succeeded (nothing is written there
+    when it fails). Messages about the temporary files name them ``<stdin>`` and ``<stdout>``."""
+    import shutil
+    import tempfile
+
+    if src != STDIO and out != STDIO:
+        yield src, out
+        return
+    with tempfile.TemporaryDirectory(prefix="printkit-stdio-") as tmp:
+        names = {}
+        if src == STDIO:
+            data = sys.stdin.buffer.read()
+            if not data:
+                raise UsageError("<stdin>: no image data on standard input")
+            src = os.path.join(tmp, "stdin")
+            with open(src, "wb") as fh:
+                fh.write(data)
+            names[src] = "<stdin>"
+        if out == STDIO:
+            out = os.path.join(tmp, "stdout" + suffix)
+            names[out] = "<stdout>"
+        try:
+            yield src, out
+        except (ValueError, TypeError, OSError) as exc:  # bad input: the message names the streams
+            text = one_line(exc)
+            if not any(path in text for path in names):
+                raise
+            for path, name in names.items():
+                text = text.replace(path, name)
+            raise UsageError(text) from None
+        if names.get(out) == "<stdout>":
+            sys.stdout.flush()
+            with open(out, "rb") as fh:
+                shutil.copyfileobj(fh, sys.stdout.buffer)
+            sys.stdout.buffer.flush()
+
+
 def add_output_option(parser, help: str) -> None:
     """``-o OUT`` / ``--output OUT``: the output of every command (a command with a positional OUT
     takes that too; :func:`output_of`)."""

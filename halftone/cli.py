@@ -18,8 +18,8 @@ import argparse
 
 import numpy as np
 
-from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
-                                ink_limit_percent, max_memory, output_of, run)
+from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, STDIO, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+                                ink_limit_percent, max_memory, output_of, run, standard_streams)
 from colorproc.memory import with_small_pages
 
 __all__ = ["main"]
@@ -41,8 +41,10 @@ def _parser() -> argparse.ArgumentParser:
                       "      four AM plates plates-C.tif .. plates-K.tif\n"
                       "  halftone --list\n"
                       "      every method with a line on what it does and its other names")
-    p.add_argument("input", nargs="?", help="image file to read (PNG, JPEG, TIFF, BMP, WebP, RAW)")
-    p.add_argument("output", nargs="?", help="file to write (.png, .tif: 1-bit when bi-level)")
+    p.add_argument("input", nargs="?", help="image file to read (PNG, JPEG, TIFF, BMP, WebP, RAW; - reads "
+                   "standard input)")
+    p.add_argument("output", nargs="?", help="file to write (.png, .tif: 1-bit when bi-level; - writes a PNG to "
+                   "standard output)")
     add_output_option(p, "file to write, instead of the positional output")
     p.add_argument("--method", "-m", default="floyd-steinberg", help="halftone method (see --list)")
     p.add_argument("--serpentine", action="store_true", help="error diffusion: alternate row direction")
@@ -194,7 +196,14 @@ def main(argv=None) -> int:
         if args.list:
             print(_method_list())
             return 0
-        print(f"wrote {_run(args)}")
+        output = output_of(args)
+        if output == STDIO and str(args.method).strip().lower().replace("_", "-") in CMYK_METHODS:
+            raise _UsageError("the cmyk-* methods write four plate files; give OUT, not - (standard output)")
+        with standard_streams(args.input, output, ".png") as (args.input, args.output):
+            args.output_option = None
+            written = _run(args)
+        if output != STDIO:
+            print(f"wrote {written}")
         return 0
 
     return run("halftone", _parser(), body, argv, bad_input=(ColorprocError,))

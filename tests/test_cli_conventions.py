@@ -629,3 +629,33 @@ def test_one_set_of_print_defaults(tmp_path, capsys):
     assert colorproc_main(["convert", str(src), str(b), "--to", "cmyk", "--gcr", "0.8", "--ink-limit", "300",
                            "--quiet"]) == 0
     np.testing.assert_array_equal(read_image(a).pixels, read_image(b).pixels)
+
+
+def test_minus_reads_standard_input_and_writes_standard_output(tmp_path):
+    # IN and OUT '-' are the standard streams: the same bytes as through files, piped from one
+    # command into the next; empty input and a many-file output through '-' are one line, status 2
+    import subprocess
+    import sys
+
+    from tests.helpers import child_env
+
+    src, _ = _photo(tmp_path)
+    data = src.read_bytes()
+
+    def command(module, *argv, stdin=b""):
+        return subprocess.run([sys.executable, "-m", module, *argv], input=stdin, capture_output=True,
+                              env=child_env(), cwd=tmp_path, timeout=300)
+
+    piped = command("colorproc", "convert", "-", "-o", "-", "--to", "hsi", stdin=data)
+    assert piped.returncode == 0 and piped.stderr == b"", piped.stderr
+    assert command("colorproc", "convert", str(src), str(tmp_path / "f.png"), "--to", "hsi").returncode == 0
+    (tmp_path / "p.png").write_bytes(piped.stdout)
+    np.testing.assert_array_equal(read_image(tmp_path / "p.png").pixels, read_image(tmp_path / "f.png").pixels)
+    dots = command("halftone", "-", "-", "--method", "bayer4", stdin=command("colorproc", "equalize", "-", "-",
+                                                                           stdin=data).stdout)
+    assert dots.returncode == 0 and dots.stdout.startswith(b"\x89PNG")
+    for argv, says in ((("colorproc", "convert", "-", "x.png", "--to", "hsi"), b"<stdin>: no image data"),
+                       (("halftone", str(src), "-", "--method", "cmyk-am"), b"four plate files")):
+        bad = command(*argv)
+        assert bad.returncode == 2 and bad.stdout == b"" and bad.stderr.count(b"\n") == 1 and says in bad.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "p.png", "photo.png"]
