@@ -21,7 +21,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["Choice", "choose", "SPHERE_RAYCAST_MIN"]
+__all__ = ["Choice", "choose", "missing", "SPHERE_RAYCAST_MIN", "RAY_METHODS"]
+
+#: The methods that draw reflection and refraction (the ray tracer, and the two-pass method's ray
+#: pass).
+RAY_METHODS = ("raytrace", "two-pass")
 
 #: Above this many spheres, ray casting through the BVH beats rasterising sphere footprints.
 SPHERE_RAYCAST_MIN = 64
@@ -32,19 +36,37 @@ class Choice(NamedTuple):
     reason: str
 
 
-def choose(flat, width: int, height: int, available) -> Choice:
-    """The method ``auto`` picks for the flattened scene ``flat`` among ``available`` names."""
-    available = set(available)
+def _ray_materials(flat) -> str:
+    """The materials of ``flat`` that need rays, in words ("2 reflective and 1 transparent
+    materials"), or "" when there are none."""
     used = np.unique(flat.prim_material) if len(flat.prim_material) else np.zeros(0, dtype=np.int64)
     refl = flat.mat_reflectance[used].max(axis=1) > 0 if len(used) else np.zeros(0, bool)
     trans = flat.mat_transmittance[used].max(axis=1) > 0 if len(used) else np.zeros(0, bool)
-    if refl.any() or trans.any():
-        what = []
-        if refl.any():
-            what.append(f"{int(refl.sum())} reflective")
-        if trans.any():
-            what.append(f"{int(trans.sum())} transparent")
-        kinds = " and ".join(what) + " material" + ("s" if int(refl.sum() + trans.sum()) != 1 else "")
+    if not (refl.any() or trans.any()):
+        return ""
+    what = []
+    if refl.any():
+        what.append(f"{int(refl.sum())} reflective")
+    if trans.any():
+        what.append(f"{int(trans.sum())} transparent")
+    return " and ".join(what) + " material" + ("s" if int(refl.sum() + trans.sum()) != 1 else "")
+
+
+def missing(flat, method: str) -> str:
+    """What ``method`` (a canonical name) cannot show of the flattened scene ``flat``: a sentence
+    naming the materials drawn without reflection and refraction, or "" when it shows them all."""
+    kinds = _ray_materials(flat)
+    if not kinds or method in RAY_METHODS:
+        return ""
+    return (f"{method} draws the scene's {kinds} without reflection and refraction (mirrors and glass come out "
+            "as plain surfaces); method auto or raytrace shows them")
+
+
+def choose(flat, width: int, height: int, available) -> Choice:
+    """The method ``auto`` picks for the flattened scene ``flat`` among ``available`` names."""
+    available = set(available)
+    kinds = _ray_materials(flat)
+    if kinds:
         if "raytrace" in available:
             return Choice("raytrace", f"{kinds} need rays (reflection, refraction)")
         return Choice("zbuffer", f"{kinds} need rays but no ray tracer is available: drawn without "

@@ -64,8 +64,8 @@ def _parser() -> argparse.ArgumentParser:
                "  render3d --list")
     p.add_argument("scene", nargs="?", help="bundled scene name, JSON scene file or OBJ file")
     p.add_argument("-o", "--output", help="image file to write (.png, .tif)")
-    p.add_argument("--method", "-m", default="zbuffer", help="visible-surface or rendering method, or auto "
-                                                              "(see --list; default zbuffer)")
+    p.add_argument("--method", "-m", default="auto", help="visible-surface or rendering method (see --list), "
+                   "or auto (default): the method the scene's materials need")
     p.add_argument("--shading", default="phong", help="flat, gouraud or phong (default phong)")
     p.add_argument("--size", help="WIDTHxHEIGHT or WIDTH (default: the scene camera's resolution)")
     p.add_argument("--backface", action="store_true", help="cull back faces")

@@ -57,4 +57,6 @@ class SceneFileError(SceneError, OSError):
 class SceneWarning(UserWarning):
     """Something in a scene was repaired rather than refused; the message says what and how often.
 
-    Emitted when degenerate (zero-area) triangles are dropped, the documented default."""
+    Emitted when degenerate (zero-area) triangles are dropped, the documented default, and when the
+    method asked for cannot show the scene's materials (mirrors and glass by a rasteriser:
+    :func:`render3d.auto.missing`)."""

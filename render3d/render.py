@@ -131,6 +131,14 @@ def method_catalog() -> list[tuple[str, str, tuple[str, ...]]]:
     return [(name, _DESCRIPTIONS[name], tuple(aliases.get(name, ()))) for name in ["auto", *methods()]]
 
 
+def canonical_method(method) -> str:
+    """The canonical name of ``method`` (an alias, any case), or ``auto``; a ``ValueError``
+    listing the valid names otherwise."""
+    if str(method).strip().lower() == "auto":
+        return "auto"
+    return _canonical(method)
+
+
 def _canonical(method) -> str:
     key = str(method).strip().lower().replace("_", "-")
     key = _RENDERER_ALIASES.get(key, key)
@@ -216,6 +224,13 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
         name, reason = _auto.choose(flat, width, height, methods())
     else:
         name = _canonical(method)
+        note = _auto.missing(flat, name)
+        if note:
+            import warnings
+
+            from .errors import SceneWarning
+
+            warnings.warn(SceneWarning(note), stacklevel=2)
     limit = None if max_memory is None else parse_bytes(max_memory)
     check_memory(estimate_memory(name, width, height), limit, f"a {width} x {height} render by {name}",
                  "render fewer pixels")

@@ -206,7 +206,8 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
         profile = None
     k = errors["k"]
     return {
-        "warnings": (screen_warnings(opts.dpi, opts.lpi, opts.angles, opts.spot) if am else [])
+        "warnings": ([source.render["warning"]] if (source.render or {}).get("warning") else [])
+                    + (screen_warnings(opts.dpi, opts.lpi, opts.angles, opts.spot) if am else [])
                     + separation_warnings(ink, errors["contone"]),
         "input": _input_label(image, source.scene, source.render_result),
         "sizes": {"image": list(page[:2]), "print_mm": [round(25.4 * page[0] / opts.ppi, 2),

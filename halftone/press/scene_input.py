@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -115,22 +117,29 @@ def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, me
         # tessellate the demo's curved surfaces for the size it is rendered at
         scene0 = render3d.scenes.load("still-life", resolution=max(w, h))
     flat = render3d.flatten(scene0)
-    reason = ""
+    reason, warning = "", ""
     if str(method).strip().lower() == "auto":
         method, reason = render3d.auto.choose(flat, w, h, render3d.render_methods())
+    else:  # what the method cannot show of the scene: in the report instead of a warning of render3d's
+        from render3d.render import canonical_method
+
+        warning = render3d.auto.missing(flat, canonical_method(method))
     if method in ("raytrace", "two-pass"):
         # a print wants clean soft shadows and edges: a few samples per pixel and per light
         options.setdefault("spp", RAYTRACE_SPP)
         options.setdefault("light_samples", RAYTRACE_LIGHT_SAMPLES)
     t0 = time.perf_counter()
-    result = render3d.render(flat, w, h, method=method, progress=progress, shadows=shadows, **options)
+    with warnings.catch_warnings():  # what the method misses goes to the report (its warnings), once
+        if warning:
+            warnings.filterwarnings("ignore", message=re.escape(warning), category=render3d.SceneWarning)
+        result = render3d.render(flat, w, h, method=method, progress=progress, shadows=shadows, **options)
     seconds = time.perf_counter() - t0
     rgb, k = encode_render(result, exposure)
     info = {
         "scene": scene0.name or str(spec), "width": w, "height": h, "method": result.method,
         "reason": reason or result.reason, "shading": result.shading, "exposure": k, "seconds": seconds,
         "options": {k_: v for k_, v in options.items() if isinstance(v, (int, float, str, bool))},
-        "covered_fraction": float(np.mean(result.primitive_id >= 0)),
+        "covered_fraction": float(np.mean(result.primitive_id >= 0)), "warning": warning,
         "files": files,
     }
     return rgb, info

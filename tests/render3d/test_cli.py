@@ -197,3 +197,17 @@ def test_render_refuses_a_camera_that_is_not_one():
     scene = render3d.scenes.load("cornell-box")
     with pytest.raises(TypeError, match="camera: expected a render3d Camera or None"):
         render3d.render(scene, 8, 8, camera="x")
+
+
+def test_the_default_method_is_the_one_the_scene_needs_and_a_plain_one_says_what_it_misses(tmp_path, capsys):
+    # still-life has a mirror and a glass ball: auto (the default) ray-traces it; the z-buffer draws
+    # them as plain surfaces and says so in one warning line; the Cornell box needs no rays
+    assert main(["still-life", "-o", str(tmp_path / "a.png"), "--size", "24x18", "--spp", "1"]) == 0
+    out = capsys.readouterr()
+    assert ", raytrace (" in out.out and "warning" not in out.err, out
+    assert main(["still-life", "-o", str(tmp_path / "z.png"), "--size", "24x18", "--method", "zbuffer"]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("render3d: warning: zbuffer draws the scene's ") \
+        and "without reflection and refraction" in err[0], err
+    assert main(["cornell-box", "-o", str(tmp_path / "c.png"), "--size", "16", "--method", "zbuffer"]) == 0
+    assert "warning" not in capsys.readouterr().err

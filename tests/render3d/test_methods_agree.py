@@ -17,6 +17,11 @@ EXACT = [m for m in render3d.visibility.names() if m != "raycast"]
 SCENES = [("cornell-box", {}), ("random-triangles", {"n": 200, "seed": 4}), ("still-life", {"resolution": 64})]
 
 
+#: The rasterisers draw the still-life's mirror and glass as plain surfaces and say so; these tests
+#: compare what each method finds visible, so the warning is expected.
+pytestmark = pytest.mark.filterwarnings("ignore:.*without reflection and refraction:render3d.errors.SceneWarning")
+
+
 @pytest.fixture(scope="module", params=SCENES, ids=lambda p: p[0])
 def case(request):
     name, kw = request.param

@@ -115,7 +115,10 @@ def test_round_trips_through_the_json_format(scene, tmp_path):
 
 
 def test_renders_with_every_object_visible(scene):
-    r = render3d.render(scene, 160, 120, method="zbuffer", shading="phong")
+    # the z-buffer shows every object, and says that it draws the mirror and the glass plainly
+    with pytest.warns(render3d.errors.SceneWarning, match=r"zbuffer draws the scene's \d+ reflective and \d+ "
+                      r"transparent materials without reflection and refraction"):
+        r = render3d.render(scene, 160, 120, method="zbuffer", shading="phong")
     flat = r.flat
     seen = set(np.unique(r.primitive_id[r.primitive_id >= 0]).tolist())
     tri_sources = {int(flat.tri_source[i]) for i in seen if i < flat.n_triangles}

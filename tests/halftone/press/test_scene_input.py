@@ -29,8 +29,10 @@ def test_renders_at_the_print_size():
 
 
 def test_demo_is_the_still_life_tessellated_for_its_size():
-    rgb, info = render_scene("demo", size=(64, 48), method="zbuffer")
+    rgb, info = render_scene("demo", size=(64, 48), method="zbuffer")  # the report's warning, not render3d's
     assert rgb.shape == (48, 64, 3) and info["scene"] == "still-life"
+    assert "zbuffer draws the scene's" in info["warning"]
+    assert render_scene("cornell-box", size=(16, 16), method="zbuffer")[1]["warning"] == ""
     assert 0.0 <= rgb.min() and rgb.max() <= 1.0
     # auto exposure: about 1 % of the lit pixels clip
     assert 0.001 < np.mean(rgb.max(axis=-1) >= 1.0) < 0.05
@@ -49,3 +51,11 @@ def test_bad_sizes():
     with pytest.raises(ValueError, match="positive"):
         render_scene("cornell-box", size=(0, 10))
     assert MAX_RENDER_PIXELS >= 4096 * 4096
+
+
+def test_the_report_says_what_the_render_method_misses(tmp_path):
+    from halftone.press.pipeline import print_preview
+
+    report = print_preview("demo", tmp_path / "z", render_method="zbuffer", print_width_mm=8, dpi=300, lpi=60,
+                           ppi=75)
+    assert report["warnings"][0].startswith("zbuffer draws the scene's ") and report["render"]["warning"]
