@@ -93,7 +93,7 @@ def _parser() -> argparse.ArgumentParser:
 
     def common(sp):
         sp.add_argument("input", nargs="?", metavar="IN",
-                        help="input image (PNG, JPEG, TIFF, BMP, WebP, camera RAW; - reads standard input)")
+                        help="input image (PNG, JPEG, TIFF, BMP, WebP, camera RAW; - reads standard input, any of them but RAW)")
         sp.add_argument("output", nargs="?", metavar="OUT", help="output image; its extension chooses the format "
                         "(- writes standard output: PNG, or TIFF for CMYK and --float)")
         add_output_option(sp, "output image, instead of OUT")

@@ -1,5 +1,5 @@
-"""What the command-line tools of the toolkit share (``colorproc``, ``python -m halftone``,
-``python -m render3d``, ``print-preview``).
+"""What the command-line tools of the toolkit share (``colorproc``, ``halftone``, ``render3d``,
+``print-preview``).
 
 - :class:`Parser`: argparse with its errors as one line, ``PROG: error: MESSAGE (see PROG --help)``,
   exit status 2, instead of the usage block followed by the message.
@@ -301,6 +301,7 @@ def standard_streams(src, out, suffix: str = ".png"):
     when it fails). Messages about the temporary files name them ``<stdin>`` and ``<stdout>``."""
     import shutil
     import tempfile
+    import warnings
 
     if src != STDIO and out != STDIO:
         yield src, out
@@ -308,25 +309,38 @@ def standard_streams(src, out, suffix: str = ".png"):
     with tempfile.TemporaryDirectory(prefix="printkit-stdio-") as tmp:
         names = {}
         if src == STDIO:
-            data = sys.stdin.buffer.read()
-            if not data:
-                raise UsageError("<stdin>: no image data on standard input")
             src = os.path.join(tmp, "stdin")
-            with open(src, "wb") as fh:
-                fh.write(data)
+            with open(src, "wb") as fh:  # streamed: the readers' size and memory limits then apply
+                shutil.copyfileobj(sys.stdin.buffer, fh, 1 << 20)
+            if os.path.getsize(src) == 0:
+                raise UsageError("<stdin>: no image data on standard input")
             names[src] = "<stdin>"
         if out == STDIO:
             out = os.path.join(tmp, "stdout" + suffix)
             names[out] = "<stdout>"
+
+        def renamed(text: str) -> str:
+            for path, name in names.items():
+                text = text.replace(path, name)
+            return text
+
+        caught: list = []
         try:
-            yield src, out
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                yield src, out
         except (ValueError, TypeError, OSError) as exc:  # bad input: the message names the streams
             text = one_line(exc)
             if not any(path in text for path in names):
                 raise
-            for path, name in names.items():
-                text = text.replace(path, name)
-            raise UsageError(text) from None
+            raise UsageError(renamed(text)) from None
+        finally:  # the warnings, naming the streams, to the command's own handling
+            for w in caught:
+                message = w.message
+                if renamed(str(message)) != str(message):
+                    with contextlib.suppress(Exception):  # the same warning class, its other arguments kept
+                        message = type(message)(renamed(str(message)), *message.args[1:])
+                warnings.warn_explicit(message, w.category, w.filename, w.lineno)
         if names.get(out) == "<stdout>":
             sys.stdout.flush()
             with open(out, "rb") as fh:

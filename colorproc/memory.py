@@ -23,7 +23,7 @@ their arrays row by row, so huge pages buy them nothing measurable.
 
 :func:`small_pages` turns the advice off for the duration of a job and restores NumPy's setting
 afterwards; ``PRINTKIT_HUGEPAGES=1`` in the environment keeps NumPy's default. ``print_preview`` and
-the command lines (``colorproc``, ``python -m halftone``, ``python -m render3d``, ``print-preview``)
+the command lines (``colorproc``, ``halftone``, ``render3d``, ``print-preview``)
 run inside it: ``colorproc equalize`` of a 12-megapixel PNG took 2.6-4.4 s with the advice and 1.3 s
 without. Library functions called from scripts keep NumPy's setting (wrap a job in
 ``small_pages()`` to get the same effect).

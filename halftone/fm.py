@@ -95,6 +95,8 @@ def _check_coverages(arr, who: str):
 
 
 class FMBands:
+    # after an error inside a band (a stop, NaN) the plates' error lines may stand at different
+    # rows: the object refuses further bands rather than give wrong bits
     """FM screening of a page's four plates given in bands of rows from the top.
 
     ``width``: the page's width in pixels; ``method``: ``"blue-noise"`` or a variable-coefficient
@@ -124,9 +126,13 @@ class FMBands:
                                  "plates: screen_cmyk_fm)")
             self._rows = [VariableRows(self.width, self.method, seed=self.seed) for _ in range(4)]
         self.rows_done = 0
+        self._spent = False
 
     def push(self, cmyk, check: bool = True) -> np.ndarray:
-        """The next band's plates (``check=False``: the coverages are known to be valid)."""
+        """The next band's plates (``check=False``: the coverages are known to be valid). After a
+        band failed, the object is spent: ``RuntimeError``."""
+        if self._spent:
+            raise RuntimeError("FMBands: a band failed part-way; screen the page again with a new FMBands")
         arr = np.asarray(cmyk)
         if arr.dtype not in (np.float32, np.float64):
             arr = np.asarray(as_float_image(arr, "cmyk", ndim=(3,)), dtype=np.float64)
@@ -145,7 +151,11 @@ class FMBands:
                     # light intensities (1 = white) diffused: ink where the plate prints black
                     np.less(self._rows[k].push(1.0 - arr[:, :, k]), 0.5, out=out[:, :, k])
 
-            run_in_batches(4, plates, 1, threads=self.threads)
+            try:
+                run_in_batches(4, plates, 1, threads=self.threads)
+            except BaseException:
+                self._spent = True
+                raise
         self.rows_done += arr.shape[0]
         return out
 
@@ -163,7 +173,8 @@ def _check_origin(origin):
 def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int = 64, seed: int = 0) -> np.ndarray:
     """FM-screen the four plates of ``cmyk`` ((H, W, 4) ink coverages in [0, 1]; NaN or values
     outside raise :class:`colorproc.ImageValueError`). Returns (H, W, 4) bool, True = ink. See the
-    module docstring for the methods; ``size`` and ``seed`` choose the blue-noise mask."""
+    module docstring for the methods; ``size`` and ``seed`` choose the blue-noise mask, ``seed``
+    also Zhou-Fang's threshold noise."""
     arr = as_float_image(cmyk, "cmyk", ndim=(3,))
     _check_coverages(arr, "screen_cmyk_fm")
     y0, x0 = _check_origin(origin)

@@ -58,8 +58,8 @@ def missing(flat, method: str) -> str:
     kinds = _ray_materials(flat)
     if not kinds or method in RAY_METHODS:
         return ""
-    return (f"{method} draws the scene's {kinds} without reflection and refraction (mirrors and glass come out "
-            "as plain surfaces); method auto or raytrace shows them")
+    return (f"{method} draws the scene's {kinds} without reflection and refraction (mirrors come out as plain "
+            "surfaces, glass without refraction); method auto or raytrace shows them")
 
 
 def choose(flat, width: int, height: int, available) -> Choice:

@@ -85,7 +85,7 @@ def _parser():
     p.add_argument("--overlap", choices=("screen", "demichel"), default="screen",
                    help="ink-overlap model: measured on the screens (default) or Demichel's random overlap")
     p.add_argument("--screening", default="am", help="am (default), fm (blue noise), fm-ed (error diffusion) "
-                                                      "or any halftone method (python -m halftone --list)")
+                                                      "or any halftone method (halftone --list)")
     p.add_argument("--plate-compression", choices=("deflate", "group4", "packbits", "none"), default="deflate",
                    help="compression of the 1-bit plate TIFFs (default deflate)")
     p.add_argument("--render-method", default="auto", help="scenes: render3d method (default auto)")

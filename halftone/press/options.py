@@ -84,10 +84,11 @@ SEPARATIONS = ("model", "naive")
 #: Luminance equalisations before the separation.
 EQUALIZE_SPACES = ("yiq", "hsi", "lab")
 #: Screenings besides any :func:`halftone.dither` method name.
-#: The screenings that run in one pass over bands of rows (:class:`halftone.press.screening.PageScreener`).
-BANDED_SCREENINGS = ("am", "fm", "fm-ed")
 SCREENINGS = {"am": "AM (halftone.screen_cmyk)", "fm": "FM blue noise (halftone.screen_cmyk_fm)",
               "fm-ed": "FM error diffusion, Ostromoukhov (halftone.screen_cmyk_fm)"}
+#: The screenings that run in one pass over bands of rows (:class:`halftone.press.screening.PageScreener`):
+#: all of :data:`SCREENINGS`; the named dither methods are held whole.
+BANDED_SCREENINGS = tuple(SCREENINGS)
 
 #: The largest plate a job makes (device pixels per plate) when it screens in bands (AM or FM with a
 #: whole-number dpi / ppi): 4.3 G, an A0 page at 1200 dpi is 2.2 G. Override with

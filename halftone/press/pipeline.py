@@ -72,7 +72,7 @@ from .overlap import overlap_model
 from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
 from .printer import contone_xyz, simulate_print
 from .report import PLATE_NAMES, build_report, screening_info
-from .screening import PageScreener, screen_simulate_bands
+from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, screen_simulate_bands
 from .source import BAND_ROWS, ArraySource, open_source
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
@@ -446,10 +446,11 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
 #: calibrated on the pipeline benchmark (peaks of 278, 310 and 365 MiB for pages 2480, 4961 and
 #: 9933 pixels wide at f = 4, the interpreter and its libraries about 230 MiB of each).
 BAND_BYTES_PER_PIXEL = 130
-#: ... and, for FM screens, per device pixel of a band (the upsampled coverages, the plates, a
-#: plate's light and halftone on each thread, the simulation's primaries): calibrated on a 2500 x 2500
-#: page at f = 4, whose FM bands peaked 95 (blue noise) and 152 MiB (error diffusion) above AM's.
-FM_BAND_BYTES_PER_DEVICE_PIXEL = 60
+#: ... and, for FM screens, per device pixel of the piece of a band screened at a time
+#: (:data:`halftone.press.screening.FM_PIECE_DEVICE_PIXELS`: the upsampled coverages, the plates, a
+#: plate's light and halftone on each thread): calibrated on a 2500 x 2500 page at f = 4, whose FM
+#: pieces of 2.56 M device pixels peaked 95 (blue noise) and 152 MiB (error diffusion) above AM's.
+FM_BAND_BYTES_PER_DEVICE_PIXEL = 64
 #: ... and, held whole, per input pixel (the page, its equalisation, separation, simulation and the
 #: comparison's copies) and per device pixel (the upsampled coverages and the plates).
 WHOLE_BYTES_PER_PIXEL = 100
@@ -465,8 +466,9 @@ def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
     f2 = opts.factor ** 2
     fixed = COMPARE_PIXELS * 48 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
     if opts.banded:
-        fm = 0 if opts.am else FM_BAND_BYTES_PER_DEVICE_PIXEL
-        band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + (4 + fm) * f2)
+        band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + 4 * f2)
+        if not opts.am:  # a piece of the band at a time, at least one contone row
+            band += FM_BAND_BYTES_PER_DEVICE_PIXEL * min(W * BAND_ROWS * f2, max(FM_PIECE_DEVICE_PIXELS, W * f2))
         # Group 4 plates are coded from the whole packed plate: the four of them kept, and a plate's
         # inverted copy while it is coded
         whole_plates = 0 if opts.plate_compression in STREAMED_COMPRESSIONS else H * W * f2 * 5 / 8

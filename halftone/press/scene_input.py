@@ -117,14 +117,14 @@ def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, me
         # tessellate the demo's curved surfaces for the size it is rendered at
         scene0 = render3d.scenes.load("still-life", resolution=max(w, h))
     flat = render3d.flatten(scene0)
+    from render3d.render import canonical_method
+
     reason, warning = "", ""
     if str(method).strip().lower() == "auto":
         method, reason = render3d.auto.choose(flat, w, h, render3d.render_methods())
     else:  # what the method cannot show of the scene: in the report instead of a warning of render3d's
-        from render3d.render import canonical_method
-
         warning = render3d.auto.missing(flat, canonical_method(method))
-    if method in ("raytrace", "two-pass"):
+    if canonical_method(method) in render3d.auto.RAY_METHODS:
         # a print wants clean soft shadows and edges: a few samples per pixel and per light
         options.setdefault("spp", RAYTRACE_SPP)
         options.setdefault("light_samples", RAYTRACE_LIGHT_SAMPLES)

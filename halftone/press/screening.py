@@ -1,5 +1,10 @@
 """Screening and simulation in one pass over bands of rows, for pages of any size.
 
+AM screens are described below; FM screens (:data:`FM_SCREENINGS`) take the same road through
+:class:`PageScreener`: each band upsampled by nearest neighbour, screened by
+:class:`halftone.fm.FMBands` (the bits of :func:`halftone.screen_cmyk_fm` on the whole page) and
+packed and simulated by :func:`_fm_band`, in pieces of :data:`FM_PIECE_DEVICE_PIXELS`.
+
 :func:`screen_and_simulate` screens the four plates of a contone CMYK image with the AM screens of
 :func:`halftone.screens.am_screen` at device resolution (an integer number ``f = dpi / ppi`` of
 device pixels per contone pixel) and, in the same pass, accumulates the simulated print
@@ -185,10 +190,10 @@ def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r):  # pragma: no cover - c
 
 
 @njit(cache=True, nogil=True)
-def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, lo, hi):  # pragma: no cover - compiled
-    """Contone rows ``lo .. hi - 1`` of screened device plates ``plates`` ((rows f, W f, 4) bool,
-    True = ink): each device pixel's ink combination picks its primary's XYZ^(1/n) in ``lut``
-    (16, 3), summed per contone pixel and finished by :func:`_finish_row`; the plates packed 8
+def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, r0, lo, hi):  # pragma: no cover - compiled
+    """Contone rows ``r0 + lo .. r0 + hi - 1`` of a band from the screened device plates ``plates``
+    of its rows from ``r0`` on ((rows f, W f, 4) bool, True = ink): each device pixel's ink
+    combination picks its primary's XYZ^(1/n) in ``lut`` (16, 3), summed per contone pixel and finished by :func:`_finish_row`; the plates packed 8
     pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
     contone row. The inner loop repeats :func:`_am_band`'s: sharing it through a row of ink
     flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300)."""
@@ -196,12 +201,12 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, lo, hi):  # prag
     Wd = W * f
     nb = packed.shape[2]
     inv_area = 1.0 / (f * f)
-    for r in range(lo, hi):
+    for r in range(r0 + lo, r0 + hi):
         acc = np.zeros((W, 3))
         i0 = i1 = i2 = i3 = 0
         for dy in range(f):
             yd = r * f + dy
-            row = plates[yd]
+            row = plates[yd - r0 * f]
             b0 = b1 = b2 = b3 = 0
             for c in range(W):
                 a0 = 0.0
@@ -339,22 +344,29 @@ class _FMBandScreens:
                              f"got {row0})")
         H, W = arr.shape[:2]
         f = self.f
-        device = np.repeat(np.repeat(arr, f, axis=0), f, axis=1) if f > 1 else arr
-        plates = self._fm.push(device, check=False)
         shape = (4, H * f, (W * f + 7) // 8)
         if packed is None or packed.shape != shape:
             packed = np.empty(shape, dtype=np.uint8)
         srgb = np.empty((H, W, 3), dtype=np.float32)
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
+        # in pieces of about FM_PIECE_DEVICE_PIXELS: the device-resolution temporaries (the
+        # upsampled coverages, the plates, each plate's light) are a piece's, not the band's
+        step = max(1, FM_PIECE_DEVICE_PIXELS // max(1, W * f * f))
+        for a0 in range(0, H, step):
+            piece = arr[a0:a0 + step]
+            device = np.repeat(np.repeat(piece, f, axis=0), f, axis=1) if f > 1 else piece
+            plates = self._fm.push(device, check=False)
 
-        def rows(a, b):
-            _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, a, b)
+            def rows(a, b, plates=plates, r0=a0):
+                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, r0, a, b)
 
-        run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))
+            run_over(piece.shape[0], rows, smallest=max(1, 65536 // max(1, W * f * f)))
         return packed, srgb, xyz, ink
 
 
+#: Device pixels an FM band is screened and simulated in at a time (its temporaries about 60 bytes each).
+FM_PIECE_DEVICE_PIXELS = 1 << 22
 #: The FM screenings a :class:`PageScreener` runs in bands, and their :class:`halftone.fm.FMBands` method.
 FM_SCREENINGS = {"fm": "blue-noise", "fm-ed": "error-diffusion"}
 
@@ -387,8 +399,8 @@ class PageScreener:
     8))`` packed rows in page order (:meth:`halftone.press.plates.BilevelTiffWriter.write_rows`; the
     array is reused for the next band, so a sink that keeps rows must copy them); ``keep_rows``: a
     device-row range ``(y0, y1)`` whose packed rows are kept (:attr:`kept`: ``(4, y1 - y0, nb)``, a
-    loupe). Every device pixel is computed from its global position, so any split into bands gives
-    the whole page's bits.
+    loupe). AM and blue-noise pixels are computed from their page position, error diffusion carries
+    each plate's error from band to band, so any split into bands gives the whole page's bits.
 
     :meth:`push` screens and simulates the next band and returns its simulated print
     ``(srgb, xyz)``, float32 ``(rows, W, 3)``; :attr:`ink` counts the inked device pixels per plate.
@@ -464,8 +476,9 @@ def screen_simulate_bands(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), s
 
     Returns ``(simulation, ink_pixels, kept)``: the :class:`halftone.press.printer.Simulation` of the
     page (its ``linear_rgb`` is None: not kept), inked device pixels per plate (4,) and the kept packed
-    rows ``(4, y1 - y0, nb)`` or None. Bits and simulation equal :func:`screen_and_simulate` on the
-    whole page (tested)."""
+    rows ``(4, y1 - y0, nb)`` or None. AM bits and simulation equal :func:`screen_and_simulate` on the
+    whole page; FM bits equal :func:`halftone.screen_cmyk_fm` on the upsampled page, the simulation
+    :func:`halftone.press.printer.simulate_print` of them to float rounding (tested)."""
     who = "screen_simulate_bands"
     arr = np.asarray(cmyk)
     _check_cmyk(arr, who)

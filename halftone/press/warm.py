@@ -26,13 +26,15 @@ _FIELDS = ("dpi", "lpi", "ppi", "gcr", "ink_limit", "angles", "spot", "yn_n", "e
            "linearize_tone", "plate_compression", "screening", "overlap")
 
 
-def kernels_cached() -> bool:
-    """Whether numba's cache holds the print job's largest kernel (the banded AM screen) for the
-    current sources; True when that cannot be told (then nothing is started)."""
+def kernels_cached(screening: str = "am") -> bool:
+    """Whether numba's cache holds the print job's largest kernel for ``screening`` (the banded AM
+    screen, or the FM bands' pass) for the current sources; True when that cannot be told (then
+    nothing is started)."""
     try:
-        from .screening import _am_band
+        from .screening import FM_SCREENINGS, _am_band, _fm_band
 
-        return bool(_am_band._cache._cache_file._load_index())
+        kernel = _fm_band if screening in FM_SCREENINGS else _am_band
+        return bool(kernel._cache._cache_file._load_index())
     except Exception:  # noqa: BLE001 - numba's cache internals: when in doubt, do nothing
         return True
 
@@ -40,7 +42,7 @@ def kernels_cached() -> bool:
 def start(opts):
     """The helper process for the job's options ``opts`` (:class:`halftone.press.options.PressOptions`),
     or None when it is not worth starting (kernels cached, one core, a profile or other file input)."""
-    if (os.cpu_count() or 1) < 2 or opts.profile is not None or kernels_cached():
+    if (os.cpu_count() or 1) < 2 or opts.profile is not None or kernels_cached(opts.screening):
         return None
     fields = {k: getattr(opts, k) for k in _FIELDS}
     root = str(Path(__file__).resolve().parents[2])  # the folder holding the packages, as imported here

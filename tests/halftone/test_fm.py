@@ -89,9 +89,15 @@ def test_bands_give_the_whole_page(method):
     # any split into bands (odd heights: serpentine rows and the blue-noise tile follow the page row)
     from halftone.fm import FMBands
 
+    from halftone.diffusion import error_diffusion
+
     rng = np.random.default_rng(4)
     img = rng.uniform(0, 1, (91, 77, 4)).astype(np.float32)
     whole = screen_cmyk_fm(img, method)
+    if method != "blue-noise":  # anchored on the whole-plate diffusion, which does not go through FMBands
+        name = "ostromoukhov" if method == "error-diffusion" else method
+        for k in range(4):
+            np.testing.assert_array_equal(whole[..., k], error_diffusion(1.0 - img[..., k], name, threads=1) < 0.5)
     for rows in (1, 13, 64, 91):
         bands = FMBands(77, method, threads=2)
         got = np.concatenate([bands.push(img[a:a + rows]) for a in range(0, 91, rows)])

@@ -81,7 +81,7 @@ _LEVELS = (0.03, 0.11, 0.2, 0.37, 0.45, 0.5, 0.63, 0.77, 0.9, 0.97)
 
 @pytest.mark.parametrize("plate", range(4))
 def test_linearised_single_ink_patches_match_the_prediction(plate):
-    # pipeline defaults (600 dpi, 100 lpi: 6-pixel cells). Measured max dE2000 before / after
+    # 600 dpi, 100 lpi: 6-pixel cells. Measured max dE2000 before / after
     # linearisation (30 random levels): C 0.007 / 0.005, M 0.014 / 0.007, Y 0.71 / 0.71, K 0.17 / 0.012.
     # The Y plate at
     # 0 degrees is an exact 6 x 6 supercell with 37 levels: half a level (1/72) is its floor.
@@ -590,7 +590,7 @@ def test_preview_of_flat_colours_keeps_the_colour_with_the_measured_overlap(tmp_
     for col in [(0.45, 0.35, 0.4), (0.25, 0.2, 0.3), (0.5, 0.45, 0.3)]:
         for ov in got:
             out = tmp_path / f"{ov}-{col[0]}"
-            rep = print_preview(np.full((96, 96, 3), col, np.float32), out, overlap=ov)
+            rep = print_preview(np.full((96, 96, 3), col, np.float32), out, overlap=ov, dpi=600, lpi=100)
             assert rep["parameters"]["ink_overlap"]["model"].startswith("measured" if ov == "screen" else "Demichel")
             lin = np.asarray(srgb_to_linear(read_image(out / "preview.png").pixels.astype(np.float64)))
             xyz = np.maximum(lin @ XYZ_FROM_LINEAR_RGB.T, 0.0).reshape(-1, 3)

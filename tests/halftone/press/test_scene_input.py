@@ -58,4 +58,5 @@ def test_the_report_says_what_the_render_method_misses(tmp_path):
 
     report = print_preview("demo", tmp_path / "z", render_method="zbuffer", print_width_mm=8, dpi=300, lpi=60,
                            ppi=75)
-    assert report["warnings"][0].startswith("zbuffer draws the scene's ") and report["render"]["warning"]
+    said = [w for w in report["warnings"] if "without reflection" in w]
+    assert said == [report["render"]["warning"]] and said[0].startswith("zbuffer draws the scene's ")

@@ -174,8 +174,10 @@ def test_separation_tiff_reads_back(tmp_path):
         write_separation(tmp_path / "bad.tif", cmyk[..., :3], 150.0)
 
 
+@pytest.mark.parametrize("piece", [None, 700])  # bands screened whole, or in pieces of 2-3 rows
+@pytest.mark.parametrize("dpi", [1200, 900])  # 4 and 3 device pixels a pixel: bands start on odd rows too
 @pytest.mark.parametrize("screening", ["fm", "fm-ed"])
-def test_fm_bands_equal_the_whole_page(screening):
+def test_fm_bands_equal_the_whole_page(screening, dpi, piece, monkeypatch):
     # FM in bands: the plates of halftone.screen_cmyk_fm on the upsampled page, packed as the AM
     # bands are, and simulate_print's simulation of them
     from halftone.fm import screen_cmyk_fm
@@ -183,15 +185,18 @@ def test_fm_bands_equal_the_whole_page(screening):
 
     rng = np.random.default_rng(9)
     cmyk = rng.uniform(0, 1, (23, 19, 4)).astype(np.float32)
-    plates = screen_cmyk_fm(upsample(cmyk, 1200, 300), "blue-noise" if screening == "fm" else "error-diffusion")
-    sim = simulate_print(plates, 1200, view_ppi=300)
+    if piece is not None:
+        monkeypatch.setattr("halftone.press.screening.FM_PIECE_DEVICE_PIXELS", piece)
+    f = dpi // 300
+    plates = screen_cmyk_fm(upsample(cmyk, dpi, 300), "blue-noise" if screening == "fm" else "error-diffusion")
+    sim = simulate_print(plates, dpi, view_ppi=300)
     got = [[] for _ in range(4)]
-    bsim, inked, kept = screen_simulate_bands(cmyk, 1200, 300, 150, band_rows=5, screening=screening,
+    bsim, inked, kept = screen_simulate_bands(cmyk, dpi, 300, 150, band_rows=5, screening=screening,
                                               sinks=[lambda rows, g=g: g.append(rows.copy()) for g in got],
                                               keep_rows=(10, 50))
     for k in range(4):
-        np.testing.assert_array_equal(unpack_plates(np.concatenate(got[k])[None], 19 * 4)[..., 0], plates[..., k])
-    np.testing.assert_array_equal(unpack_plates(kept, 19 * 4), plates[10:50])
+        np.testing.assert_array_equal(unpack_plates(np.concatenate(got[k])[None], 19 * f)[..., 0], plates[..., k])
+    np.testing.assert_array_equal(unpack_plates(kept, 19 * f), plates[10:50])
     np.testing.assert_array_equal(inked, plates.sum(axis=(0, 1)))
     np.testing.assert_allclose(bsim.xyz, sim.xyz, rtol=2e-6, atol=1e-7)  # float32 powers, as the AM pass
     np.testing.assert_allclose(bsim.srgb, sim.srgb, atol=2e-6)

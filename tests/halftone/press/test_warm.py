@@ -12,16 +12,16 @@ from halftone.press.options import PressOptions
 
 def test_no_helper_when_not_worth_it(monkeypatch):
     opts = PressOptions()
-    monkeypatch.setattr(warm, "kernels_cached", lambda: True)
+    monkeypatch.setattr(warm, "kernels_cached", lambda screening="am": True)
     assert warm.start(opts) is None  # cached already
-    monkeypatch.setattr(warm, "kernels_cached", lambda: False)
+    monkeypatch.setattr(warm, "kernels_cached", lambda screening="am": False)
     monkeypatch.setattr(warm.os, "cpu_count", lambda: 1)
     assert warm.start(opts) is None  # nothing runs beside the render on one core
     warm.finish(None)
 
 
 def test_the_helper_runs_the_job_on_a_small_image_and_writes_nothing(monkeypatch, tmp_path):
-    monkeypatch.setattr(warm, "kernels_cached", lambda: False)
+    monkeypatch.setattr(warm, "kernels_cached", lambda screening="am": False)
     monkeypatch.setattr(warm.os, "cpu_count", lambda: 2)
     monkeypatch.chdir(tmp_path)
     proc = warm.start(PressOptions(dpi=300, lpi=60, ppi=75, equalize="yiq"))
