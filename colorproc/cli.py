@@ -233,12 +233,11 @@ def _source_pixels(data, source: str) -> np.ndarray:
     return px
 
 
-def _cmd_convert(args) -> list[str]:
+def _cmd_convert(args, src, out) -> list[str]:
     from .convert import CHANNELS, _space, convert
     from .io import WRITE_FORMATS
     from .outputs import check_output, staged_outputs
 
-    src, out = _paths(args)
     _check_job(args, src, "converting", CONVERT_BYTES_PER_PIXEL)
     data = _read(args, src)
     source = _space(args.source, "--from") if args.source else ("linear_rgb" if data.encoding == "linear" else "rgb")
@@ -338,10 +337,9 @@ def _convert_bands(data, px, source: str, target: str, options: dict, bits: int,
     return result
 
 
-def _cmd_equalize(args) -> list[str]:
+def _cmd_equalize(args, src, out) -> list[str]:
     from .exposure import equalize
 
-    src, out = _paths(args)
     _check_job(args, src, "equalising", EQUALIZE_BYTES_PER_PIXEL)
     data = _read(args, src)
     if data.encoding == "linear":
@@ -375,10 +373,9 @@ def main(argv=None) -> int:
         if output == STDIO and getattr(args, "planes", False):
             raise _UsageError("--planes writes one file per channel; give OUT, not - (standard output)")
         suffix = ".tif" if getattr(args, "float_out", False) or getattr(args, "to", None) == "cmyk" else ".png"
+        args.piped = output == STDIO
         with standard_streams(given, output, suffix) as (src, out):
-            args.input, args.output, args.output_option = (None if args.demo else src), out, None
-            args.piped = output == STDIO
-            written = _cmd_convert(args) if args.command == "convert" else _cmd_equalize(args)
+            written = (_cmd_convert if args.command == "convert" else _cmd_equalize)(args, src, out)
         if not args.quiet and args.command == "convert" and output != STDIO:
             print(f"wrote {', '.join(written)} ({time.perf_counter() - t0:.2f} s)")
         return 0

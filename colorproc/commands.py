@@ -348,6 +348,13 @@ def standard_streams(src, out, suffix: str = ".png"):
             sys.stdout.buffer.flush()
 
 
+def catalog_lines(rows, indent: str = "") -> str:
+    """``--list``: one line per ``(name, description, aliases)`` row, the names in a column."""
+    width = max((len(name) for name, _, _ in rows), default=0)
+    return "\n".join(f"{indent}{name:<{width}}  {text}" + (f" (also {', '.join(aliases)})" if aliases else "")
+                     for name, text, aliases in rows)
+
+
 def add_output_option(parser, help: str) -> None:
     """``-o OUT`` / ``--output OUT``: the output of every command (a command with a positional OUT
     takes that too; :func:`output_of`)."""

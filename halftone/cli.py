@@ -18,7 +18,7 @@ import argparse
 
 import numpy as np
 
-from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, STDIO, Parser, UsageError as _UsageError, add_max_memory, add_output_option,
+from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, STDIO, Parser, catalog_lines, UsageError as _UsageError, add_max_memory, add_output_option,
                                 ink_limit_percent, max_memory, output_of, run, standard_streams)
 from colorproc.memory import with_small_pages
 
@@ -76,10 +76,7 @@ def _method_list() -> str:
     """``--list``: one line per method, its description and aliases."""
     from . import method_catalog
 
-    rows = method_catalog() + [(m, d, ()) for m, d in zip(CMYK_METHODS, _CMYK_DESCRIPTIONS)]
-    width = max(len(name) for name, _, _ in rows)
-    return "\n".join(f"{name:<{width}}  {text}" + (f" (also {', '.join(aliases)})" if aliases else "")
-                     for name, text, aliases in rows)
+    return catalog_lines(method_catalog() + [(m, d, ()) for m, d in zip(CMYK_METHODS, _CMYK_DESCRIPTIONS)])
 
 #: The largest plate (device pixels) that the cmyk-* methods hold in memory.
 MAX_PLATE_PIXELS = 400_000_000

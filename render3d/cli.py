@@ -24,7 +24,8 @@ import time
 
 import numpy as np
 
-from colorproc.commands import Parser, UsageError as _UsageError, add_max_memory, max_memory, run, stderr_is_terminal
+from colorproc.commands import (Parser, UsageError as _UsageError, add_max_memory, catalog_lines, max_memory, run,
+                                stderr_is_terminal)
 from colorproc.memory import with_small_pages
 
 from .render import MAX_PIXELS  # the largest image the command renders (width x height), 64 megapixels
@@ -174,11 +175,8 @@ def main(argv=None) -> int:
 
     def body(args):
         if args.list:
-            rows = method_catalog()
-            width = max(len(name) for name, _, _ in rows)
             print("methods:")
-            for name, text, aliases in rows:
-                print(f"  {name:<{width}}  {text}" + (f" (also {', '.join(aliases)})" if aliases else ""))
+            print(catalog_lines(method_catalog(), indent="  "))
             print("shadings: flat, gouraud, phong")
             print("scenes: " + ", ".join(scenes.names()))
             return 0
