@@ -23,7 +23,7 @@ from .cie import (  # noqa: E402
     xyz_to_rgb,
     xyz_to_xyy,
 )
-from .difference import delta_e_2000, samples_per_degree, scielab
+from .difference import SCIELABBands, delta_e_2000, samples_per_degree, scielab
 from .convert import CHANNELS, SPACES, conversion_path, convert
 from .exposure import EQUALIZE_SPACES, EqualizeReport, Equalization, equalize, equalize_channel
 from .errors import ColorprocError, ImageFileError, ImageTypeError, ImageValueError, IntegerScaleWarning
@@ -62,6 +62,7 @@ __version__ = "0.1.0"
 __all__ = [
     "delta_e_2000",
     "scielab",
+    "SCIELABBands",
     "samples_per_degree",
     "ALPHA_POLICIES",
     "DEFAULT_MAX_PIXELS",

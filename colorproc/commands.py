@@ -394,7 +394,8 @@ INK_LIMIT_FLOOR = 4.0
 #: ``colorproc convert --to cmyk`` (grey-component replacement and total ink in percent), and the
 #: device resolution, screen ruling and input resolution of the screened ones (1200 dpi / 150 lpi:
 #: 8 device pixels a cell, 65 tone levels a plate; print-preview's options take them too).
-PRINT_DEFAULTS = {"dpi": 1200.0, "lpi": 150.0, "ppi": 150.0, "gcr": 0.8, "ink_limit_percent": 300.0}
+PRINT_DEFAULTS = {"dpi": 1200.0, "lpi": 150.0, "ppi": 150.0, "gcr": 0.8, "ink_limit_percent": 300.0,
+                  "viewing_distance_mm": 300.0}
 
 #: The ``--ink-limit`` help of every command (the range :func:`ink_limit_percent` takes).
 INK_LIMIT_HELP = f"total ink limit in percent, above {INK_LIMIT_FLOOR:g} and at most 400 (e.g. 300)"

@@ -17,7 +17,8 @@ import numpy as np
 from .jit import njit
 from .parallel import run_kernel
 
-__all__ = ["delta_e_2000", "scielab", "scielab_filter", "samples_per_degree", "SCIELAB_FILTERS",
+__all__ = ["delta_e_2000", "scielab", "scielab_filter", "samples_per_degree", "SCIELABBands", "EyeResolutionBands",
+           "HeldRows", "SCIELAB_FILTERS",
            "SCIELAB_OPPONENT"]
 
 
@@ -222,3 +223,316 @@ def scielab(reference, test, samples_per_degree: float, *, space: str = "srgb", 
     if metric == "cie76":
         return np.sqrt(((lab_a - lab_b) ** 2).sum(axis=-1))
     return delta_e_2000(lab_a, lab_b)
+
+
+#: Filter terms wider than this (degrees of visual angle; the luminance channel's 7-degree surround)
+#: are taken by :class:`SCIELABBands` on a coarse grid of the whole page instead of band by band.
+SURROUND_DEG = 2.0
+
+#: :class:`SCIELABBands` convolves a filter term on a grid coarser by a power of two where the term's
+#: standard deviation still spans this many of its samples (the eye's wider colour terms at 150 ppi
+#: and 300 mm, 14 and 18 samples, on a grid of 4): a sixteenth of their work, the filtered XYZ
+#: within 1e-3 of the full-resolution convolution on a noisy photograph (7e-4 measured; tested).
+COARSE_SIGMA = 3.0
+
+
+def _kernel(spread_samples: float) -> np.ndarray:
+    """The sampled, normalised ``exp(-x**2 / s**2)`` out to four standard deviations (float32)."""
+    r = max(1, int(math.ceil(4.0 * spread_samples / math.sqrt(2.0))))
+    x = np.arange(-r, r + 1, dtype=np.float64)
+    g = np.exp(-(x / spread_samples) ** 2)
+    return (g / g.sum()).astype(np.float32)
+
+
+class HeldRows:
+    """The rows of a page that a filter reaching ``margin`` rows up and down needs, for filtering a
+    page band by band: :meth:`add` takes the next rows and returns ``(y0, block, inner)`` once at
+    least ``chunk`` rows (or the page's last rows) can be filtered: ``block`` the rows from
+    ``y0 - margin`` to ``y1 + margin`` (cut at the page's edges, where a filter mirrors them),
+    ``inner`` the slice of ``y0 .. y1`` in it; ``y1`` a multiple of ``align`` but at the page's end.
+    Only those rows are held."""
+
+    def __init__(self, height: int, margin: int, chunk: int, align: int = 1):
+        self.height, self.margin, self.chunk = int(height), int(margin), max(1, int(chunk))
+        self.align = max(1, int(align))
+        self.held, self.held0, self.received, self.done = None, 0, 0, 0
+
+    def add(self, rows: np.ndarray):
+        n = rows.shape[0]
+        if self.received + n > self.height:
+            raise ValueError(f"more than the page's {self.height} rows")
+        self.held = rows if self.held is None else np.concatenate([self.held, rows])
+        self.received += n
+        last = self.received == self.height
+        end = self.height if last else (self.received - self.margin) // self.align * self.align
+        if end - self.done < (1 if last else self.chunk):
+            return None
+        y0, y1, m = self.done, end, self.margin
+        b0, b1 = max(0, y0 - m), min(self.received, y1 + m)
+        block = self.held[b0 - self.held0:b1 - self.held0]
+        self.done = y1
+        keep = y1 - m if not last else self.received
+        if keep > self.held0:
+            self.held = self.held[keep - self.held0:]
+            self.held0 = keep
+        return y0, block, slice(y0 - b0, y1 - b0)
+
+
+def _check_rows(rows, width: int, who: str) -> np.ndarray:
+    arr = np.asarray(rows)
+    if arr.ndim != 3 or arr.shape[1] != width or arr.shape[2] != 3:
+        raise ValueError(f"{who}: expected rows of shape (n, {width}, 3), got {arr.shape}")
+    return arr
+
+
+def _convolve(plane: np.ndarray, kernel: np.ndarray, inner: slice) -> np.ndarray:
+    import cv2
+
+    return cv2.sepFilter2D(np.ascontiguousarray(plane), cv2.CV_32F, kernel, kernel,
+                           borderType=cv2.BORDER_REFLECT)[inner]
+
+
+class EyeResolutionBands:
+    """The eye's resolution at a viewing distance, over bands of rows: each channel convolved with the
+    narrowest term of the S-CIELAB luminance filter (:data:`SCIELAB_FILTERS`, a spread of 0.05
+    degrees), the page's edges mirrored. Detail finer than the eye resolves there (a halftone
+    screen, and the moire a display would make of it) is gone; what it does resolve stays sharp, and
+    the wider terms of the eye's response are left to the eye that looks at the result. Apply it in
+    linear light (XYZ or linear RGB).
+
+    :meth:`push` takes the next rows (float, ``(n, width, channels)``) and returns ``(row, rows)``:
+    the filtered rows from ``row`` on that are complete, which may be none; after the page's last
+    rows every row has come out.
+    """
+
+    def __init__(self, width: int, height: int, samples_per_degree: float):
+        spd = _check_spd(samples_per_degree)
+        self.width, self.height = _check_page(width, height, "EyeResolutionBands")
+        self.kernel = _kernel(SCIELAB_FILTERS["luminance"][0][1] * spd)
+        self.margin = len(self.kernel) // 2
+        self._rows = HeldRows(self.height, self.margin, max(64, 2 * self.margin))
+
+    def push(self, rows):
+        arr = np.asarray(rows, dtype=np.float32)
+        if arr.ndim != 3 or arr.shape[1] != self.width:
+            raise ValueError(f"EyeResolutionBands.push: expected rows of shape (n, {self.width}, channels), "
+                             f"got {arr.shape}")
+        ready = self._rows.add(arr)
+        if ready is None:
+            return self._rows.done, np.empty((0,) + arr.shape[1:], np.float32)
+        y0, block, inner = ready
+        out = np.empty((inner.stop - inner.start,) + arr.shape[1:], np.float32)
+        for c in range(arr.shape[2]):
+            out[..., c] = _convolve(block[..., c], self.kernel, inner)
+        return y0, out
+
+
+def _check_spd(samples_per_degree) -> float:
+    spd = float(samples_per_degree)
+    if not np.isfinite(spd) or spd <= 0:
+        raise ValueError(f"samples_per_degree: expected a positive number, got {samples_per_degree!r}")
+    return spd
+
+
+def _check_page(width, height, who: str) -> tuple[int, int]:
+    w, h = int(width), int(height)
+    if w < 1 or h < 1:
+        raise ValueError(f"{who}: expected a page of at least 1 x 1, got {width} x {height}")
+    return w, h
+
+
+class SCIELABBands:
+    """S-CIELAB (:func:`scielab`) over bands of rows, for pages too large to hold: memory grows with
+    the width and the filters' reach, not with the height.
+
+    The images come as CIE XYZ bands, top to bottom (:meth:`push`). Each opponent channel's filter
+    terms (:data:`SCIELAB_FILTERS`) narrower than :data:`SURROUND_DEG` are convolved on the rows
+    (a separable convolution in chunks of rows, the kernels sampled and normalised as
+    :func:`scielab_filter` samples them, out to four standard deviations, the page's edges mirrored;
+    the wider terms on the rows box-averaged by a power of two, :data:`COARSE_SIGMA`, and
+    interpolated bilinearly); the luminance surround (7 degrees, a spread of hundreds of samples) is
+    taken at the end from a box-averaged coarse copy of the whole page (cells of at most an eighth of
+    its standard deviation, fitted to the page) and interpolated bilinearly; each box's own variance
+    is taken off its Gaussian's. The filtered values are kept only at ``points`` (a pipeline's
+    subsample), so nothing of the page's size is held but the coarse copy. The filtered XYZ is within
+    1e-3 of :func:`scielab_filter`'s (reflect boundary) on a noisy photograph (tested), and the
+    rows may come in bands of any size.
+
+    Parameters
+    ----------
+    width, height : int
+        The page's size in samples.
+    samples_per_degree : float
+        Samples per degree of visual angle (:func:`samples_per_degree`).
+    points : tuple of two integer arrays, optional
+        Row and column of each pixel whose difference is wanted (any shape, the same for both);
+        default every pixel (for images small enough to hold).
+    white : array_like, optional
+        XYZ of the reference white for CIELAB, default D65 of sRGB.
+    metric : {"ciede2000", "cie76"}
+        As :func:`scielab`.
+    """
+
+    def __init__(self, width: int, height: int, samples_per_degree: float, *, points=None, white=None,
+                 metric: str = "ciede2000"):
+        from .checks import check_choice
+        from .cie import D65_WHITE
+
+        self.width, self.height = W, H = _check_page(width, height, "SCIELABBands")
+        self.samples_per_degree = spd = _check_spd(samples_per_degree)
+        self.metric = check_choice(metric, SCIELAB_METRICS, "metric")
+        self.white = D65_WHITE if white is None else np.asarray(white, np.float64)
+        # the fine terms per opponent channel, (weight, kernel, step): a term of standard deviation
+        # sigma is convolved on the rows box-averaged by the largest power of two "step" leaving
+        # at least COARSE_SIGMA samples of the coarser grid (its kernel less the box's variance) and
+        # interpolated bilinearly at the points
+        self._fine = []
+        for name in ("luminance", "red-green", "blue-yellow"):
+            terms = []
+            for w, spread in SCIELAB_FILTERS[name]:
+                if spread >= SURROUND_DEG:
+                    continue
+                sigma = spread * spd / math.sqrt(2.0)
+                d = 1
+                while d < 8 and sigma / (2 * d) >= COARSE_SIGMA:
+                    d *= 2
+                coarse = math.sqrt(2.0 * max(sigma * sigma - (d * d - 1) / 12.0, 1e-6)) / d
+                terms.append((np.float32(w), _kernel(coarse), d))
+            self._fine.append(terms)
+        self._step = max(d for terms in self._fine for _, _, d in terms)
+        (self._sw, spread), = [(w, s) for w, s in SCIELAB_FILTERS["luminance"] if s >= SURROUND_DEG]
+        self._sigma = sigma = spread * spd / math.sqrt(2.0)
+        cell = max(1.0, sigma / 8.0)
+        self._coarse = np.zeros((2, max(1, math.ceil(H / cell)), max(1, math.ceil(W / cell))))
+        self._row_weight = np.zeros(self._coarse.shape[1])
+        D = self._step
+        self.margin = -(-max(len(k) // 2 * d for terms in self._fine for _, k, d in terms) // D) * D
+        self._rows = HeldRows(H, self.margin, max(64, 2 * self.margin), align=D)
+        if points is None:
+            ys, xs = np.indices((H, W))
+        else:
+            ys, xs = (np.asarray(p) for p in points)
+            if ys.shape != xs.shape or not (np.issubdtype(ys.dtype, np.integer) and np.issubdtype(xs.dtype, np.integer)):
+                raise ValueError("points: expected two integer arrays of one shape (rows, columns)")
+            if ys.size and (ys.min() < 0 or ys.max() >= H or xs.min() < 0 or xs.max() >= W):
+                raise ValueError(f"points: outside the page of {W} x {H}")
+        self.shape = ys.shape
+        self._ys, self._xs = ys.ravel().astype(np.int32), xs.ravel().astype(np.int32)
+        self._order = np.argsort(self._ys, kind="stable").astype(np.int32)
+        self._ys_sorted = self._ys[self._order]
+        self._values = np.zeros((2, self._ys.size, 3), np.float32)  # the fine terms' opponent values at the points
+
+    def push(self, reference, test) -> None:
+        """Add the next rows of both images (XYZ, Y = 1 for white; ``(n, width, 3)`` each)."""
+        ref = _check_rows(reference, self.width, "SCIELABBands.push: reference")
+        tst = _check_rows(test, self.width, "SCIELABBands.push: test")
+        if ref.shape != tst.shape:
+            raise ValueError(f"SCIELABBands.push: reference and test bands differ: {ref.shape} and {tst.shape}")
+        to_opp = SCIELAB_OPPONENT.T.astype(np.float32)
+        opp = np.concatenate([ref.astype(np.float32, copy=False) @ to_opp,
+                              tst.astype(np.float32, copy=False) @ to_opp], axis=2)
+        self._add_coarse(opp[..., 0], opp[..., 3])
+        ready = self._rows.add(opp)
+        if ready is not None:
+            self._filter(*ready)
+
+    def _add_coarse(self, ref_lum, test_lum) -> None:
+        """Box-average the band's luminance into the coarse grid: cells of ``H / Hc`` by ``W / Wc``
+        samples (area-weighted where a row or column straddles two cells)."""
+        import cv2
+
+        n, a = ref_lum.shape[0], self._rows.received
+        Hc, Wc = self._coarse.shape[1:]
+        h = self.height / Hc
+        y = np.arange(a, a + n, dtype=np.float64)
+        i0 = np.minimum((y / h).astype(np.intp), Hc - 1)
+        w0 = np.clip((i0 + 1) * h - y, 0.0, 1.0)  # each row's share in cell i0, the rest in i0 + 1
+        i1 = np.minimum(i0 + 1, Hc - 1)
+        for c, lum in enumerate((ref_lum, test_lum)):
+            cols = cv2.resize(np.ascontiguousarray(lum), (Wc, n), interpolation=cv2.INTER_AREA).astype(np.float64)
+            np.add.at(self._coarse[c], i0, w0[:, None] * cols)
+            np.add.at(self._coarse[c], i1, (1.0 - w0)[:, None] * cols)
+        np.add.at(self._row_weight, i0, w0)
+        np.add.at(self._row_weight, i1, 1.0 - w0)
+
+    def _filter(self, y0: int, block: np.ndarray, inner: slice) -> None:
+        import cv2
+
+        y1 = y0 + inner.stop - inner.start
+        lo, hi = np.searchsorted(self._ys_sorted, [y0, y1])
+        idx = self._order[lo:hi]
+        if not idx.size:
+            return
+        by, bx = self._ys[idx] - (y0 - inner.start), self._xs[idx]  # the points in the block
+        grids = {}
+        for d in sorted({d for terms in self._fine for _, _, d in terms}):
+            if d == 1:
+                grids[d] = (block, None)
+                continue
+            n, W = block.shape[:2]
+            nb, wb = -(-n // d), -(-W // d)
+            padded = block
+            if (nb * d, wb * d) != (n, W):  # the page's last rows or columns: the edge repeated
+                padded = np.pad(block, ((0, nb * d - n), (0, wb * d - W), (0, 0)), mode="edge")
+            coarse = np.stack([cv2.resize(np.ascontiguousarray(padded[..., c]), (wb, nb), interpolation=cv2.INTER_AREA)
+                               for c in range(6)], axis=-1)
+            u = np.clip((by + 0.5) / d - 0.5, 0, nb - 1)
+            v = np.clip((bx + 0.5) / d - 0.5, 0, wb - 1)
+            i0, j0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
+            grids[d] = (coarse, (i0, j0, np.minimum(i0 + 1, nb - 1), np.minimum(j0 + 1, wb - 1),
+                                 (u - i0).astype(np.float32), (v - j0).astype(np.float32)))
+        for i in range(2):
+            for c in range(3):
+                acc = None
+                for weight, k, d in self._fine[c]:
+                    grid, at = grids[d]
+                    out = cv2.sepFilter2D(np.ascontiguousarray(grid[..., 3 * i + c]), cv2.CV_32F, k, k,
+                                          borderType=cv2.BORDER_REFLECT)
+                    if at is None:
+                        val = out[by, bx]
+                    else:
+                        i0, j0, i1, j1, fu, fv = at
+                        val = ((1 - fu) * ((1 - fv) * out[i0, j0] + fv * out[i0, j1])
+                               + fu * ((1 - fv) * out[i1, j0] + fv * out[i1, j1]))
+                    acc = weight * val if acc is None else acc + weight * val
+                self._values[i, idx, c] = acc
+
+    def filtered(self) -> tuple[np.ndarray, np.ndarray]:
+        """Both images as the eye sees them (XYZ, float64) at the points, ``(n, 3)`` each in the
+        points' order (flattened), once every row was pushed."""
+        import cv2
+
+        if self._rows.received != self.height:
+            raise ValueError(f"SCIELABBands: {self._rows.received} of the page's {self.height} rows pushed")
+        values = self._values.astype(np.float64)
+        Hc, Wc = self._coarse.shape[1:]
+        hy, hx = self.height / Hc, self.width / Wc
+        # the coarse Gaussian: the page's, less the box's own variance (a cell of h samples: h**2 / 12)
+        ky = _kernel(math.sqrt(2.0 * max(self._sigma ** 2 - hy * hy / 12.0, 1e-6)) / hy).astype(np.float64)
+        kx = _kernel(math.sqrt(2.0 * max(self._sigma ** 2 - hx * hx / 12.0, 1e-6)) / hx).astype(np.float64)
+        u = np.clip((self._ys + 0.5) / hy - 0.5, 0, Hc - 1)
+        v = np.clip((self._xs + 0.5) / hx - 0.5, 0, Wc - 1)
+        i0, j0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
+        i1, j1 = np.minimum(i0 + 1, Hc - 1), np.minimum(j0 + 1, Wc - 1)
+        fu, fv = u - i0, v - j0
+        for i in range(2):
+            mean = self._coarse[i] / self._row_weight[:, None]
+            wide = cv2.sepFilter2D(mean, cv2.CV_64F, kx, ky, borderType=cv2.BORDER_REFLECT)
+            at = ((1 - fu) * ((1 - fv) * wide[i0, j0] + fv * wide[i0, j1])
+                  + fu * ((1 - fv) * wide[i1, j0] + fv * wide[i1, j1]))
+            values[i, :, 0] += self._sw * at
+        inv = np.linalg.inv(SCIELAB_OPPONENT).T
+        return values[0] @ inv, values[1] @ inv
+
+    def difference(self) -> np.ndarray:
+        """The S-CIELAB difference at the points (in the shape they were given), once every row was
+        pushed."""
+        from .cie import xyz_to_lab
+
+        ref, test = self.filtered()
+        lab_ref, lab_test = xyz_to_lab(ref, white=self.white), xyz_to_lab(test, white=self.white)
+        if self.metric == "cie76":
+            de = np.sqrt(((lab_ref - lab_test) ** 2).sum(axis=-1))
+        else:
+            de = delta_e_2000(lab_ref, lab_test)
+        return de.reshape(self.shape)

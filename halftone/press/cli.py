@@ -28,6 +28,7 @@ examples:
       separate through an ICC output profile (LittleCMS) and simulate that printer's paper and inks;
       soft-proof.png shows the profile's own prediction
   print-preview photo.png --screening fm            stochastic (blue-noise FM) plates instead of AM
+  print-preview poster.tif --ppi 100 --viewing-distance 1500     a poster, judged from 1.5 m
   print-preview a.jpg b.png photos/ --out-dir previews --jobs 2 --no-overwrite
   print-preview photos/ --out-dir previews --scheduler local      the batch on a local Dask cluster
 
@@ -36,8 +37,10 @@ Yule-Nielsen --yn-n) with --gcr black generation and the --ink-limit on every pi
 relative (default) maps the display white to the paper. Each plate's screen is measured and
 tone-linearised before screening (--no-linearize to skip), and the model weights the ink overprints
 by how the screens' dots really overlap (--overlap demichel: by Demichel's random-overlap products);
-report.json shows every tone curve, the ruling, angles and tone levels used, and the colour error
-between original and preview.
+report.json shows every tone curve, the ruling, angles and tone levels used, and the colour error:
+S-CIELAB, the image and the simulated print as the eye sees them at --viewing-distance (the
+separation alone and the per-pixel difference beside it). preview.png is the print as seen from
+there (a flat tint looks flat); loupe.png shows the dots.
 
 INPUT is an image (PNG, JPEG, TIFF, BMP, WebP), a camera RAW file, a scene (a JSON or OBJ file, a
 bundled scene name) or 'demo' (always the bundled demo: a folder named demo is given as demo/). An image is taken to be at --ppi: the preview has its size, the
@@ -73,6 +76,10 @@ def _parser():
     p.add_argument("--spot", default="round", help="spot shape: round, euclidean, elliptical, line, diamond")
     p.add_argument("--yn-n", type=float, default=1.7, help="Yule-Nielsen exponent (default 1.7)")
     p.add_argument("--equalize", choices=("yiq", "hsi", "lab"), help="luminance equalisation before separation")
+    p.add_argument("--viewing-distance", type=float, metavar="MM", default=d["viewing_distance_mm"],
+                   help="distance the print is seen from, in millimetres, for the S-CIELAB colour error and the "
+                        f"preview (default {d['viewing_distance_mm']:g}: a print held in the hand; a poster: 1000 "
+                        "or more)")
     p.add_argument("--separation", choices=("model", "naive"), default="model",
                    help="model: invert the printer model (default); naive: colorproc's GCR model")
     p.add_argument("--intent", choices=("relative", "absolute", "perceptual"), default="relative",
@@ -122,7 +129,8 @@ def _options(args, angles) -> dict:
                 plate_compression=args.plate_compression, render_method=args.render_method,
                 print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
                 black_point_compensation=args.bpc, overlap=args.overlap, max_device_pixels=args.max_device_pixels,
-                max_memory=args.max_memory, allow_paths=tuple(args.allow_path))
+                max_memory=args.max_memory, allow_paths=tuple(args.allow_path),
+                viewing_distance_mm=args.viewing_distance)
 
 
 def _step_bar(quiet: bool, steps):
@@ -203,7 +211,8 @@ def _single(args, angles) -> int:
         ce = report["color_error"]
         rendered = f"rendered by {report['render']['method']}; " if report.get("render") else ""
         print(f"print-preview: wrote {outdir} ({rendered}{report['sizes']['device'][1]}x{report['sizes']['device'][0]} "
-              f"device pixels per plate; CIEDE2000 mean {ce['mean']:.2f}, 95th percentile {ce['p95']:.2f}, "
+              f"device pixels per plate; S-CIELAB at {ce['viewing_distance_mm']:g} mm mean {ce['mean']:.2f}, "
+              f"95th percentile {ce['p95']:.2f}, "
               f"separation alone {report['color_error_contone']['mean']:.2f} / "
               f"{report['color_error_contone']['p95']:.2f}; {report['time_s']['total']:.2f} s)")
     return 0

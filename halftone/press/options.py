@@ -53,6 +53,10 @@ max_device_pixels : int or None
     screened in bands, :data:`MAX_WHOLE_PIXELS` when they are held whole.
 allow_paths : sequence of folders
     Scene inputs: folders besides the scene file's own that the files it names may be in.
+viewing_distance_mm : float
+    The distance the print is seen from, in millimetres (default 300: a print held in the hand;
+    from 50 to 100,000): the headline colour error (S-CIELAB) and the preview are the print as the
+    eye sees it there (:mod:`halftone.press.viewing`).
 max_memory : int, str or None
     The most memory the job may take, in bytes (or ``"8G"``, ``"512M"``:
     :func:`colorproc.memory.parse_bytes`); None: :func:`colorproc.memory.memory_limit`. The job's
@@ -97,6 +101,10 @@ MAX_BANDED_PIXELS = 1 << 32
 #: ... and when it holds the plates whole (named methods, a fractional dpi / ppi): 268 M, about
 #: 30 bytes each while screening and simulating (an A4 page at 1200 dpi is 140 M).
 MAX_WHOLE_PIXELS = 1 << 28
+
+#: The viewing distances a job takes, in millimetres: from closer than the eye focuses comfortably
+#: (about 250 mm) to a billboard's.
+MIN_VIEWING_MM, MAX_VIEWING_MM = 50.0, 100_000.0
 
 
 def device_factor(dpi, ppi) -> float:
@@ -162,6 +170,7 @@ class PressOptions:
     max_device_pixels: int | None = None
     max_memory: int | str | None = None
     allow_paths: tuple = ()
+    viewing_distance_mm: float = PRINT_DEFAULTS["viewing_distance_mm"]
 
     def __post_init__(self):
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 - frozen
@@ -230,6 +239,11 @@ class PressOptions:
             if not 0.0 < v <= 4.0:
                 raise ValueError(f"ink_limit: expected a total ink in (0, 4] (3.0 = 300 %), got {self.ink_limit!r}")
             put("ink_limit", v)
+        d = check_real(self.viewing_distance_mm, "viewing_distance_mm")
+        if not (math.isfinite(d) and MIN_VIEWING_MM <= d <= MAX_VIEWING_MM):
+            raise ValueError(f"viewing_distance_mm: expected a distance in millimetres from {MIN_VIEWING_MM:g} to "
+                             f"{MAX_VIEWING_MM:g}, got {self.viewing_distance_mm!r}")
+        put("viewing_distance_mm", d)
         n = check_real(self.yn_n, "yn_n")
         if not (math.isfinite(n) and n >= 1.0):
             raise ValueError(f"yn_n: expected a Yule-Nielsen exponent >= 1, got {self.yn_n!r}")

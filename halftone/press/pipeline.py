@@ -37,11 +37,13 @@ Notes
 - :func:`screen` upsamples the contone to device resolution by nearest neighbour (each device pixel
   takes the contone pixel whose area contains its centre), which keeps every pixel's ink total.
 - The preview is in absolute colorimetry: the paper is printed as its standard colour (L* 95,
-  b* -2), not mapped to display white. ``report["color_error"]`` compares it with the original as it
-  is; ``report["color_error_media_relative"]`` first maps the paper back to display white (the
-  relative intent's own yardstick). Both include the halftone texture the preview shows at its
-  resolution (at 150 ppi a 150 lpi cell spans one preview pixel); ``report["color_error_contone"]``
-  is the separation alone (the model's contone colour of the separation vs the image).
+  b* -2), not mapped to display white; it is the print as the eye sees it at the viewing distance
+  (:mod:`halftone.press.viewing`), and ``report["color_error"]`` is S-CIELAB there: the image as
+  separated and the simulated print, both filtered as the eye sees them (media-relative for the
+  relative intent). ``report["color_error_per_pixel"]`` compares the original with the unfiltered
+  simulation pixel by pixel, the halftone's texture at preview resolution included;
+  ``report["color_error_contone"]`` is the separation alone (the model's contone colour of the
+  separation vs the image).
 """
 
 from __future__ import annotations
@@ -70,18 +72,19 @@ from .options import (MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, SCREENINGS, SEPARATIO
                       screening_method)
 from .overlap import overlap_model
 from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
-from .printer import contone_xyz, simulate_print
+from .printer import Simulation, contone_xyz, simulate_print, yule_nielsen_means
 from .report import PLATE_NAMES, build_report, screening_info
-from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, screen_simulate_bands
+from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, view_blocks
 from .source import BAND_ROWS, ArraySource, open_source
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
+from .viewing import PrintViewing, memory_bytes as viewing_memory
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "OUTPUT_FILES",
            "PressOptions", "load", "separate", "screen", "screen_plates", "screening_method", "simulate",
            "print_preview", "screening_info", "device_shape", "upsample", "write_separation",
            "Steps", "Source", "Separated", "Screened", "load_source", "check_page", "equalise", "separate_page",
-           "tone_stage", "screen_page", "loupe", "compare", "write_outputs", "output_names"]
+           "tone_stage", "screen_page", "loupe", "compare", "view_page", "write_outputs", "output_names"]
 
 #: The colour-error statistics of the report are taken over a jittered subsample of about this many
 #: pixels: one pixel at a seeded random place in each ``k x k`` block (:func:`_subsample`). A regular
@@ -461,10 +464,13 @@ def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
     """The bytes a job on a page of ``shape`` (input pixels) holds at its peak, beyond the interpreter
     and its libraries: for a banded job the bands (and, when the input is ``held`` whole, the page;
     with Group 4 plates, the packed plates); for a step-by-step job the page's arrays at input and at
-    device resolution."""
+    device resolution (with the fine simulation the viewing stage filters); and the viewing stage's
+    rows (:func:`halftone.press.viewing.memory_bytes`)."""
     H, W = int(shape[0]), int(shape[1])
     f2 = opts.factor ** 2
-    fixed = COMPARE_PIXELS * 48 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
+    fixed = COMPARE_PIXELS * 96 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
+    blocks = view_blocks(int(opts.factor)) if float(opts.factor).is_integer() else 2 if opts.factor >= 2 else 1
+    fixed += viewing_memory(W, opts, blocks, BAND_ROWS)
     if opts.banded:
         band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + 4 * f2)
         if not opts.am:  # a piece of the band at a time, at least one contone row
@@ -473,7 +479,8 @@ def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
         # inverted copy while it is coded
         whole_plates = 0 if opts.plate_compression in STREAMED_COMPRESSIONS else H * W * f2 * 5 / 8
         return int(fixed + band + whole_plates + (H * W * 27 if held else 0))
-    return int(fixed + H * W * WHOLE_BYTES_PER_PIXEL + H * W * f2 * WHOLE_BYTES_PER_DEVICE_PIXEL)
+    return int(fixed + H * W * (WHOLE_BYTES_PER_PIXEL + 12 * blocks * blocks)
+               + H * W * f2 * WHOLE_BYTES_PER_DEVICE_PIXEL)
 
 
 def check_page(shape, opts: PressOptions, *, held: bool = True) -> tuple[int, int]:
@@ -571,7 +578,9 @@ class Screened:
     (:class:`halftone.press.printer.Simulation`; None when it went to the preview band by band),
     the inked ``area`` per plate, the plates' ``device`` size, the loupe's ``crop`` (s, s, 4) bool and
     where it lies, ``plates`` (H', W', 4) bool when they were held whole (None when they went to the
-    plate files band by band) and the preview's ``preview_shape``."""
+    plate files band by band) and the preview's ``preview_shape``; ``fine``, the fine simulation the
+    viewing stage filters (:attr:`halftone.press.screening.PageScreener.fine` of the whole page,
+    ``blocks`` a side per pixel) when the banded pass kept it."""
 
     sim: object
     area: dict
@@ -581,6 +590,8 @@ class Screened:
     loupe_crop: int
     plates: np.ndarray | None
     preview_shape: tuple
+    fine: np.ndarray | None = None
+    blocks: int = 1
 
 
 class _PlateFiles:
@@ -621,8 +632,9 @@ def _loupe_window(Hd, Wd, size):
 def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool, steps: Steps | None = None,
                 writers: list | None = None) -> Screened:
     """Screen and simulate stage. Banded (:attr:`PressOptions.banded`): tone correction, the four
-    screens and the simulation in one pass over bands of rows
-    (:func:`halftone.press.screening.screen_simulate_bands`), each band's plate rows compressed on
+    screens and the simulation in one pass over bands of rows (a
+    :class:`halftone.press.screening.PageScreener` fed about 256 device rows at a time, its fine
+    simulation kept for :func:`view_page`), each band's plate rows compressed on
     ``pool`` and written into ``folder`` as they come (deflate, none, PackBits; Group 4 once a plate
     is done), so no plate is held whole; ``writers`` collects the open plate writers (to abort on
     failure). Otherwise step by step (:func:`screen` or :func:`screen_plates`, then
@@ -636,16 +648,24 @@ def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool,
             Hd, Wd = cmyk.shape[0] * f, cmyk.shape[1] * f
             s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
             plates = _PlateFiles(folder, Wd, Hd, opts, pool, writers)
-            sim, inked, kept = screen_simulate_bands(cmyk, dpi, opts.ppi, opts.lpi, opts.angles, opts.spot,
-                                                     yn_n=opts.yn_n, curves=curves, sinks=plates.sinks,
-                                                     keep_rows=(y0, y0 + s), primaries=primaries,
-                                                     screening=opts.screening)
+            H, W = cmyk.shape[:2]
+            page = PageScreener(W, H, dpi, opts.ppi, opts.lpi, opts.angles, opts.spot, yn_n=opts.yn_n,
+                                curves=curves, sinks=plates.sinks, keep_rows=(y0, y0 + s), primaries=primaries,
+                                who="screen_page", screening=opts.screening)
+            b = page.blocks
+            srgb, xyz = np.empty((H, W, 3), np.float32), np.empty((H, W, 3), np.float32)
+            fine = np.empty((H * b, W * b, 3), np.float32)
+            rows = max(1, 256 // f)  # about 256 device rows a band
+            for a in range(0, H, rows):
+                srgb[a:a + rows], xyz[a:a + rows] = page.push(cmyk[a:a + rows])
+                fine[a * b:(a + rows) * b] = page.fine
             for w in writers:
                 w.close()
             plates.close()
-        area = {n: float(inked[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
-        crop = unpack_plates(kept, Wd, slice(None), slice(x0, x0 + s))
-        return Screened(sim, area, (Hd, Wd), crop, (y0, x0), s, None, sim.srgb.shape[:2])
+        area = {n: float(page.ink[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
+        crop = unpack_plates(page.kept, Wd, slice(None), slice(x0, x0 + s))
+        sim = Simulation(None, srgb, xyz)
+        return Screened(sim, area, (Hd, Wd), crop, (y0, x0), s, None, (H, W), fine, b)
     with steps.step("screen"):
         if opts.am:
             plates = screen(cmyk, dpi, opts.lpi, opts.angles, opts.spot, ppi=opts.ppi, curves=curves)
@@ -668,12 +688,13 @@ def loupe(screened: Screened, opts: PressOptions, primaries=None) -> np.ndarray:
 
 
 def compare(original, rgb, screened: Screened, separated: Separated, opts: PressOptions, proof=None,
-            steps: Steps | None = None) -> dict:
+            steps: Steps | None = None, viewing: PrintViewing | None = None) -> dict:
     """Compare stage: CIEDE2000 (:func:`colorproc.delta_e_2000`, in sRGB's Lab, D65) on a jittered
     subsample of about :data:`COMPARE_PIXELS` pixels (one per ``k x k`` block): the original against
-    the preview (``preview``), against the preview with the paper mapped to display white
-    (``media_relative``), the separated image against the model's contone colour of the separation
-    (``contone``), and against the soft ``proof`` when there is one (``soft_proof``); ``k``."""
+    the unfiltered simulated print pixel by pixel (``preview``), the separated image against the
+    model's contone colour of the separation (``contone``), and against the soft ``proof`` when there
+    is one (``soft_proof``); ``k``; and the S-CIELAB differences (``scielab``) and viewing conditions
+    (``viewing``) of ``viewing`` (made by :func:`view_page` when not given)."""
     with (steps or Steps()).step("compare"):
         sim = screened.sim
         preview = sim.srgb
@@ -687,8 +708,7 @@ def compare(original, rgb, screened: Screened, separated: Separated, opts: Press
         de2000 = colorproc.delta_e_2000
         lab_original = _lab(rgb=original_cmp[sub])  # each image's Lab made once
         paper = None if separated.primaries is None else separated.primaries[0]
-        errors = {"k": k, "preview": de2000(lab_original, _lab(rgb=preview_cmp[sub])),
-                  "media_relative": de2000(lab_original, _lab(xyz=media_relative_xyz(sim.xyz[:h, :w][sub], paper)))}
+        errors = {"k": k, "preview": de2000(lab_original, _lab(rgb=preview_cmp[sub]))}
         # the separation alone (the model's contone colour, no screening): separation + gamut error
         xyz_contone = contone_xyz(separated.cmyk[sub], opts.yn_n, separated.primaries, overlap=separated.overlap)
         relative = opts.separation_method in ("model", "icc") and opts.intent == "relative"
@@ -697,7 +717,35 @@ def compare(original, rgb, screened: Screened, separated: Separated, opts: Press
                                                        else xyz_contone))
         # LittleCMS's own prediction of the separation (absolute, as the preview)
         errors["soft_proof"] = None if proof is None else de2000(lab_original, _lab(rgb=proof[:h, :w][sub]))
+        if viewing is None:
+            viewing = view_page(rgb, screened, opts, separated.primaries)[1]
+        errors["scielab"], errors["viewing"] = viewing.errors(), viewing.describe()
     return errors
+
+
+def view_page(rgb, screened: Screened, opts: PressOptions, primaries=None):
+    """The print seen at the viewing distance, for a page held whole: ``(preview, viewing)``, the
+    preview (:class:`halftone.press.viewing.PrintViewing`, encoded sRGB float32 of the simulation's
+    shape) and the viewing whose :meth:`~halftone.press.viewing.PrintViewing.errors` give the
+    S-CIELAB differences of ``rgb`` (the image as separated) and the print of ``screened.plates``
+    (its fine simulation: :func:`halftone.press.printer.yule_nielsen_means` of blocks of about half a
+    pixel a side, :func:`halftone.press.screening.view_blocks`)."""
+    H, W = screened.sim.xyz.shape[:2]
+    if screened.fine is not None:
+        fine, s = screened.fine, screened.blocks
+    else:
+        f = opts.factor
+        s = view_blocks(int(f)) if float(f).is_integer() else 2 if f >= 2 else 1
+        fine = yule_nielsen_means(screened.plates, (H * s, W * s), opts.yn_n, primaries)
+    ref = np.asarray(rgb)[:H, :W]
+    if ref.shape[:2] != (H, W):  # a fractional dpi / ppi rounds the print a pixel larger
+        ref = np.pad(ref, ((0, H - ref.shape[0]), (0, W - ref.shape[1]), (0, 0)), mode="edge")
+    viewing = PrintViewing(H, W, opts, None if primaries is None else primaries[0], _subsample, s)
+    preview = np.empty((H, W, 3), np.float32)
+    for a in range(0, H, BAND_ROWS):
+        row, seen = viewing.push(ref[a:a + BAND_ROWS], fine[a * s:(a + BAND_ROWS) * s])
+        preview[row:row + seen.shape[0]] = seen
+    return preview, viewing
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -733,12 +781,12 @@ class BandComparison:
                  equalised: bool, proof: bool):
         self.sub, self.k = _subsample((height, width))
         self.shape = (height, width) if self.k == 1 else self.sub[0].shape
-        keys = ["preview", "media_relative", "contone"] + (["soft_proof"] if proof else [])
+        keys = ["preview", "contone"] + (["soft_proof"] if proof else [])
         self.out = {key: np.empty(self.shape) for key in keys}
         self._separated, self._opts, self._equalised = separated, opts, equalised
         self._relative = opts.separation_method in ("model", "icc") and opts.intent == "relative"
 
-    def add(self, a: int, original, rgb, srgb, xyz, cmyk, proof=None) -> None:
+    def add(self, a: int, original, rgb, srgb, cmyk, proof=None) -> None:
         """Take the subsample's pixels of the band starting at row ``a``."""
         n = original.shape[0]
         if self.k == 1:
@@ -753,7 +801,6 @@ class BandComparison:
         paper = None if sep.primaries is None else sep.primaries[0]
         lab_original = _lab(rgb=original[pick])
         self.out["preview"][dest] = de2000(lab_original, _lab(rgb=srgb[pick]))
-        self.out["media_relative"][dest] = de2000(lab_original, _lab(xyz=media_relative_xyz(xyz[pick], paper)))
         xyz_contone = contone_xyz(cmyk[pick], opts.yn_n, sep.primaries, overlap=sep.overlap)
         lab_separated = _lab(rgb=rgb[pick]) if self._equalised else lab_original
         self.out["contone"][dest] = de2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper)
@@ -782,6 +829,15 @@ class _InkSums:
     def stats(self) -> tuple:
         n = max(1, self.n)
         return self.sums / n, self.max, self.total / n
+
+
+def _compare_band(comparison: BandComparison, viewing: PrintViewing, preview_writer, a, original, rgb, srgb, cmyk,
+                  fine, proof) -> None:
+    """One band's share of the comparison, and the preview's rows it completes."""
+    comparison.add(a, original, rgb, srgb, cmyk, proof)
+    _, seen = viewing.push(rgb, fine)
+    if seen.shape[0]:
+        preview_writer.write_rows(seen)
 
 
 def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: Steps | None = None,
@@ -830,34 +886,44 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
                             who="print_preview", screening=opts.screening)
     separated = Separated(None, None, ink_overlap, primaries, None)
     comparison = BandComparison(H, W, separated, opts, equalised=eq is not None, proof=proof_writer is not None)
+    viewing = PrintViewing(H, W, opts, None if primaries is None else primaries[0], _subsample, screener.blocks)
     ink, report = _InkSums(), None
     reading = iter(source.bands())
-    while True:
-        with steps.step("load", announce=False):  # the band decoded, where the file is read in bands
-            a, original = next(reading, (None, None))
-        if original is None:
-            break
-        rgb = original
-        if eq is not None:
-            with steps.step("equalize", announce=False):
-                rgb = eq.apply(original).astype(np.float32, copy=False)
-        with steps.step("separate", announce=False):
-            cmyk, rep = _separate_rgb(rgb, opts, ink_overlap)
-            report = merge_separation_reports(report, rep)
-            ink.add(cmyk)
-        with steps.step("screen_simulate", announce=False):
-            srgb, xyz = screener.push(cmyk)
-        with steps.step("write", announce=False):
-            sep_writer.write_rows(separation_codes(cmyk, opts.ink_limit))
-            preview_writer.write_rows(srgb)
-            proof = None
-            if proof_writer is not None:
-                from . import icc
+    pending = None
+    # each band compared on a thread of its own while the next is screened, one band at a time, in
+    # page order (so the results are those of a serial run)
+    with ThreadPoolExecutor(1, thread_name_prefix="compare") as comparing:
+        while True:
+            with steps.step("load", announce=False):  # the band decoded, where the file is read in bands
+                a, original = next(reading, (None, None))
+            if original is None:
+                break
+            rgb = original
+            if eq is not None:
+                with steps.step("equalize", announce=False):
+                    rgb = eq.apply(original).astype(np.float32, copy=False)
+            with steps.step("separate", announce=False):
+                cmyk, rep = _separate_rgb(rgb, opts, ink_overlap)
+                report = merge_separation_reports(report, rep)
+                ink.add(cmyk)
+            with steps.step("screen_simulate", announce=False):
+                srgb, _ = screener.push(cmyk)
+            with steps.step("write", announce=False):
+                sep_writer.write_rows(separation_codes(cmyk, opts.ink_limit))
+                proof = None
+                if proof_writer is not None:
+                    from . import icc
 
-                proof = icc.soft_proof(cmyk, opts.icc_profile, intent="absolute")
-                proof_writer.write_rows(proof)
+                    proof = icc.soft_proof(cmyk, opts.icc_profile, intent="absolute")
+                    proof_writer.write_rows(proof)
+            with steps.step("compare", announce=False):  # what the job waits for the band before
+                if pending is not None:
+                    pending.result()
+                pending = comparing.submit(_compare_band, comparison, viewing, preview_writer, a, original, rgb,
+                                           srgb, cmyk, screener.fine, proof)
         with steps.step("compare", announce=False):
-            comparison.add(a, original, rgb, srgb, xyz, cmyk, proof)
+            if pending is not None:
+                pending.result()
     with steps.step("write", announce=False):
         for w in writers:
             w.close()
@@ -866,7 +932,10 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     area = {n: float(screener.ink[i]) / float(Hd * Wd) for i, n in enumerate(PLATE_NAMES)}
     crop = unpack_plates(screener.kept, Wd, slice(None), slice(x0, x0 + s))
     screened = Screened(None, area, (Hd, Wd), crop, (y0, x0), s, None, (H, W))
-    return separated, screened, comparison.errors()
+    with steps.step("compare", announce=False):
+        errors = comparison.errors()
+        errors["scielab"], errors["viewing"] = viewing.errors(), viewing.describe()
+    return separated, screened, errors
 
 
 def output_names(opts: PressOptions) -> tuple[str, ...]:
@@ -965,8 +1034,10 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
                     from . import icc
 
                     proof = icc.soft_proof(separated.cmyk, opts.icc_profile, intent="absolute")
-                writes += write_outputs(stage, screened.sim.srgb, separated, screened, opts, pool, proof)
-                errors = compare(original, rgb, screened, separated, opts, proof, steps)
+                with steps.step("compare", announce=False):
+                    preview, viewing = view_page(rgb, screened, opts, separated.primaries)
+                writes += write_outputs(stage, preview, separated, screened, opts, pool, proof)
+                errors = compare(original, rgb, screened, separated, opts, proof, steps, viewing)
             report = build_report(opts=opts, image=image, source=source, page=source.shape, separation=separated,
                                   curves=curves, screened=screened, loupe_shape=loupe_image.shape, errors=errors,
                                   files=names, times=steps.times, memory=memory)

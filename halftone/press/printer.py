@@ -221,19 +221,32 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=N
         raise ValueError(f"simulate_print: dpi must be positive, got {dpi}")
     n = _check_n(yn_n)
     prim = check_primaries(primaries, "simulate_print")
-    idx = (arr[..., 0].astype(np.uint8) << 3) | (arr[..., 1].astype(np.uint8) << 2) \
-        | (arr[..., 2].astype(np.uint8) << 1) | arr[..., 3].astype(np.uint8)
-    H, W = idx.shape
+    H, W = arr.shape[:2]
     if view_ppi is None:
-        return _finish(prim[idx])
+        return _finish(prim[_combinations(arr)])
     view_ppi = float(view_ppi)
     if not np.isfinite(view_ppi) or view_ppi <= 0 or view_ppi > dpi:
         raise ValueError(f"simulate_print: view_ppi must be in (0, dpi], got {view_ppi}")
     out_h = max(1, int(round(H * view_ppi / dpi)))
     out_w = max(1, int(round(W * view_ppi / dpi)))
-    lut = (prim ** (1.0 / n)).astype(np.float32)
-    avg = _box(lut[idx], out_h, out_w)
+    avg = yule_nielsen_means(arr, (out_h, out_w), n, prim)
     return _finish(np.maximum(avg, 0.0) ** n)
+
+
+def _combinations(plates: np.ndarray) -> np.ndarray:
+    """Each device pixel's ink combination, the index of its Neugebauer primary (uint8)."""
+    return (plates[..., 0].astype(np.uint8) << 3) | (plates[..., 1].astype(np.uint8) << 2) \
+        | (plates[..., 2].astype(np.uint8) << 1) | plates[..., 3].astype(np.uint8)
+
+
+def yule_nielsen_means(plates, shape, yn_n: float = 1.7, primaries=None) -> np.ndarray:
+    """The mean XYZ^(1/n) of the device pixels under each cell of a ``shape`` (h, w) grid laid over
+    ``plates`` ((H, W, 4) bool, True = ink; a box, fractional edge pixels weighted by area): the
+    simulated print before its Yule-Nielsen power n (:func:`simulate_print` raises it), what the
+    viewing stage filters (:mod:`halftone.press.viewing`). float32 ``(h, w, 3)``."""
+    n = _check_n(yn_n)
+    lut = (check_primaries(primaries, "yule_nielsen_means") ** (1.0 / n)).astype(np.float32)
+    return _box(lut[_combinations(np.asarray(plates, bool))], int(shape[0]), int(shape[1])).astype(np.float32)
 
 
 def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None, overlap=None) -> Simulation:

@@ -17,6 +17,7 @@ from colorproc.cie import xyz_d65_to_lab_d50
 from ..screens import DEFAULT_ANGLES, TABLE_SIZE, _table_layout
 from .options import SCREENINGS
 from .printer import PRIMARY_SOURCE
+from .viewing import viewing_warnings
 
 __all__ = ["PLATE_NAMES", "PLATE_TIFF_COMPRESSION", "MIN_CELL_LEVELS", "MIN_TONE_LEVELS", "MIN_ANGLE_APART_DEG",
            "MAX_OUT_OF_GAMUT_SHARE", "MAX_INK_LIMITED_SHARE", "GAMUT_DE", "build_report", "error_stats", "gamut_share", "percent_totals",
@@ -171,6 +172,10 @@ def error_stats(de) -> dict:
     return {"mean": float(de.mean()), "p95": float(np.percentile(de, 95)), "max": float(de.max())}
 
 
+def _subsample_words(k: int) -> str:
+    return f"one pixel at a seeded random place in each {k} x {k} block" if k > 1 else "every pixel"
+
+
 def _input_label(image, scene: bool, render_result: bool) -> str:
     if isinstance(image, (str, os.PathLike)):
         return str(image)
@@ -205,10 +210,13 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
     else:
         profile = None
     k = errors["k"]
+    viewing = dict(errors["viewing"])
+    viewing_k = viewing.pop("subsample_block")
     return {
         "warnings": ([source.render["warning"]] if (source.render or {}).get("warning") else [])
                     + (screen_warnings(opts.dpi, opts.lpi, opts.angles, opts.spot) if am else [])
-                    + separation_warnings(ink, errors["contone"]),
+                    + separation_warnings(ink, errors["contone"])
+                    + viewing_warnings(opts.ppi, opts.viewing_distance_mm),
         "input": _input_label(image, source.scene, source.render_result),
         "sizes": {"image": list(page[:2]), "print_mm": [round(25.4 * page[0] / opts.ppi, 2),
                                                          round(25.4 * page[1] / opts.ppi, 2)],
@@ -254,14 +262,19 @@ def build_report(*, opts, image, source, page, separation, curves, screened, lou
             "limit_report": percent_totals({key: ink[key] for key in ("ink_limit", "pixels", "pixels_over_limit",
                                                                       "max_total_after") if key in ink}),
         },
-        "color_error": {"metric": "CIEDE2000, original vs preview, at preview resolution (sRGB, D65)",
-                        "subsample": (f"one pixel at a seeded random place in each {k} x {k} block"
-                                      if k > 1 else "every pixel"),
-                        **error_stats(errors["preview"])},
-        "color_error_media_relative": {
-            "metric": "CIEDE2000, original vs preview with the paper mapped back to display white "
-                      "(XYZ scaled by white / paper), the relative intent's yardstick",
-            **error_stats(errors["media_relative"])},
+        "color_error": {
+            "metric": f"S-CIELAB (Zhang and Wandell 1997) at {viewing['viewing_distance_mm']:g} mm: CIEDE2000 of the "
+                      "separated image (after equalisation) and the simulated print, both filtered as the eye "
+                      f"sees them at that distance; the print {viewing['print']}",
+            **viewing,
+            "subsample": _subsample_words(viewing_k),
+            **error_stats(errors["scielab"])},
+        "color_error_per_pixel": {
+            "metric": "CIEDE2000 pixel by pixel, original vs the unfiltered simulated print at preview resolution "
+                      "(sRGB, D65): the halftone's texture at that resolution counts as error, which no viewer "
+                      "sees at a normal distance",
+            "subsample": _subsample_words(k),
+            **error_stats(errors["preview"])},
         "color_error_contone": {
             "metric": "CIEDE2000, separated image (after equalisation) vs the printer model's contone "
                       "colour of its separation (no screening), media-relative for the relative intent: "

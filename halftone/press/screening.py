@@ -36,7 +36,7 @@ from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _r
 from .tone import _interp_one
 from .printer import Simulation, _check_n, check_primaries
 
-__all__ = ["FM_SCREENINGS", "PageScreener", "screen_and_simulate", "screen_simulate_bands"]
+__all__ = ["FM_SCREENINGS", "PageScreener", "screen_and_simulate", "screen_simulate_bands", "view_blocks"]
 
 @njit(cache=True, nogil=True)
 def _table_value(r, N):  # pragma: no cover - compiled
@@ -75,7 +75,7 @@ def _encode32(v):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
-              packed, srgb, xyz, ink, lo, hi):  # pragma: no cover - compiled
+              packed, srgb, xyz, ink, s, vfine, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``lo .. hi - 1``, each with its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
     XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
 
@@ -84,7 +84,8 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
     and becomes its level on each plate's threshold table once (:func:`_level`); a device pixel is
     inked where that level exceeds the rank of its table cell, found in the fixed-point geometry of
     :func:`halftone.screens._fixed_geometry` (one integer step per pixel): the bits of
-    :func:`halftone.screens.am_screen` exactly."""
+    :func:`halftone.screens.am_screen` exactly. ``vfine`` ((rows s, W s, 3) float32) gets the mean
+    XYZ^(1/n) of each ``f/s x f/s`` block of device pixels (:func:`_finish_fine`)."""
     H, W = cov.shape[0], cov.shape[1]
     Wd = W * f
     nb = packed.shape[2]
@@ -92,9 +93,11 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
     n0, n1, n2, n3 = np.uint64(tn[0]), np.uint64(tn[1]), np.uint64(tn[2]), np.uint64(tn[3])
     R0, R1, R2, R3 = ranks[0], ranks[1], ranks[2], ranks[3]
     inv_area = 1.0 / (f * f)
+    g = f // s
     for r in range(lo, hi):
         lev = np.empty((W, 4), np.int32)
         acc = np.zeros((W, 3))
+        facc = np.zeros((W * s, 3))
         i0 = i1 = i2 = i3 = 0
         for c in range(W):
             v0, v1, v2, v3 = cov[r, c, 0], cov[r, c, 1], cov[r, c, 2], cov[r, c, 3]
@@ -118,45 +121,50 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
             b0 = b1 = b2 = b3 = 0
             for c in range(W):
                 l0, l1, l2, l3 = lev[c, 0], lev[c, 1], lev[c, 2], lev[c, 3]
-                a0 = 0.0
-                a1 = 0.0
-                a2 = 0.0
-                for dx in range(f):
-                    xd = c * f + dx
-                    k0 = 1 if l0 > R0[_cell(t0, n0), _cell(s0, n0)] else 0
-                    k1 = 1 if l1 > R1[_cell(t1, n1), _cell(s1, n1)] else 0
-                    k2 = 1 if l2 > R2[_cell(t2, n2), _cell(s2, n2)] else 0
-                    k3 = 1 if l3 > R3[_cell(t3, n3), _cell(s3, n3)] else 0
-                    s0 += ds0
-                    t0 += dt0
-                    s1 += ds1
-                    t1 += dt1
-                    s2 += ds2
-                    t2 += dt2
-                    s3 += ds3
-                    t3 += dt3
-                    idx = (k0 << 3) | (k1 << 2) | (k2 << 1) | k3
-                    i0 += k0
-                    i1 += k1
-                    i2 += k2
-                    i3 += k3
-                    b0 = (b0 << 1) | (1 - k0)
-                    b1 = (b1 << 1) | (1 - k1)
-                    b2 = (b2 << 1) | (1 - k2)
-                    b3 = (b3 << 1) | (1 - k3)
-                    if (xd & 7) == 7:
-                        q = xd >> 3
-                        packed[0, yd, q] = b0
-                        packed[1, yd, q] = b1
-                        packed[2, yd, q] = b2
-                        packed[3, yd, q] = b3
-                        b0 = b1 = b2 = b3 = 0
-                    a0 += lut[idx, 0]
-                    a1 += lut[idx, 1]
-                    a2 += lut[idx, 2]
-                acc[c, 0] += a0
-                acc[c, 1] += a1
-                acc[c, 2] += a2
+                for j in range(s):
+                    a0 = 0.0
+                    a1 = 0.0
+                    a2 = 0.0
+                    for dx in range(j * g, j * g + g):
+                        xd = c * f + dx
+                        k0 = 1 if l0 > R0[_cell(t0, n0), _cell(s0, n0)] else 0
+                        k1 = 1 if l1 > R1[_cell(t1, n1), _cell(s1, n1)] else 0
+                        k2 = 1 if l2 > R2[_cell(t2, n2), _cell(s2, n2)] else 0
+                        k3 = 1 if l3 > R3[_cell(t3, n3), _cell(s3, n3)] else 0
+                        s0 += ds0
+                        t0 += dt0
+                        s1 += ds1
+                        t1 += dt1
+                        s2 += ds2
+                        t2 += dt2
+                        s3 += ds3
+                        t3 += dt3
+                        idx = (k0 << 3) | (k1 << 2) | (k2 << 1) | k3
+                        i0 += k0
+                        i1 += k1
+                        i2 += k2
+                        i3 += k3
+                        b0 = (b0 << 1) | (1 - k0)
+                        b1 = (b1 << 1) | (1 - k1)
+                        b2 = (b2 << 1) | (1 - k2)
+                        b3 = (b3 << 1) | (1 - k3)
+                        if (xd & 7) == 7:
+                            q = xd >> 3
+                            packed[0, yd, q] = b0
+                            packed[1, yd, q] = b1
+                            packed[2, yd, q] = b2
+                            packed[3, yd, q] = b3
+                            b0 = b1 = b2 = b3 = 0
+                        a0 += lut[idx, 0]
+                        a1 += lut[idx, 1]
+                        a2 += lut[idx, 2]
+                    q = c * s + j
+                    facc[q, 0] += a0
+                    facc[q, 1] += a1
+                    facc[q, 2] += a2
+                    acc[c, 0] += a0
+                    acc[c, 1] += a1
+                    acc[c, 2] += a2
             rem = Wd & 7
             if rem:
                 q = nb - 1
@@ -164,11 +172,26 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
                 packed[1, yd, q] = b1 << (8 - rem)
                 packed[2, yd, q] = b2 << (8 - rem)
                 packed[3, yd, q] = b3 << (8 - rem)
+            if (dy + 1) % g == 0:
+                _finish_fine(facc, 1.0 / (g * g), vfine, r * s + dy // g)
         ink[r, 0] = i0
         ink[r, 1] = i1
         ink[r, 2] = i2
         ink[r, 3] = i3
         _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
+
+
+@njit(cache=True, nogil=True)
+def _finish_fine(facc, inv_area, vfine, row):  # pragma: no cover - compiled
+    """Row ``row`` of ``vfine`` from ``facc`` (W s, 3), each block's sum of XYZ^(1/n): the means
+    (float32); ``facc`` is zeroed for the next row of blocks."""
+    for q in range(facc.shape[0]):
+        vfine[row, q, 0] = np.float32(facc[q, 0] * inv_area)
+        vfine[row, q, 1] = np.float32(facc[q, 1] * inv_area)
+        vfine[row, q, 2] = np.float32(facc[q, 2] * inv_area)
+        facc[q, 0] = 0.0
+        facc[q, 1] = 0.0
+        facc[q, 2] = 0.0
 
 
 @njit(cache=True, nogil=True)
@@ -190,10 +213,11 @@ def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r):  # pragma: no cover - c
 
 
 @njit(cache=True, nogil=True)
-def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, r0, lo, hi):  # pragma: no cover - compiled
+def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, vfine, r0, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``r0 + lo .. r0 + hi - 1`` of a band from the screened device plates ``plates``
     of its rows from ``r0`` on ((rows f, W f, 4) bool, True = ink): each device pixel's ink
-    combination picks its primary's XYZ^(1/n) in ``lut`` (16, 3), summed per contone pixel and finished by :func:`_finish_row`; the plates packed 8
+    combination picks its primary's XYZ^(1/n) in ``lut`` (16, 3), summed per contone pixel and finished by
+    :func:`_finish_row` (and per ``f/s x f/s`` block into ``vfine``, as :func:`_am_band`); the plates packed 8
     pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
     contone row. The inner loop repeats :func:`_am_band`'s: sharing it through a row of ink
     flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300)."""
@@ -201,42 +225,49 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, r0, lo, hi):  # 
     Wd = W * f
     nb = packed.shape[2]
     inv_area = 1.0 / (f * f)
+    g = f // s
     for r in range(r0 + lo, r0 + hi):
         acc = np.zeros((W, 3))
+        facc = np.zeros((W * s, 3))
         i0 = i1 = i2 = i3 = 0
         for dy in range(f):
             yd = r * f + dy
             row = plates[yd - r0 * f]
             b0 = b1 = b2 = b3 = 0
             for c in range(W):
-                a0 = 0.0
-                a1 = 0.0
-                a2 = 0.0
-                for dx in range(f):
-                    xd = c * f + dx
-                    k0, k1, k2, k3 = int(row[xd, 0]), int(row[xd, 1]), int(row[xd, 2]), int(row[xd, 3])
-                    idx = (k0 << 3) | (k1 << 2) | (k2 << 1) | k3
-                    i0 += k0
-                    i1 += k1
-                    i2 += k2
-                    i3 += k3
-                    b0 = (b0 << 1) | (1 - k0)
-                    b1 = (b1 << 1) | (1 - k1)
-                    b2 = (b2 << 1) | (1 - k2)
-                    b3 = (b3 << 1) | (1 - k3)
-                    if (xd & 7) == 7:
-                        q = xd >> 3
-                        packed[0, yd, q] = b0
-                        packed[1, yd, q] = b1
-                        packed[2, yd, q] = b2
-                        packed[3, yd, q] = b3
-                        b0 = b1 = b2 = b3 = 0
-                    a0 += lut[idx, 0]
-                    a1 += lut[idx, 1]
-                    a2 += lut[idx, 2]
-                acc[c, 0] += a0
-                acc[c, 1] += a1
-                acc[c, 2] += a2
+                for j in range(s):
+                    a0 = 0.0
+                    a1 = 0.0
+                    a2 = 0.0
+                    for dx in range(j * g, j * g + g):
+                        xd = c * f + dx
+                        k0, k1, k2, k3 = int(row[xd, 0]), int(row[xd, 1]), int(row[xd, 2]), int(row[xd, 3])
+                        idx = (k0 << 3) | (k1 << 2) | (k2 << 1) | k3
+                        i0 += k0
+                        i1 += k1
+                        i2 += k2
+                        i3 += k3
+                        b0 = (b0 << 1) | (1 - k0)
+                        b1 = (b1 << 1) | (1 - k1)
+                        b2 = (b2 << 1) | (1 - k2)
+                        b3 = (b3 << 1) | (1 - k3)
+                        if (xd & 7) == 7:
+                            q = xd >> 3
+                            packed[0, yd, q] = b0
+                            packed[1, yd, q] = b1
+                            packed[2, yd, q] = b2
+                            packed[3, yd, q] = b3
+                            b0 = b1 = b2 = b3 = 0
+                        a0 += lut[idx, 0]
+                        a1 += lut[idx, 1]
+                        a2 += lut[idx, 2]
+                    q = c * s + j
+                    facc[q, 0] += a0
+                    facc[q, 1] += a1
+                    facc[q, 2] += a2
+                    acc[c, 0] += a0
+                    acc[c, 1] += a1
+                    acc[c, 2] += a2
             rem = Wd & 7
             if rem:
                 q = nb - 1
@@ -244,11 +275,21 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, r0, lo, hi):  # 
                 packed[1, yd, q] = b1 << (8 - rem)
                 packed[2, yd, q] = b2 << (8 - rem)
                 packed[3, yd, q] = b3 << (8 - rem)
+            if (dy + 1) % g == 0:
+                _finish_fine(facc, 1.0 / (g * g), vfine, r * s + dy // g)
         ink[r, 0] = i0
         ink[r, 1] = i1
         ink[r, 2] = i2
         ink[r, 3] = i3
         _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
+
+
+def view_blocks(f: int) -> int:
+    """Blocks a side per contone pixel of the fine simulation the viewing stage filters
+    (:mod:`halftone.press.viewing`): 2 for an even ``f`` (device pixels per contone pixel), ``f`` up to
+    3, else 1 (the contone pixel itself)."""
+    f = int(f)
+    return 2 if f % 2 == 0 else f if f <= 3 else 1
 
 
 def _check_cmyk(arr, who):
@@ -295,8 +336,9 @@ class _BandScreens:
         self.f = f
 
     def run(self, arr, row0, who, check=True, curves=None, packed=None):
-        """``(packed, srgb, xyz, ink)`` of a band: packed plates, the simulated print (float32) and
-        the inked device pixels per contone row and plate (``check=False``: the band is known to be
+        """``(packed, srgb, xyz, ink, vfine)`` of a band: packed plates, the simulated print (float32),
+        the inked device pixels per contone row and plate and the fine simulation's XYZ^(1/n)
+        (:func:`view_blocks` a side per contone pixel; ``check=False``: the band is known to be
         valid; ``curves``: :func:`halftone.press.tone.curve_tables` of the tone corrections)."""
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
@@ -309,15 +351,17 @@ class _BandScreens:
         srgb = np.empty((H, W, 3), dtype=np.float32)
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
+        s = view_blocks(f)
+        vfine = np.empty((H * s, W * s, 3), dtype=np.float32)
         xp, fp, sl, kn, seg = curves if curves is not None else _NO_CURVES
         y2 = _u64(2 * int(row0) + 1)
 
         def rows(a, b):
             _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, y2, curves is not None, xp, fp,
-                     sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, a, b)
+                     sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, vfine, a, b)
 
         run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))  # about 64 K device pixels at least
-        return packed, srgb, xyz, ink
+        return packed, srgb, xyz, ink, vfine
 
 
 class _FMBandScreens:
@@ -350,6 +394,8 @@ class _FMBandScreens:
         srgb = np.empty((H, W, 3), dtype=np.float32)
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
+        s = view_blocks(f)
+        vfine = np.empty((H * s, W * s, 3), dtype=np.float32)
         # in pieces of about FM_PIECE_DEVICE_PIXELS: the device-resolution temporaries (the
         # upsampled coverages, the plates, each plate's light) are a piece's, not the band's
         step = max(1, FM_PIECE_DEVICE_PIXELS // max(1, W * f * f))
@@ -359,10 +405,10 @@ class _FMBandScreens:
             plates = self._fm.push(device, check=False)
 
             def rows(a, b, plates=plates, r0=a0):
-                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, r0, a, b)
+                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, vfine, r0, a, b)
 
             run_over(piece.shape[0], rows, smallest=max(1, 65536 // max(1, W * f * f)))
-        return packed, srgb, xyz, ink
+        return packed, srgb, xyz, ink, vfine
 
 
 #: Device pixels an FM band is screened and simulated in at a time (its temporaries about 60 bytes each).
@@ -381,7 +427,7 @@ def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spo
     K (bit 1 = paper, 0 = ink, most significant bit first) and the :class:`halftone.press.printer.Simulation`
     (``primaries``: the printer's, as for :func:`halftone.press.printer.simulate_print`)."""
     job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, "screen_and_simulate", primaries)
-    packed, srgb, xyz, _ = job.run(cmyk, row0, "screen_and_simulate")
+    packed, srgb, xyz, _, _ = job.run(cmyk, row0, "screen_and_simulate")
     lin = (xyz.astype(np.float64) @ LINEAR_RGB_FROM_XYZ.T).astype(np.float32)
     return packed, Simulation(lin, srgb, xyz)
 
@@ -403,7 +449,10 @@ class PageScreener:
     each plate's error from band to band, so any split into bands gives the whole page's bits.
 
     :meth:`push` screens and simulates the next band and returns its simulated print
-    ``(srgb, xyz)``, float32 ``(rows, W, 3)``; :attr:`ink` counts the inked device pixels per plate.
+    ``(srgb, xyz)``, float32 ``(rows, W, 3)``; :attr:`fine` is then the band's fine simulation,
+    XYZ^(1/n) of blocks of ``f / s`` device pixels a side (:attr:`blocks` ``= s``,
+    :func:`view_blocks`), ``(rows s, W s, 3)`` float32, what the viewing stage filters;
+    :attr:`ink` counts the inked device pixels per plate.
     """
 
     def __init__(self, width, height, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
@@ -419,6 +468,8 @@ class PageScreener:
             raise ValueError(f"{who}: screening must be am, {' or '.join(FM_SCREENINGS)}, got {screening!r}")
         self.who = who
         self.f = f = self._job.f
+        self.blocks = view_blocks(f)
+        self.fine = None
         self.width, self.height = int(width), int(height)
         self.ink = np.zeros(4, np.int64)
         self.kept = None
@@ -449,8 +500,9 @@ class PageScreener:
                              f"{self.width} x {self.height} at row {self.rows_done}")
         a, f = self.rows_done, self.f
         b = a + arr.shape[0]
-        packed, srgb, xyz, band_ink = self._job.run(arr, a * f, self.who, check=False, curves=self._tables,
-                                                    packed=self._packed)
+        packed, srgb, xyz, band_ink, vfine = self._job.run(arr, a * f, self.who, check=False, curves=self._tables,
+                                                           packed=self._packed)
+        self.fine = vfine
         self._packed = packed
         self.ink += band_ink.sum(axis=0)
         if self._keep is not None:

@@ -163,3 +163,98 @@ def test_scielab_arguments_are_checked():
     with pytest.raises(ValueError, match="one shape"):
         scielab(img, np.zeros((4, 5, 3)), 10.0)
     assert cp.samples_per_degree(300, 300) == pytest.approx(300 / 25.4 * 600 * np.tan(np.radians(0.5)))
+
+
+# --------------------------------------------------------------------------------------------------
+# S-CIELAB over bands
+
+
+def _photo_pair():
+    import skimage.data
+
+    img = skimage.data.astronaut().astype(np.float64) / 255.0
+    rng = np.random.default_rng(1)
+    noisy = img + rng.normal(0.0, 0.08, img.shape) * (rng.random(img.shape[:2])[..., None] > 0.5)
+    test = np.clip(noisy, 0.0, 1.0)
+    test[100:200, 50:300] *= 0.8  # a patch darker by a fifth: a difference the eye sees at any distance
+    return img, test
+
+
+@pytest.mark.parametrize("spd", [12.0, 30.9])
+def test_scielab_over_bands_equals_the_whole_image_filter(spd):
+    from colorproc.difference import SCIELABBands, scielab_filter
+
+    img, test = _photo_pair()
+    xa, xb = cp.rgb_to_xyz(img), cp.rgb_to_xyz(test)
+    whole = scielab(img, test, spd)  # by FFT on the mirrored image
+    results = []
+    for band in (37, 64, 512):
+        bands = SCIELABBands(512, 512, spd)
+        for a in range(0, 512, band):
+            bands.push(xa[a:a + band], xb[a:a + band])
+        ref, tst = bands.filtered()
+        np.testing.assert_allclose(ref.reshape(512, 512, 3), scielab_filter(xa, spd), atol=1e-3)
+        np.testing.assert_allclose(tst.reshape(512, 512, 3), scielab_filter(xb, spd), atol=1e-3)
+        results.append((tst, bands.difference()))
+    for tst, de in results[1:]:  # how the rows come in bands changes nothing but float32 rounding
+        np.testing.assert_allclose(tst, results[0][0], atol=1e-6)
+        np.testing.assert_allclose(de, results[0][1], rtol=1e-4, atol=2e-3)
+    de = results[0][1]
+    assert de.shape == (512, 512)
+    assert abs(float(de.mean()) - float(whole.mean())) < 0.01
+    assert float(np.percentile(np.abs(de - whole), 99)) < 0.05
+
+
+def test_scielab_bands_at_points_and_their_checks():
+    from colorproc.difference import SCIELABBands
+
+    img, test = _photo_pair()
+    xa, xb = cp.rgb_to_xyz(img[:200, :300]), cp.rgb_to_xyz(test[:200, :300])
+    every = SCIELABBands(300, 200, 20.0)
+    every.push(xa, xb)
+    ys, xs = np.array([[0, 5, 199], [17, 100, 150]]), np.array([[0, 299, 3], [250, 40, 77]])
+    some = SCIELABBands(300, 200, 20.0, points=(ys, xs), metric="cie76")
+    some.push(xa[:120], xb[:120])
+    with pytest.raises(ValueError, match="80 of the page's 200 rows|120 of the page's 200 rows"):
+        some.difference()
+    some.push(xa[120:], xb[120:])
+    de = some.difference()
+    assert de.shape == (2, 3)
+    lab_ref, lab_test = (cp.xyz_to_lab(v) for v in every.filtered())
+    full = np.sqrt(((lab_ref - lab_test) ** 2).sum(axis=-1)).reshape(200, 300)
+    np.testing.assert_allclose(de, full[ys, xs], rtol=1e-9)
+    with pytest.raises(ValueError, match="more than the page's 200 rows"):
+        some.push(xa[:1], xb[:1])
+    with pytest.raises(ValueError, match=r"points: outside the page of 300 x 200"):
+        SCIELABBands(300, 200, 20.0, points=(np.array([200]), np.array([0])))
+    with pytest.raises(ValueError, match=r"expected rows of shape \(n, 300, 3\)"):
+        SCIELABBands(300, 200, 20.0).push(xa[:, :10], xb[:, :10])
+    with pytest.raises(ValueError, match="samples_per_degree"):
+        SCIELABBands(300, 200, 0.0)
+
+
+def test_eye_resolution_bands_blur_only_what_the_eye_cannot_resolve():
+    import cv2
+
+    from colorproc.difference import SCIELAB_FILTERS, EyeResolutionBands
+
+    spd = 30.0
+    x = np.arange(240)
+    fine = 0.5 + 0.4 * np.sin(2 * np.pi * x / 2.0)  # 15 cycles a degree: beyond the narrow term
+    coarse = 0.5 + 0.4 * np.sin(2 * np.pi * x / 60.0)  # half a cycle a degree: well within it
+    img = np.stack([np.tile(fine, (100, 1)), np.tile(coarse, (100, 1)), np.full((100, 240), 0.25)], axis=-1)
+    eye = EyeResolutionBands(240, 100, spd)
+    out = np.empty_like(img, dtype=np.float32)
+    for a in range(0, 100, 30):
+        row, rows = eye.push(img[a:a + 30])
+        out[row:row + rows.shape[0]] = rows
+    s = SCIELAB_FILTERS["luminance"][0][1] * spd  # the kernel: exp(-x**2 / s**2), normalised
+    r = len(eye.kernel) // 2
+    g = np.exp(-(np.arange(-r, r + 1) / s) ** 2)
+    g /= g.sum()
+    whole = cv2.sepFilter2D(img.astype(np.float32), cv2.CV_32F, g, g, borderType=cv2.BORDER_REFLECT)
+    np.testing.assert_allclose(out, whole, atol=1e-6)  # bands change nothing
+    mid = slice(20, 80)
+    assert np.ptp(out[mid, 20:-20, 0]) < 0.02 * 0.8  # the fine grating is gone
+    assert np.ptp(out[mid, 20:-20, 1]) > 0.95 * 0.8  # the coarse one stays
+    np.testing.assert_allclose(out[..., 2], 0.25, atol=1e-6)  # a flat field is unchanged

@@ -10,7 +10,7 @@ import pytest
 
 from halftone.press.options import MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, PressOptions
 from halftone.press.pipeline import (check_page, compare, equalise, load_source, loupe, print_preview,
-                                     separate_page, screen_page, tone_stage)
+                                     separate_page, screen_page, tone_stage, view_page)
 
 
 @pytest.mark.parametrize("field, value, message", [
@@ -56,7 +56,7 @@ def test_options_are_canonical_and_derived_values_follow():
     assert PressOptions(dpi=1000, ppi=300).banded is False  # a fractional dpi / ppi is screened whole
     with pytest.raises(ValueError, match="gcr"):
         am.replace(gcr=2)  # a copy is checked like a new one
-    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 24
+    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 25
 
 
 def test_print_preview_checks_the_options_before_it_renders(tmp_path, monkeypatch):
@@ -107,10 +107,11 @@ def test_stages_composed_by_hand_give_print_previews_outputs(tmp_path, screening
     folder.mkdir()
     with ThreadPoolExecutor(2) as pool:
         screened = screen_page(separated.cmyk, opts, tone_stage(opts), separated.primaries, folder, pool)
-    preview = read_image(tmp_path / "pp" / "preview.png").pixels  # 8 bits of the same simulation
-    np.testing.assert_allclose(screened.sim.srgb, preview, atol=0.51 / 255)
-    errors = compare(source.original, rgb, screened, separated, opts)
-    for key, name in (("preview", "color_error"), ("media_relative", "color_error_media_relative"),
+    preview = read_image(tmp_path / "pp" / "preview.png").pixels  # 8 bits of the same print, as seen
+    by_hand, viewing = view_page(rgb, screened, opts, separated.primaries)
+    np.testing.assert_allclose(by_hand, preview, atol=0.51 / 255)
+    errors = compare(source.original, rgb, screened, separated, opts, viewing=viewing)
+    for key, name in (("scielab", "color_error"), ("preview", "color_error_per_pixel"),
                       ("contone", "color_error_contone")):
         assert float(errors[key].mean()) == pytest.approx(report[name]["mean"], abs=1e-12)
         assert float(errors[key].max()) == report[name]["max"]

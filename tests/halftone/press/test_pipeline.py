@@ -207,7 +207,7 @@ def test_pipeline_writes_everything(tmp_path):
     assert scr["ruling_lpi"] == 60.0 and scr["cell_period_device_px"] == 5.0
     assert scr["plates"]["Y"]["kind"] == "supercell" and scr["plates"]["Y"]["tone_levels"] == 26
     assert scr["plates"]["C"]["kind"] == "rotated" and scr["plates"]["C"]["tone_levels"] == 64 * 64 + 1
-    for key in ("color_error_media_relative", "color_error_contone"):
+    for key in ("color_error_per_pixel", "color_error_contone"):
         assert rep[key]["p95"] >= rep[key]["mean"] > 0
     sep = tifffile.imread(out / "separation.tif")
     assert sep.shape == (24, 32, 4)
@@ -335,11 +335,13 @@ def _bad_cases(tmp_path):
         "intent": [str(good), "--intent", "perceptual"],
         "gcr": [str(good), "--gcr", "1.5"],
         "ink-limit": [str(good), "--ink-limit", "0"],
+        "viewing-distance": [str(good), "--viewing-distance", "10"],
     }
 
 
 @pytest.mark.parametrize("case", ["missing", "corrupt", "angles", "angles3", "option", "sizes", "lpi",
-                                  "under-file", "no-parent", "separation", "intent", "gcr", "ink-limit"])
+                                  "under-file", "no-parent", "separation", "intent", "gcr", "ink-limit",
+                                  "viewing-distance"])
 def test_cli_bad_input_exit_2_nothing_left(tmp_path, capsys, case):
     argv = _bad_cases(tmp_path)[case]
     out = tmp_path / "out"

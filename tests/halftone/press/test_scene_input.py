@@ -60,3 +60,16 @@ def test_the_report_says_what_the_render_method_misses(tmp_path):
                            ppi=75)
     said = [w for w in report["warnings"] if "without reflection" in w]
     assert said == [report["render"]["warning"]] and said[0].startswith("zbuffer draws the scene's ")
+
+
+def test_the_demos_headline_error_is_what_the_eye_sees(tmp_path):
+    # print-preview demo at its defaults: the bundled still-life ray-traced, 1200 dpi / 150 lpi at
+    # 150 ppi, seen at 300 mm. Pixel by pixel the screen's texture made the error 6.9 (13.99 at 600 /
+    # 100); as the eye sees it, the print is within 3 of its separation alone
+    from halftone.press.pipeline import print_preview
+
+    report = print_preview("demo", tmp_path / "demo")
+    scielab, alone = report["color_error"]["mean"], report["color_error_contone"]["mean"]
+    assert report["color_error"]["metric"].startswith("S-CIELAB (Zhang and Wandell 1997) at 300 mm")
+    assert scielab <= alone + 3.0, (scielab, alone)
+    assert report["color_error_per_pixel"]["mean"] > scielab + 2.0

@@ -89,7 +89,7 @@ def test_a_page_streamed_from_its_file_equals_the_page_held_whole(tmp_path, opti
     for name in ("preview.png", "loupe.png"):
         np.testing.assert_array_equal(read_image(tmp_path / "a" / name).pixels,
                                       read_image(tmp_path / "b" / name).pixels)
-    for key in ("color_error", "color_error_media_relative", "color_error_contone"):
+    for key in ("color_error", "color_error_per_pixel", "color_error_contone"):
         for stat in ("mean", "p95", "max"):
             assert streamed[key][stat] == held[key][stat]
     def steady(rep):  # what does not depend on timing or on the lookup table's cache
