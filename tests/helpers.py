@@ -45,6 +45,26 @@ def imagemagick() -> list[str] | None:
     return None
 
 
+def chromium() -> str | None:
+    """The path of a headless-capable Chromium here, or None. A browser is taken only when its
+    ``--version`` output names Chromium or Google Chrome (a ``chromium`` on PATH may be a wrapper
+    that is not)."""
+    import shutil
+    import subprocess
+
+    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
+        path = shutil.which(name)
+        if path is None:
+            continue
+        try:
+            out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60)
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if out.returncode == 0 and out.stdout.lstrip().startswith(("Chromium ", "Google Chrome ")):
+            return path
+    return None
+
+
 def child_env(**extra) -> dict:
     """The environment of a child interpreter that imports this checkout's packages (its root first
     on ``PYTHONPATH``), with ``extra`` variables."""

@@ -73,11 +73,13 @@ from .options import (MAX_BANDED_PIXELS, MAX_WHOLE_PIXELS, SCREENINGS, SEPARATIO
 from .overlap import overlap_model
 from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
 from .printer import Simulation, contone_xyz, simulate_print, yule_nielsen_means
-from .report import PLATE_NAMES, build_report, screening_info
+from .report import GAMUT_DE, PLATE_NAMES, build_report, screening_info
 from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, view_blocks
 from .source import BAND_ROWS, ArraySource, open_source
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
+from .maps import MAP_FILES, BlockMeans, map_images, write_maps
+from .report_page import REPORT_PAGE, write_report_page
 from .viewing import PrintViewing, memory_bytes as viewing_memory
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "OUTPUT_FILES",
@@ -103,7 +105,7 @@ STREAMED_COMPRESSIONS = ("deflate", "none", "packbits")
 PNG_LEVEL = 1
 
 OUTPUT_FILES = ("preview.png", "loupe.png", "plate-C.tif", "plate-M.tif", "plate-Y.tif", "plate-K.tif",
-                "separation.tif", "report.json")
+                "separation.tif", *MAP_FILES, REPORT_PAGE, "report.json")
 #: Every file a run may write (with a profile, ``soft-proof.png`` too): a folder holding only these
 #: is an earlier run's, swapped whole for the new set (:func:`colorproc.outputs.staged_folder`).
 ALL_OUTPUT_FILES = OUTPUT_FILES + ("soft-proof.png",)
@@ -720,6 +722,11 @@ def compare(original, rgb, screened: Screened, separated: Separated, opts: Press
         if viewing is None:
             viewing = view_page(rgb, screened, opts, separated.primaries)[1]
         errors["scielab"], errors["viewing"] = viewing.errors(), viewing.describe()
+        blocks = BlockMeans(h, w, k, 8)
+        for a in range(0, h, BAND_ROWS):
+            blocks.add(_block_channels(original_cmp[a:a + BAND_ROWS], separated.cmyk[a:a + BAND_ROWS, :w],
+                                       opts.ink_limit))
+        errors["blocks"] = blocks.means
     return errors
 
 
@@ -785,9 +792,11 @@ class BandComparison:
         self.out = {key: np.empty(self.shape) for key in keys}
         self._separated, self._opts, self._equalised = separated, opts, equalised
         self._relative = opts.separation_method in ("model", "icc") and opts.intent == "relative"
+        self.blocks = BlockMeans(height, width, self.k, 8)
 
     def add(self, a: int, original, rgb, srgb, cmyk, proof=None) -> None:
-        """Take the subsample's pixels of the band starting at row ``a``."""
+        """Take the subsample's pixels of the band starting at row ``a`` (and its block means)."""
+        self.blocks.add(_block_channels(original, cmyk, self._opts.ink_limit))
         n = original.shape[0]
         if self.k == 1:
             pick, dest = (slice(None), slice(None)), (slice(a, a + n),)
@@ -810,7 +819,17 @@ class BandComparison:
 
     def errors(self) -> dict:
         """The differences, as :func:`compare` returns them."""
-        return {"k": self.k, "soft_proof": None, **self.out}
+        return {"k": self.k, "soft_proof": None, **self.out, "blocks": self.blocks.means}
+
+
+def _block_channels(original, cmyk, ink_limit) -> np.ndarray:
+    """What the pictures (:mod:`halftone.press.maps`) average per block: the original's sRGB, the
+    separation's C, M, Y, K and 1 where the total ink is at the limit (within 0.001, as the
+    separation report counts it)."""
+    at = np.zeros(cmyk.shape[:2] + (1,), np.float32)
+    if ink_limit is not None:
+        at[..., 0] = cmyk.sum(axis=-1) >= ink_limit - 1e-3
+    return np.concatenate([np.asarray(original, np.float32), np.asarray(cmyk, np.float32), at], axis=-1)
 
 
 class _InkSums:
@@ -1038,6 +1057,8 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
                     preview, viewing = view_page(rgb, screened, opts, separated.primaries)
                 writes += write_outputs(stage, preview, separated, screened, opts, pool, proof)
                 errors = compare(original, rgb, screened, separated, opts, proof, steps, viewing)
+            images = map_images(errors["blocks"], errors["scielab"], errors["contone"], opts.ink_limit, GAMUT_DE)
+            writes.append(pool.submit(write_maps, stage, images, srgb_icc()))
             report = build_report(opts=opts, image=image, source=source, page=source.shape, separation=separated,
                                   curves=curves, screened=screened, loupe_shape=loupe_image.shape, errors=errors,
                                   files=names, times=steps.times, memory=memory)
@@ -1045,6 +1066,7 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
                 for job in writes:
                     job.result()
             steps.total()
+            write_report_page(stage, report, names)
             with open(stage / "report.json", "w", encoding="utf-8") as fh:
                 json.dump(report, fh, indent=2)
                 fh.write("\n")

@@ -137,7 +137,10 @@ def test_print_preview_with_a_profile(tmp_path):
     img = _image()
     rep = print_preview(img, tmp_path / "p", dpi=300, lpi=60, ppi=75, profile=PROFILE)
     files = sorted(p.name for p in (tmp_path / "p").iterdir())
-    assert "soft-proof.png" in files and len(files) == 9
+    from halftone.press.pipeline import OUTPUT_FILES
+
+    assert files == sorted(OUTPUT_FILES + ("soft-proof.png",))
+    assert '<img src="soft-proof.png"' in (tmp_path / "p" / "report.html").read_text(encoding="utf-8")
     assert rep["parameters"]["separation"] == "icc" and "ICC profile" in rep["parameters"]["printer_model"]
     assert rep["profile"]["description"] == rep["separation"]["profile"]
     assert rep["color_error_soft_proof"]["mean"] > 0
