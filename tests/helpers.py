@@ -25,44 +25,39 @@ def assert_max_abs(actual, expected, tol: float, what: str = "") -> float:
     return err
 
 
-def imagemagick() -> list[str] | None:
-    """The command that runs ImageMagick's converter here (``["magick"]`` for version 7, else the
-    version-6 ``convert``), or None. A tool is taken only when its ``-version`` output names
-    ImageMagick: a ``convert`` on PATH may be something else (a stand-in, or Windows' disk tool)."""
+def _tool(names, flag: str, says) -> str | None:
+    """The first of ``names`` on PATH whose ``flag`` output begins with one of ``says``, or None: a
+    tool is taken for what its version output names, not for its name on PATH."""
     import shutil
     import subprocess
 
-    for name in ("magick", "convert-im6.q16", "convert"):
+    for name in names:
         path = shutil.which(name)
         if path is None:
             continue
         try:
-            out = subprocess.run([path, "-version"], capture_output=True, text=True, timeout=30)
+            out = subprocess.run([path, flag], capture_output=True, text=True, timeout=60)
         except (OSError, subprocess.SubprocessError):
             continue
-        if out.returncode == 0 and out.stdout.lstrip().startswith("Version: ImageMagick"):
-            return [path]
+        if out.returncode == 0 and out.stdout.lstrip().startswith(says):
+            return path
     return None
+
+
+def imagemagick() -> list[str] | None:
+    """The command that runs ImageMagick's converter here (``["magick"]`` for version 7, else the
+    version-6 ``convert``), or None. A tool is taken only when its ``-version`` output names
+    ImageMagick: a ``convert`` on PATH may be something else (a stand-in, or Windows' disk tool)."""
+    path = _tool(("magick", "convert-im6.q16", "convert"), "-version", ("Version: ImageMagick",))
+    return None if path is None else [path]
 
 
 def chromium() -> str | None:
     """The path of a headless-capable Chromium here, or None. A browser is taken only when its
     ``--version`` output names Chromium or Google Chrome (a ``chromium`` on PATH may be a wrapper
     that is not)."""
-    import shutil
-    import subprocess
-
-    for name in ("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"):
-        path = shutil.which(name)
-        if path is None:
-            continue
-        try:
-            out = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60)
-        except (OSError, subprocess.SubprocessError):
-            continue
-        if out.returncode == 0 and out.stdout.lstrip().startswith(("Chromium ", "Google Chrome ")):
-            return path
-    return None
+    return _tool(("chromium", "chromium-browser", "google-chrome", "google-chrome-stable"), "--version",
+                 ("Chromium ", "Google Chrome "))
 
 
 def child_env(**extra) -> dict:
