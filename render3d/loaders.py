@@ -2,7 +2,8 @@
 
 JSON scene format (version 1)
 -----------------------------
-One object. Unknown keys are errors (the message suggests the nearest known key); every key but
+Its JSON Schema is ``render3d/scenes/scene.schema.json`` (:data:`SCHEMA`; the page docs/scenes.md and
+the examples in ``render3d/scenes/examples/``). One object. Unknown keys are errors (the message suggests the nearest known key); every key but
 ``camera`` and one source of geometry is optional. Numbers are JSON numbers, ``rgb`` is a list of 3
 non-negative numbers or one number (grey), linear RGB. Angles in degrees; lengths in the scene's
 unit. File names are relative to the JSON file's folder and must stay inside it (subfolders allowed;
@@ -30,7 +31,8 @@ limit (:data:`MAX_SCENE_BYTES`, :data:`MAX_OBJ_BYTES`, :data:`MAX_MTL_BYTES`; im
       from the front), optional ``normals`` ``[[x, y, z], ...]`` and ``uvs`` ``[[u, v], ...]``
       per vertex;
     - ``obj``: a Wavefront OBJ file (``v``, ``vt``, ``vn``, ``f`` with 1-based or negative indices,
-      polygons fanned into triangles, ``usemtl``/``mtllib`` honoured);
+      polygons fanned into triangles, ``usemtl``/``mtllib`` honoured; without ``vn``, shaded flat
+      except within smoothing groups ``s``);
     - ``shape``: ``"rectangle"`` (the unit square [-1, 1]^2 at z = 0 facing +z, Mitsuba's) or
       ``"cube"`` ([-1, 1]^3, faces outward);
 
@@ -79,26 +81,30 @@ from .scene import (MAX_MAGNITUDE, AreaLight, Camera, DirectionalLight, Fog, Mat
                     _too_big)
 
 __all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "scene_from_obj", "load_obj", "transform_matrix",
-           "cube_mesh_arrays", "FORMAT", "VERSION"]
+           "cube_mesh_arrays", "FORMAT", "VERSION", "SCHEMA", "SCHEMA_FILE"]
 
 FORMAT = "render3d-scene"
 VERSION = 1
 
-_TOP = ("format", "version", "name", "camera", "materials", "meshes", "spheres", "lights", "ambient",
-        "background", "fog")
-_CAMERA = ("projection", "eye", "target", "up", "to_world", "fov", "fov_axis", "ortho_extent", "near", "far",
-           "resolution")
-_MATERIAL = ("name", "diffuse", "ambient", "specular", "shininess", "reflectance", "transmittance", "ior",
-             "emission", "texture", "bump_map", "bump_scale")
-_MESH = ("name", "vertices", "faces", "normals", "uvs", "obj", "shape", "material", "to_world")
-_SPHERE = ("center", "radius", "material", "name")
-_LIGHTS = {
-    "point": ("type", "position", "color", "intensity", "k", "name"),
-    "directional": ("type", "direction", "color", "intensity", "name"),
-    "area": ("type", "shape", "to_world", "corner", "edge1", "edge2", "center", "radius", "radiance",
-             "intensity", "one_sided", "material", "name"),
-}
-_FOG = ("mode", "color", "start", "end", "density")
+def _load_schema() -> dict:
+    from importlib.resources import files
+
+    return json.loads((files("render3d.scenes") / SCHEMA_FILE).read_text(encoding="utf-8"))
+
+
+#: The JSON Schema of the format (``render3d/scenes/scene.schema.json``, Draft 2020-12): the keys the
+#: reader takes come from it; the tests validate the example and bundled scenes with it.
+SCHEMA_FILE = "scene.schema.json"
+SCHEMA = _load_schema()
+_DEFS = SCHEMA["$defs"]
+_TOP = tuple(SCHEMA["properties"])
+_CAMERA = tuple(_DEFS["camera"]["properties"])
+_MATERIAL = tuple(_DEFS["material"]["properties"])
+_MESH = tuple(_DEFS["mesh"]["properties"])
+_SPHERE = tuple(_DEFS["sphere"]["properties"])
+_LIGHTS = {light["properties"]["type"]["const"]: tuple(light["properties"])
+           for light in (_DEFS[ref["$ref"].rsplit("/", 1)[1]] for ref in _DEFS["light"]["oneOf"])}
+_FOG = tuple(_DEFS["fog"]["properties"])
 
 
 def _check_keys(d, where: str, allowed, required=()) -> dict:
@@ -324,7 +330,10 @@ def load_obj(path, where: str = "", *, roots=None, files: list | None = None) ->
 
     Returns ``{"vertices", "faces", "normals" or None, "uvs" or None, "groups": [(material name or
     None, first face, end face), ...], "materials": {name: Material kwargs}}``. Polygons are fanned
-    from their first vertex. Unsupported statements (``o``, ``g``, ``s``, lines, ...) are ignored.
+    from their first vertex. Without ``vn`` normals, faces share a vertex only within a smoothing
+    group (``s 1``; ``s off`` or none: every face its own corners), so a mesh is shaded smooth where
+    its file says so and flat elsewhere (a cube stays a cube). Unsupported statements (``o``, ``g``,
+    lines, ...) are ignored.
     The MTL files and textures it names must lie in ``roots`` (default: the OBJ file's folder);
     ``files`` collects every file read.
     """
@@ -339,6 +348,7 @@ def load_obj(path, where: str = "", *, roots=None, files: list | None = None) ->
     groups: list[list] = []
     materials: dict[str, dict] = {}
     cur_mtl = None
+    smooth = 0  # the smoothing group ("s N"; 0 or "off": none)
     any_t = any_n = False
     for lineno, line in enumerate(text.splitlines(), 1):
         parts = line.split("#", 1)[0].split()
@@ -368,7 +378,9 @@ def load_obj(path, where: str = "", *, roots=None, files: list | None = None) ->
                     ni = _obj_index(sub[2], len(nor), w) if len(sub) > 2 and sub[2] else -1
                     any_t |= ti >= 0
                     any_n |= ni >= 0
-                    k = (vi, ti, ni)
+                    # without normals, a face shares its corners only within a smoothing group, so
+                    # that faces outside any group are shaded flat
+                    k = (vi, ti, ni) if ni >= 0 else (vi, ti, ni, smooth if smooth else ("face", len(faces)))
                     if k not in key_index:
                         key_index[k] = len(out_v)
                         out_v.append(pos[vi])
@@ -380,6 +392,8 @@ def load_obj(path, where: str = "", *, roots=None, files: list | None = None) ->
                 for j in range(1, len(idx) - 1):
                     faces.append([idx[0], idx[j], idx[j + 1]])
                 groups[-1][2] = len(faces)
+            elif key == "s":
+                smooth = 0 if len(parts) < 2 or parts[1].lower() in ("off", "0") else parts[1]
             elif key == "usemtl":
                 cur_mtl = " ".join(parts[1:])
             elif key == "mtllib":
