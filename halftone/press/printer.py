@@ -158,30 +158,21 @@ def _check_n(yn_n):
     return n
 
 
-def _area_matrix(n_in: int, n_out: int):
-    """Sparse (n_out, n_in) matrix averaging input cells over the span each output cell covers."""
-    from scipy import sparse
-
-    edges = np.arange(n_out + 1) * (n_in / n_out)
-    rows, cols, vals = [], [], []
-    for o in range(n_out):
-        a, b = edges[o], edges[o + 1]
-        i0, i1 = int(np.floor(a)), min(int(np.ceil(b)), n_in)
-        idx = np.arange(i0, i1)
-        w = np.minimum(idx + 1, b) - np.maximum(idx, a)
-        rows.extend([o] * len(idx))
-        cols.extend(idx.tolist())
-        vals.extend((w / (b - a)).tolist())
-    return sparse.csr_matrix((vals, (rows, cols)), shape=(n_out, n_in))
-
-
 def _box(img: np.ndarray, out_h: int, out_w: int) -> np.ndarray:
+    """The area-weighted mean of what each of ``out_h x out_w`` cells covers, fractional edges by
+    area: OpenCV's INTER_AREA (38 ms against 499 for numpy's block mean, 4000 x 3000 to 1000 x 750).
+    OpenCV sums float32 in float32: within 4e-7 up to cells of 16 x 16, so larger cells are summed
+    from a float64 copy (exact to 1e-8; 1e-4 off in float32 for one cell of 384 x 384)."""
+    import cv2
+
     H, W = img.shape[:2]
-    if H % out_h == 0 and W % out_w == 0:
-        fy, fx = H // out_h, W // out_w
-        return img.reshape(out_h, fy, out_w, fx, -1).mean(axis=(1, 3), dtype=np.float64)
-    A, B = _area_matrix(H, out_h), _area_matrix(W, out_w)
-    return np.stack([(A @ (B @ img[..., ch].T).T) for ch in range(img.shape[2])], axis=-1)
+    wide = max(H / out_h, W / out_w) > 16
+    arr = np.ascontiguousarray(img, np.float64 if wide else np.float32)
+    out = np.empty((out_h, out_w, arr.shape[2]), arr.dtype)
+    for c0 in range(0, arr.shape[2], 4):  # up to four channels a call
+        part = cv2.resize(np.ascontiguousarray(arr[..., c0:c0 + 4]), (out_w, out_h), interpolation=cv2.INTER_AREA)
+        out[..., c0:c0 + 4] = part.reshape(out_h, out_w, -1)
+    return out
 
 
 def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=None) -> Simulation:
@@ -246,7 +237,7 @@ def yule_nielsen_means(plates, shape, yn_n: float = 1.7, primaries=None) -> np.n
     viewing stage filters (:mod:`halftone.press.viewing`). float32 ``(h, w, 3)``."""
     n = _check_n(yn_n)
     lut = (check_primaries(primaries, "yule_nielsen_means") ** (1.0 / n)).astype(np.float32)
-    return _box(lut[_combinations(np.asarray(plates, bool))], int(shape[0]), int(shape[1])).astype(np.float32)
+    return _box(lut[_combinations(np.asarray(plates, bool))], int(shape[0]), int(shape[1])).astype(np.float32, copy=False)
 
 
 def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None, overlap=None) -> Simulation:

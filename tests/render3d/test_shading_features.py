@@ -254,6 +254,30 @@ def test_mipmap_levels_are_box_means_also_for_odd_sizes():
         MipMap(np.zeros((2, 2, 2)))
 
 
+def _box_reduce(level):
+    """The exact area-weighted reduction to half the size (rounded down), one output texel at a time:
+    the slow reference of the mipmap's OpenCV reduction."""
+    h, w = level.shape[:2]
+    mh, mw = max(1, h // 2), max(1, w // 2)
+    out = np.zeros((mh, mw, level.shape[2]))
+    for i in range(mh):
+        y0, y1 = i * h / mh, (i + 1) * h / mh
+        wy = np.clip(np.minimum(np.arange(h) + 1, y1) - np.maximum(np.arange(h), y0), 0, None)
+        for j in range(mw):
+            x0, x1 = j * w / mw, (j + 1) * w / mw
+            wx = np.clip(np.minimum(np.arange(w) + 1, x1) - np.maximum(np.arange(w), x0), 0, None)
+            out[i, j] = np.einsum("h,w,hwc->c", wy, wx, level) / (wy.sum() * wx.sum())
+    return out
+
+
+@pytest.mark.parametrize("shape", [(37, 23, 3), (64, 64, 1), (3, 50, 3), (1, 9, 1)])
+def test_mipmap_levels_equal_the_exact_box_reduction(shape):
+    img = np.random.default_rng(7).random(shape)
+    mip = MipMap(img)
+    for lower, upper in zip(mip.levels, mip.levels[1:]):
+        np.testing.assert_allclose(upper, _box_reduce(lower), atol=1e-7)
+
+
 def test_uv_wraps_with_repeat():
     rng = np.random.default_rng(2)
     mip = MipMap(rng.random((4, 4, 3)))
