@@ -1199,11 +1199,38 @@ def _png_chunk(ctype: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + ctype + data + struct.pack(">I", zlib.crc32(ctype + data))
 
 
+def _two_level(arr: np.ndarray) -> bool:
+    """Whether an image holds only 0 and its type's largest value (a halftone written as grey)."""
+    top = np.iinfo(arr.dtype).max
+    return not np.count_nonzero((arr != 0) & (arr != top))
+
+
+def _png_rows(arr: np.ndarray, filtered: bool, above=None) -> np.ndarray:
+    """PNG scanlines of ``arr`` ((n, w[, c]) uint8 or uint16), each its filter byte and its bytes:
+    filter type 2 (Up: each byte less the byte above, ``above`` the raw row before the first, none
+    at the image's top) when ``filtered``, else type 0 (none). Up costs one subtraction a byte and
+    takes photos and previews 25-40 % smaller (coffee 621 -> 468 kB at level 6; Pillow's adaptive
+    filters 438 kB at 4x the time); a halftone of two levels compresses best unfiltered."""
+    n = arr.shape[0]
+    payload = arr.astype(">u2", copy=False) if arr.dtype == np.uint16 else np.ascontiguousarray(arr)
+    raw = payload.reshape(n, -1).view(np.uint8)
+    rows = np.empty((n, 1 + raw.shape[1]), dtype=np.uint8)
+    rows[:, 0] = 2 if filtered else 0
+    if not filtered:
+        rows[:, 1:] = raw
+        return rows
+    np.subtract(raw[1:], raw[:-1], out=rows[1:, 1:])  # uint8: modulo 256, as PNG defines it
+    if above is None:
+        rows[0, 1:] = raw[0]
+    else:
+        np.subtract(raw[0], above, out=rows[0, 1:])
+    return rows
+
+
 def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
-    """An 8- or 16-bit grey, RGB or RGBA PNG: rows with filter type 0 (none; on photographs and
-    previews with halftone texture it compresses as well as adaptive filtering here, at no cost) in
-    one zlib stream (:func:`colorproc.deflate.compress`: ISA-L when installed), then ``pHYs`` and
-    ``iCCP`` chunks after ``IHDR``."""
+    """An 8- or 16-bit grey, RGB or RGBA PNG: rows filtered Up (type 2; unfiltered for an image of
+    two levels, :func:`_png_rows`) in one zlib stream (:func:`colorproc.deflate.compress`: ISA-L
+    when installed), then ``pHYs`` and ``iCCP`` chunks after ``IHDR``."""
     from .deflate import compress
 
     chunk = _png_chunk
@@ -1213,10 +1240,7 @@ def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
     channels = 1 if arr.ndim == 2 else arr.shape[2]
     bits = 16 if arr.dtype == np.uint16 else 8
     color_type = {1: 0, 3: 2, 4: 6}[channels]
-    rows = np.empty((h, 1 + w * channels * (bits // 8)), dtype=np.uint8)
-    rows[:, 0] = 0
-    payload = arr.astype(">u2", copy=False) if bits == 16 else arr
-    rows[:, 1:] = payload.reshape(h, -1).view(np.uint8)
+    rows = _png_rows(arr, not _two_level(arr))
 
     out = [_PNG_SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, color_type, 0, 0, 0))]
     if dpi is not None:
@@ -1236,7 +1260,8 @@ class PngStripWriter(StagedFile):
 
     ``write_rows`` takes the next rows in page order: floats in [0, 1] (clipped, warning with a count,
     scaled and rounded as :func:`write_image` does) or unsigned integers as stored; each band is
-    filtered (type 0, as :func:`write_image`'s own PNG writer) and fed to one streaming deflate
+    filtered (Up, each row less the one above, the first less the last of the band before:
+    :func:`_png_rows`; ``filtered=False`` for none, as for a halftone) and fed to one streaming deflate
     (:func:`colorproc.deflate.compressor`), whose output goes out as IDAT chunks of up to 1 MiB.
     ``dpi`` gives a ``pHYs`` chunk and ``icc_profile`` an ``iCCP`` chunk after ``IHDR``. The file is
     written to a new name beside ``path`` and renamed into place by :meth:`close` once every row has
@@ -1247,7 +1272,7 @@ class PngStripWriter(StagedFile):
     _CHUNK = 1 << 20
 
     def __init__(self, path, width: int, height: int, channels: int = 3, *, bits: int = 8, dpi=None,
-                 icc_profile: bytes | None = None, compress_level: int = 6):
+                 icc_profile: bytes | None = None, compress_level: int = 6, filtered: bool = True):
         from .deflate import compressor
 
         if channels not in (1, 3, 4) or bits not in (8, 16):
@@ -1257,6 +1282,7 @@ class PngStripWriter(StagedFile):
         super().__init__(path, ".tmp.png")
         self.width, self.height, self.channels, self.bits = int(width), int(height), int(channels), int(bits)
         self.rows_written = 0
+        self._filtered, self._above = bool(filtered), None
         self._z = compressor(compress_level)
         self._pending = bytearray()
         try:
@@ -1287,10 +1313,12 @@ class PngStripWriter(StagedFile):
         elif arr.dtype != (np.uint8 if self.bits == 8 else np.uint16):
             raise ImageTypeError(f"{self.path}: rows of dtype {arr.dtype} for a {self.bits}-bit PNG")
         n = arr.shape[0]
-        lines = np.empty((n, 1 + self.width * self.channels * (self.bits // 8)), dtype=np.uint8)
-        lines[:, 0] = 0
-        payload = arr.astype(">u2", copy=False) if self.bits == 16 else np.ascontiguousarray(arr)
-        lines[:, 1:] = payload.reshape(n, -1).view(np.uint8)
+        if not n:
+            return
+        lines = _png_rows(arr, self._filtered, self._above)
+        if self._filtered:  # the band's last raw row, for the next band's first
+            last = arr[-1:].astype(">u2", copy=False) if self.bits == 16 else np.ascontiguousarray(arr[-1:])
+            self._above = last.reshape(-1).view(np.uint8).copy()
         self._pending += self._z.compress(lines.data)
         self._emit(final=False)
         self.rows_written += n

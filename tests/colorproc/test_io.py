@@ -944,3 +944,70 @@ def test_image_size_reads_the_header_only(tmp_path):
     assert image_size(tmp_path / "notes.txt") is None
     with pytest.raises(ImageFileError, match="is a directory"):
         image_size(tmp_path)
+
+
+def _png_filter_bytes(path):
+    """The filter type of each scanline of a PNG (its IDAT stream inflated)."""
+    import struct
+    import zlib
+
+    with open(path, "rb") as fh:
+        data = fh.read()
+    pos, idat, width, height, bpp = 8, b"", 0, 0, 0
+    while pos < len(data):
+        n, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        body = data[pos + 8:pos + 8 + n]
+        if kind == b"IHDR":
+            width, height, bits, ctype = struct.unpack(">IIBB", body[:10])
+            bpp = {0: 1, 2: 3, 6: 4}[ctype] * bits // 8
+        elif kind == b"IDAT":
+            idat += body
+        pos += 12 + n
+    raw = zlib.decompress(idat)
+    stride = 1 + width * bpp
+    return [raw[i * stride] for i in range(height)]
+
+
+@pytest.mark.parametrize("shape, dtype", [((40, 30), np.uint8), ((40, 30, 3), np.uint8), ((17, 23, 4), np.uint8),
+                                          ((40, 30, 3), np.uint16), ((9, 5), np.uint16)])
+def test_png_rows_are_filtered_and_read_back_exactly(tmp_path, shape, dtype):
+    from PIL import Image
+
+    from colorproc.io import PngStripWriter
+
+    rng = np.random.default_rng(4)
+    top = np.iinfo(dtype).max
+    y, x = np.mgrid[0:shape[0], 0:shape[1]]
+    smooth = (x * 5 + y * 3)[..., None] if len(shape) == 3 else x * 5 + y * 3
+    img = np.clip((smooth + rng.integers(0, 9, shape)) * (top / 300.0), 0, top).astype(dtype)
+    whole = tmp_path / "whole.png"
+    colorproc_io.write_image(whole, img)
+    assert set(_png_filter_bytes(whole)) == {2}  # Up
+    with PngStripWriter(tmp_path / "strips.png", shape[1], shape[0], 1 if len(shape) == 2 else shape[2],
+                        bits=8 * np.dtype(dtype).itemsize) as w:
+        for a in range(0, shape[0], 7):
+            w.write_rows(img[a:a + 7])
+    for path in (whole, tmp_path / "strips.png"):
+        if img.ndim == 2 or img.shape[2] == 3:  # (read_image composites an alpha channel)
+            back = colorproc_io.read_image(path).pixels
+            np.testing.assert_array_equal(np.rint(back * top).astype(dtype).reshape(img.shape), img)
+        if dtype == np.uint8:
+            with Image.open(path) as im:
+                np.testing.assert_array_equal(np.asarray(im).reshape(img.shape), img)
+
+
+def test_a_photo_png_is_about_pillows_size_and_a_halftone_is_unfiltered(tmp_path):
+    import io as _io
+
+    import skimage.data
+    from PIL import Image
+
+    photo = skimage.data.coffee()
+    colorproc_io.write_image(tmp_path / "coffee.png", photo)
+    buf = _io.BytesIO()
+    Image.fromarray(photo).save(buf, "PNG")  # zlib level 6 and adaptive filters
+    ours = os.path.getsize(tmp_path / "coffee.png")
+    assert ours < 1.12 * len(buf.getvalue()), (ours, len(buf.getvalue()))  # unfiltered: 1.42x
+    dots = (np.random.default_rng(0).random((64, 64)) > 0.5).astype(np.float32)
+    colorproc_io.write_image(tmp_path / "dots.png", dots)
+    assert set(_png_filter_bytes(tmp_path / "dots.png")) == {0}
