@@ -29,13 +29,13 @@ from .errors import Render3dError, SceneError, SceneFileError, SceneWarning
 from .flatten import FlatScene, flatten
 from .render import RenderResult, render
 from .render import methods as render_methods
-from .loaders import load_scene, save_scene, scene_from_dict, scene_from_obj, scene_to_dict
+from .loaders import load_scene, save_scene, scene_from_dict, scene_from_mesh_file, scene_from_obj, scene_to_dict
 from .scenes import open_scene
 from .scene import AreaLight, Camera, DirectionalLight, Fog, Material, Mesh, PointLight, Scene, Sphere
 
 __all__ = [
     "Scene", "Camera", "Material", "Mesh", "Sphere", "PointLight", "DirectionalLight", "AreaLight", "Fog",
-    "load_scene", "open_scene", "save_scene", "scene_from_dict", "scene_from_obj", "scene_to_dict",
+    "load_scene", "open_scene", "save_scene", "scene_from_dict", "scene_from_mesh_file", "scene_from_obj", "scene_to_dict",
     "flatten", "FlatScene", "scenes", "camera",
     "render", "render_methods", "RenderResult", "visibility", "shading",
     "Render3dError", "SceneError", "SceneFileError", "SceneWarning",

@@ -62,8 +62,10 @@ def _parser() -> argparse.ArgumentParser:
                "  render3d cornell-box -o cbox.png --method raycast --size 512\n"
                "  render3d still-life -o still.png --method auto --exposure auto --shadows\n"
                "  render3d model.obj -o model.png --shading gouraud --backface\n"
+               "  render3d scan.ply -o scan.png        a mesh file: OBJ, PLY, STL, OFF, glTF (.glb, .gltf)\n"
                "  render3d --list")
-    p.add_argument("scene", nargs="?", help="bundled scene name, JSON scene file or OBJ file")
+    p.add_argument("scene", nargs="?", help="bundled scene name, JSON scene file or mesh file (OBJ, PLY, STL, OFF, "
+                   "glTF)")
     p.add_argument("-o", "--output", help="image file to write (.png, .tif)")
     p.add_argument("--method", "-m", default="auto", help="visible-surface or rendering method (see --list), "
                    "or auto (default): the method the scene's materials need")

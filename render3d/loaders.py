@@ -33,6 +33,8 @@ limit (:data:`MAX_SCENE_BYTES`, :data:`MAX_OBJ_BYTES`, :data:`MAX_MTL_BYTES`; im
     - ``obj``: a Wavefront OBJ file (``v``, ``vt``, ``vn``, ``f`` with 1-based or negative indices,
       polygons fanned into triangles, ``usemtl``/``mtllib`` honoured; without ``vn``, shaded flat
       except within smoothing groups ``s``);
+    - ``mesh``: a mesh file of any of :data:`MESH_SUFFIXES` (OBJ as ``obj``; PLY, STL, OFF, glTF
+      through trimesh, :func:`load_mesh`);
     - ``shape``: ``"rectangle"`` (the unit square [-1, 1]^2 at z = 0 facing +z, Mitsuba's) or
       ``"cube"`` ([-1, 1]^3, faces outward);
 
@@ -80,7 +82,8 @@ from .flatten import UNIT_SQUARE_FACES, UNIT_SQUARE_UVS, UNIT_SQUARE_VERTICES
 from .scene import (MAX_MAGNITUDE, AreaLight, Camera, DirectionalLight, Fog, Material, Mesh, PointLight, Scene, Sphere,
                     _too_big)
 
-__all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "scene_from_obj", "load_obj", "transform_matrix",
+__all__ = ["load_scene", "save_scene", "scene_from_dict", "scene_to_dict", "scene_from_obj", "scene_from_mesh_file",
+           "load_obj", "load_mesh", "MESH_SUFFIXES", "transform_matrix",
            "cube_mesh_arrays", "FORMAT", "VERSION", "SCHEMA", "SCHEMA_FILE"]
 
 FORMAT = "render3d-scene"
@@ -420,6 +423,131 @@ def load_obj(path, where: str = "", *, roots=None, files: list | None = None) ->
     }
 
 
+#: Mesh files a scene can name (``mesh``) or be (:func:`scene_from_mesh_file`): Wavefront OBJ by
+#: the own parser (line-numbered messages, its MTL materials, the files it names kept in the scene's
+#: folder), the others through trimesh (:func:`load_mesh`).
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf")
+
+
+def load_mesh(path, where: str = "", *, roots=None, files: list | None = None) -> dict:
+    """A mesh file (:data:`MESH_SUFFIXES`, by its suffix) as :func:`load_obj` gives it.
+
+    OBJ goes to :func:`load_obj`. PLY, STL, OFF and glTF (``.glb``, or ``.gltf`` with its buffers
+    in ``roots``) are read by trimesh from the bytes of a regular file of at most
+    :data:`MAX_OBJ_BYTES` (``process=False``: the file's vertices and faces as they are): every
+    triangle mesh of the file, placed by its node transform, one group per mesh with its glTF base
+    colour as the diffuse colour; point clouds and lines are left out. A mesh whose file gives no
+    vertex normals is shaded flat (each face its own corners), as an OBJ file without ``vn``. Texture
+    images and vertex colours of these formats are not read."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".obj":
+        return load_obj(path, where, roots=roots, files=files)
+    if suffix not in MESH_SUFFIXES:
+        raise SceneFileError(where or path.name, f"{path.name}: not a mesh file this reader knows "
+                             f"({', '.join(MESH_SUFFIXES)})")
+    roots = [path.parent] if roots is None else roots
+    label = path.name
+    named = f"{label}: " if where and where != label else ""  # the file, unless it is the entry itself
+    try:
+        data = read_regular(path, MAX_OBJ_BYTES, "mesh file")
+    except ImageFileError as e:
+        raise SceneFileError(where or label, f"{named}{e.problem}") from None
+    if files is not None:
+        files.append(str(path.resolve()))
+    import io
+
+    import trimesh
+
+    resolver = _InsideResolver(path.parent, roots, where or label, files) if suffix == ".gltf" else None
+    try:
+        loaded = trimesh.load(io.BytesIO(data), file_type=suffix[1:], resolver=resolver, process=False,
+                              force="scene")
+    except SceneError:
+        raise
+    except Exception as e:  # noqa: BLE001 - a parser's failure on a hostile file, whatever its type
+        raise SceneFileError(where or label, f"{named}not a readable {suffix[1:].upper()} mesh "
+                             f"({type(e).__name__})") from None
+    verts, faces, normals, groups, materials = [], [], [], [], {}
+    n = count = 0
+    for node in loaded.graph.nodes_geometry:
+        transform, name = loaded.graph[node]
+        geom = loaded.geometry[name]
+        if not isinstance(geom, trimesh.Trimesh) or not len(geom.faces):
+            continue
+        v = np.asarray(geom.vertices, np.float64) @ transform[:3, :3].T + transform[:3, 3]
+        f = np.asarray(geom.faces, np.int64)
+        if "vertex_normals" in geom._cache:  # given by the file (trimesh computes them only when asked)
+            nv = np.asarray(geom.vertex_normals, np.float64) @ np.linalg.inv(transform[:3, :3])
+        else:  # flat: each face its own three corners (their normal its face's where one is needed)
+            v, f = v[f.reshape(-1)], np.arange(3 * len(f)).reshape(-1, 3)
+            nv = None
+        mtl = None
+        colour = getattr(getattr(geom.visual, "material", None), "baseColorFactor", None)
+        if colour is not None:  # glTF's base colour: linear RGB(A), 0..1 or 0..255
+            rgba = np.asarray(colour, np.float64).reshape(-1)
+            mtl = str(name)
+            materials[mtl] = {"name": mtl, "diffuse": (rgba[:3] / (255.0 if rgba.max() > 1 else 1.0)).tolist()}
+        groups.append((mtl, count, count + len(f)))
+        verts.append(v)
+        faces.append(f + n)
+        normals.append(nv)
+        n, count = n + len(v), count + len(f)
+    if not faces:
+        raise SceneFileError(where or label, f"{named}no triangles")
+    if all(x is None for x in normals):
+        normals = None
+    else:  # some meshes smooth, some flat: the flat ones' corners take their faces' normals
+        normals = np.concatenate([x if x is not None else _face_normals(v, f - f.min())
+                                  for x, v, f in zip(normals, verts, faces)])
+    return {"vertices": np.concatenate(verts), "faces": np.concatenate(faces), "uvs": None,
+            "normals": normals, "groups": groups, "materials": materials}
+
+
+def _face_normals(vertices, faces) -> np.ndarray:
+    """Per-vertex normals of a mesh whose faces do not share corners: each corner its face's."""
+    c = vertices[faces]
+    cross = np.cross(c[:, 1] - c[:, 0], c[:, 2] - c[:, 0])
+    length = np.linalg.norm(cross, axis=1, keepdims=True)
+    unit = np.divide(cross, length, out=np.tile([0.0, 0.0, 1.0], (len(cross), 1)), where=length > 0)
+    out = np.zeros_like(vertices)
+    out[faces.reshape(-1)] = np.repeat(unit, 3, axis=0)
+    return out
+
+
+class _InsideResolver:
+    """The files a glTF file names (its buffers and images), served only from inside the scene's
+    folders, as regular files of bounded size (what trimesh's resolvers do, with this project's
+    containment)."""
+
+    def __init__(self, base: Path, roots, where: str, files):
+        self.base, self.roots, self.where, self.files = base, roots, where, files
+
+    def get(self, name):
+        p = _inside(name, self.base, self.roots, self.where, "mesh buffer")
+        try:
+            data = read_regular(p, MAX_OBJ_BYTES, "mesh buffer")
+        except ImageFileError as e:
+            raise SceneFileError(self.where, f"{name}: {e.problem}") from None
+        if self.files is not None:
+            self.files.append(str(Path(p).resolve()))
+        return data
+
+    __getitem__ = get
+
+    def get_base(self):
+        return str(self.base)
+
+    def keys(self):
+        return []
+
+    def write(self, name, data):
+        raise SceneFileError(self.where, "a mesh file's reader may not write files")
+
+    def namespaced(self, namespace):
+        return _InsideResolver(self.base / namespace, self.roots, self.where, self.files)
+
+
 # --------------------------------------------------------------------------- dict -> scene
 
 
@@ -497,9 +625,9 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop", allo
     for i, m in enumerate(_list(data.get("meshes", []), "meshes")):
         w = f"meshes[{i}]"
         _check_keys(m, w, _MESH)
-        sources = [k for k in ("vertices", "obj", "shape") if k in m]
+        sources = [k for k in ("vertices", "obj", "mesh", "shape") if k in m]
         if len(sources) != 1:
-            raise SceneError(w, "give exactly one of vertices/faces, obj or shape"
+            raise SceneError(w, "give exactly one of vertices/faces, obj, mesh or shape"
                              + (f" (got {', '.join(sources)})" if sources else ""))
         if "faces" in m and "vertices" not in m:
             raise SceneError(w, "faces given without vertices")
@@ -526,11 +654,13 @@ def scene_from_dict(data: dict, base_dir=None, *, degenerate: str = "drop", allo
             meshes.append(_build(Mesh, w, vertices=v, faces=f, uvs=uv, material=0 if mat is None else mat,
                                  to_world=to_world, name=name or m["shape"], degenerate=degenerate))
             continue
-        obj_path = _resolve_file(m["obj"], f"{w}.obj", base, roots, "mesh file")
+        key = sources[0]
+        obj_path = _resolve_file(m[key], f"{w}.{key}", base, roots, "mesh file")
         try:
-            obj = load_obj(obj_path, roots=roots, files=files)
+            read = load_obj if key == "obj" else load_mesh
+            obj = read(obj_path, roots=roots, files=files)
         except SceneError as e:
-            raise type(e)(f"{w}.obj ({e.where})" if e.where else f"{w}.obj", e.problem) from None
+            raise type(e)(f"{w}.{key} ({e.where})" if e.where else f"{w}.{key}", e.problem) from None
         label = name or Path(obj_path).name
         runs = [(None, 0, len(obj["faces"]))] if mat is not None else obj["groups"]
         for mname, a, b in runs:
@@ -747,13 +877,15 @@ def save_scene(scene: Scene, path) -> None:
 # --------------------------------------------------------------------------- any scene input
 
 
-def scene_from_obj(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
-    """A scene around one Wavefront OBJ file: its meshes (and MTL materials), a perspective camera
-    framing their bounding sphere from the front-right-above (+x, +y, +z side; 40 degrees across the
-    smaller image side, the sphere filling 90 % of it), a point light at the camera's upper left, a
-    weak directional fill and ambient 0.1 (the syllabus' model), dark background."""
+def scene_from_mesh_file(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
+    """A scene around one mesh file (:data:`MESH_SUFFIXES`: :func:`load_mesh`): its meshes (and
+    materials), a perspective camera framing their bounding sphere from the front-right-above (+x,
+    +y, +z side; 40 degrees across the smaller image side, the sphere filling 90 % of it), a point
+    light at the camera's upper left, a weak directional fill and ambient 0.1 (the syllabus'
+    model), dark background."""
     path = Path(path)
-    mesh = load_obj(path, path.name, roots=[path.parent, *allow_paths])
+    key = "obj" if path.suffix.lower() == ".obj" else "mesh"
+    mesh = load_mesh(path, path.name, roots=[path.parent, *allow_paths])
     v = mesh["vertices"]
     if not np.all(np.isfinite(v)):
         raise SceneFileError(path.name, "vertex coordinates contain NaN or infinity")
@@ -767,7 +899,7 @@ def scene_from_obj(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
     data = {
         "camera": {"eye": eye.tolist(), "target": centre.tolist(), "fov": fov, "fov_axis": "smaller",
                    "near": max(dist - 1.5 * radius, dist * 1e-3), "far": dist + 1.5 * radius},
-        "meshes": [{"obj": path.name, "name": path.stem}],
+        "meshes": [{key: path.name, "name": path.stem}],
         "lights": [
             {"type": "point", "position": (eye + dist * np.array([-0.5, 0.6, 0.0])).tolist(),
              "intensity": dist + 1.0, "k": 1.0, "name": "key"},
@@ -781,3 +913,7 @@ def scene_from_obj(path, *, degenerate: str = "drop", allow_paths=()) -> Scene:
         return scene_from_dict(data, path.parent, degenerate=degenerate, allow_paths=allow_paths)
     except SceneError as e:
         raise e.in_file(path.name) from None
+
+
+#: A scene around one Wavefront OBJ file (:func:`scene_from_mesh_file`, which takes every mesh format).
+scene_from_obj = scene_from_mesh_file

@@ -27,7 +27,7 @@ import numpy as np
 
 __all__ = ["render_scene", "is_scene_input", "MAX_RENDER_PIXELS", "SCENE_SUFFIXES"]
 
-SCENE_SUFFIXES = (".json", ".obj")
+SCENE_SUFFIXES = (".json", ".obj", ".ply", ".stl", ".off", ".glb", ".gltf")  # render3d.loaders.MESH_SUFFIXES too
 #: The largest render the pipeline asks for (width x height).
 MAX_RENDER_PIXELS = 16 * 1024 * 1024
 #: Samples per pixel and per area light when the scene is ray-traced (unless given).

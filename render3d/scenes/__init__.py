@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 
 from ..errors import SceneFileError
-from ..loaders import load_scene, scene_from_obj
+from ..loaders import MESH_SUFFIXES, load_scene, scene_from_mesh_file
 from ..scene import Scene
 from .cornell_box import CORNELL_BOX, cornell_box
 from .procedural import dense_mesh, random_spheres, random_triangles
@@ -59,16 +59,17 @@ def load(name: str, **kwargs) -> Scene:
 
 def open_scene(spec, *, allow_paths=(), **kwargs) -> Scene:
     """Any scene input: a :class:`Scene` (returned as is), a bundled scene name
-    (:func:`load`, keyword arguments passed on), a JSON scene file (``.json``) or a Wavefront OBJ
-    file (``.obj``, framed by :func:`render3d.loaders.scene_from_obj`); the files a scene file names
+    (:func:`load`, keyword arguments passed on), a JSON scene file (``.json``) or a mesh file
+    (:data:`render3d.loaders.MESH_SUFFIXES`: OBJ, PLY, STL, OFF, glTF; framed by
+    :func:`render3d.loaders.scene_from_mesh_file`); the files a scene file names
     must lie in its folder or in one of the folders ``allow_paths``. An unknown name that is not a
     file raises :class:`render3d.errors.SceneFileError` listing the bundled scenes."""
     if isinstance(spec, Scene):
         return spec
     text = os.fspath(spec)
     path = Path(text)
-    if path.suffix.lower() == ".obj":
-        return scene_from_obj(path, allow_paths=allow_paths, **kwargs)
+    if path.suffix.lower() in MESH_SUFFIXES:
+        return scene_from_mesh_file(path, allow_paths=allow_paths, **kwargs)
     if path.suffix.lower() == ".json" or path.exists():
         return load_scene(path, allow_paths=allow_paths, **kwargs)
     key = text.strip().lower().replace("_", "-")
