@@ -397,6 +397,29 @@ INK_LIMIT_FLOOR = 4.0
 PRINT_DEFAULTS = {"dpi": 1200.0, "lpi": 150.0, "ppi": 150.0, "gcr": 0.8, "ink_limit_percent": 300.0,
                   "viewing_distance_mm": 300.0}
 
+#: A resolution tag below this (72 and 96 are what cameras and screens write) is not a print's: an
+#: input tagged so is printed at :data:`PRINT_DEFAULTS`' ``ppi`` unless ``--ppi`` says otherwise.
+MIN_PRINT_PPI = 100.0
+
+
+def input_ppi(given, file_dpi) -> tuple[float, str]:
+    """The resolution an input image is printed at, and why: ``given`` (``--ppi``) when not None;
+    else the file's resolution tag ``file_dpi`` (``(x, y)`` dots per inch, or None) when it is a
+    print resolution (:data:`MIN_PRINT_PPI` or more; x when x and y differ); else the default."""
+    default = PRINT_DEFAULTS["ppi"]
+    if given is not None:
+        return float(given), "given"
+    if not file_dpi:
+        return default, f"the default {default:g} (the file states no resolution)"
+    x = float(file_dpi[0])
+    if math.isfinite(x) and abs(x - round(x)) < 0.01:  # PNG's pixels per metre: 299.9994 for 300
+        x = float(round(x))
+    if not math.isfinite(x) or x < MIN_PRINT_PPI:
+        return default, (f"the default {default:g} (the file says {x:g} dpi, a screen's resolution, not a "
+                         "print's)")
+    return x, "the file's resolution"
+
+
 #: The ``--ink-limit`` help of every command (the range :func:`ink_limit_percent` takes).
 INK_LIMIT_HELP = f"total ink limit in percent, above {INK_LIMIT_FLOOR:g} and at most 400 (e.g. 300)"
 

@@ -70,6 +70,7 @@ from __future__ import annotations
 
 import contextlib
 import io as _io
+import math
 import os
 import secrets
 import stat
@@ -85,6 +86,7 @@ from .errors import ImageFileError, ImageTypeError, ImageValueError, PageWarning
 from .outputs import COMMIT_LOCK, StagedFile, check_output, track, untrack
 
 __all__ = [
+    "image_resolution",
     "ALPHA_POLICIES",
     "DEFAULT_MAX_PIXELS",
     "DEMOSAIC_METHODS",
@@ -392,6 +394,34 @@ def _read_header(path: str, size: int = 64) -> bytes:
     if not header:
         raise ImageFileError(path, "the file is empty (0 bytes)")
     return header
+
+
+def image_resolution(path) -> tuple[float, float] | None:
+    """The resolution tag of an image file, ``(x, y)`` dots per inch, from its header only (PNG
+    ``pHYs``, JPEG JFIF or EXIF, TIFF, BMP, WebP as Pillow reads them), or None when it states none,
+    is another format (camera RAW) or cannot be read (what :func:`read_image` then says)."""
+    try:
+        fmt = _sniff(_read_header(os.fspath(path)))
+    except (ImageFileError, TypeError):
+        return None
+    if fmt is None:
+        return None
+    from PIL import Image
+
+    try:
+        with Image.open(os.fspath(path)) as im:  # lazy: the header, not the pixels
+            dpi = im.info.get("dpi")
+    except Exception:  # noqa: BLE001 - a hostile header: no resolution; read_image names the problem
+        return None
+    try:
+        x, y = (float(v) for v in dpi)
+    except (TypeError, ValueError):
+        return None
+    if not (x > 0 and y > 0 and math.isfinite(x) and math.isfinite(y)):
+        return None
+    # PNG stores whole pixels per metre: 300 dpi comes back as 299.9994; the inch value it was written from
+    snap = lambda v: float(round(v)) if abs(v - round(v)) < 0.01 else v  # noqa: E731
+    return snap(x), snap(y)
 
 
 def _sniff(header: bytes) -> str | None:

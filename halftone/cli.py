@@ -3,7 +3,7 @@
 ``halftone IN OUT --method floyd-steinberg [--serpentine] [--linear] [--levels N]``;
 ``halftone IN OUT --method cmyk-am --lpi 150 --dpi 1200`` (or ``cmyk-fm``, FM blue noise;
 ``cmyk-fm-ed``, FM error diffusion) separates the image into CMYK (:func:`halftone.press.pipeline.separate`,
-``--gcr``, ``--ink-limit``), takes it to be at ``--ppi`` (default: the file's resolution, else 150),
+``--gcr``, ``--ink-limit``), takes it to be at ``--ppi`` (default: the file's resolution when 100 ppi or more, else 150),
 upsamples it to ``--dpi`` and screens the four plates (``--angles``, ``--spot``); they are written as
 four 1-bit TIFF files at the device dpi beside OUT (``OUT`` = ``plates.tif`` gives ``plates-C.tif`` ..
 ``plates-K.tif``). ``--list`` prints every method. Colour input is halftoned as its grey (Rec. 709 luma of the encoded
@@ -18,7 +18,7 @@ import argparse
 
 import numpy as np
 
-from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, STDIO, Parser, catalog_lines, UsageError as _UsageError, add_max_memory, add_output_option,
+from colorproc.commands import (INK_LIMIT_HELP, MIN_PRINT_PPI, PRINT_DEFAULTS, input_ppi, STDIO, Parser, catalog_lines, UsageError as _UsageError, add_max_memory, add_output_option,
                                 ink_limit_percent, max_memory, output_of, run, standard_streams)
 from colorproc.memory import with_small_pages
 
@@ -54,7 +54,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--lpi", type=float, default=d["lpi"], help=f"cmyk-am: screen ruling (default {d['lpi']:g})")
     p.add_argument("--dpi", type=float, default=d["dpi"], help=f"cmyk-*: device resolution (default {d['dpi']:g})")
     p.add_argument("--ppi", type=float, default=None,
-                   help=f"cmyk-*: input resolution (default: the file's, else {d['ppi']:g})")
+                   help=f"cmyk-*: input resolution (default: the file's when it is {MIN_PRINT_PPI:g} or more, "
+                        f"else {d['ppi']:g})")
     p.add_argument("--angles", default="15,75,0,45", help="cmyk-am: C,M,Y,K screen angles in degrees")
     p.add_argument("--spot", default="round", help="cmyk-am: spot shape (round, euclidean, elliptical, line, diamond)")
     p.add_argument("--gcr", type=float, default=d["gcr"], help=f"cmyk-*: grey-component replacement 0..1 (default {d['gcr']:g})")
@@ -121,7 +122,7 @@ def _run_cmyk(args, method: str) -> str:
     for target in targets:  # every plate's name checked before anything is computed or written
         check_output(target, protect=[args.input])
     data = read_image(args.input, alpha="composite", max_memory=max_memory(args))
-    ppi = args.ppi if args.ppi is not None else float(data.dpi[0]) if data.dpi else PRINT_DEFAULTS["ppi"]
+    ppi, _ = input_ppi(args.ppi, data.dpi)
     Hd, Wd = device_shape(data.pixels.shape, args.dpi, ppi)
     H, W = data.pixels.shape[:2]
     if Hd * Wd > MAX_PLATE_PIXELS:

@@ -622,7 +622,8 @@ def test_one_set_of_print_defaults(tmp_path, capsys):
     for args in (pp, ht):
         assert (args.dpi, args.lpi, args.gcr, args.ink_limit) == (d["dpi"], d["lpi"], d["gcr"], d["ink_limit_percent"])
     assert (opts.dpi, opts.lpi, opts.ppi, opts.gcr) == (d["dpi"], d["lpi"], d["ppi"], d["gcr"])
-    assert opts.ink_limit * 100 == d["ink_limit_percent"] and pp.ppi == d["ppi"]
+    assert opts.ink_limit * 100 == d["ink_limit_percent"]
+    assert pp.ppi is None and ht.ppi is None  # both: the file's resolution tag, else d["ppi"] (input_ppi)
     src, _ = _photo(tmp_path)
     a, b = tmp_path / "a.tif", tmp_path / "b.tif"
     assert colorproc_main(["convert", str(src), str(a), "--to", "cmyk", "--quiet"]) == 0

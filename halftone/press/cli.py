@@ -11,7 +11,7 @@ import argparse
 import os
 import sys
 
-from colorproc.commands import (INK_LIMIT_HELP, PRINT_DEFAULTS, Parser, UsageError as _Usage, add_max_memory, ink_limit_percent,
+from colorproc.commands import (INK_LIMIT_HELP, MIN_PRINT_PPI, PRINT_DEFAULTS, Parser, UsageError as _Usage, add_max_memory, ink_limit_percent,
                                 on_forced_stop, run, stderr_is_terminal)
 
 _EPILOG = """\
@@ -42,12 +42,14 @@ S-CIELAB, the image and the simulated print as the eye sees them at --viewing-di
 separation alone and the per-pixel difference beside it). preview.png is the print as seen from
 there (a flat tint looks flat); loupe.png shows the dots.
 
-INPUT is an image (PNG, JPEG, TIFF, BMP, WebP), a camera RAW file, a scene (a JSON or OBJ file, a
-bundled scene name) or 'demo' (always the bundled demo: a folder named demo is given as demo/). An image is taken to be at --ppi: the preview has its size, the
-plates are dpi/ppi times larger; a scene is rendered at --print-width millimetres (default: its
-camera's resolution) at --ppi. Outputs in OUTDIR: preview.png, loupe.png, plate-C/M/Y/K.tif (1-bit,
-at --dpi), separation.tif (CMYK contone), report.json (and soft-proof.png with --profile). Nothing is
-left in OUTDIR when a step fails.
+INPUT is an image (PNG, JPEG, TIFF, BMP, WebP), a camera RAW file, a scene (a JSON file, a mesh
+file: OBJ, PLY, STL, OFF, glTF; a bundled scene name) or 'demo' (always the bundled demo: a folder
+named demo is given as demo/). An image is taken to be at --ppi (default: its file's resolution
+tag when that is 100 ppi or more, else 150): the preview has its size, the plates are dpi/ppi times
+larger; a scene is rendered at --print-width millimetres (default: its camera's resolution) at
+--ppi. Outputs in OUTDIR: report.html (the page to read), preview.png, loupe.png, the maps,
+plate-C/M/Y/K.tif (1-bit, at --dpi), separation.tif (CMYK contone), report.json (and soft-proof.png
+with --profile). Nothing is left in OUTDIR when a step fails.
 With several inputs (or --out-dir) each gets OUTDIR/<name>-preview, a manifest records what is
 done, an interrupted run resumes, and a failing input is reported without stopping the others.
 """
@@ -67,8 +69,9 @@ def _parser():
     d = PRINT_DEFAULTS
     p.add_argument("--dpi", type=float, default=d["dpi"], help=f"device resolution (default {d['dpi']:g})")
     p.add_argument("--lpi", type=float, default=d["lpi"], help=f"screen ruling (default {d['lpi']:g})")
-    p.add_argument("--ppi", type=float, default=d["ppi"],
-                   help=f"resolution of the input and the preview (default {d['ppi']:g})")
+    p.add_argument("--ppi", type=float, default=None,
+                   help="resolution of the input and the preview (default: the file's resolution tag when it is "
+                        f"{MIN_PRINT_PPI:g} or more, else {d['ppi']:g})")
     p.add_argument("--gcr", type=float, default=d["gcr"], help=f"grey-component replacement 0..1 (default {d['gcr']:g})")
     p.add_argument("--ink-limit", type=float, default=d["ink_limit_percent"],
                    help=f"{INK_LIMIT_HELP}; default {d['ink_limit_percent']:g}")
@@ -178,7 +181,7 @@ def _single(args, angles) -> int:
     stem = "demo" if src == "demo" else os.path.splitext(os.path.basename(os.path.normpath(src)))[0]
     outdir = args.outdir or f"{stem}-preview"
     try:
-        options = PressOptions(**_options(args, angles))
+        options, _ = PressOptions(**_options(args, angles)).for_input(src)
     except (ValueError, TypeError) as exc:
         raise _Usage(str(exc)) from None
     if args.no_overwrite and os.path.isfile(os.path.join(outdir, "report.json")):

@@ -11,7 +11,10 @@ Fields
 ------
 dpi, ppi : float
     Device resolution of the plates and resolution of the input (and of the preview); ``ppi`` at
-    most ``dpi``. Each input pixel prints as ``dpi / ppi`` device pixels a side.
+    most ``dpi``. Each input pixel prints as ``dpi / ppi`` device pixels a side. ``ppi=None``: the
+    input file's resolution tag when it is a print's, else the default
+    (:func:`colorproc.commands.input_ppi`; :meth:`PressOptions.for_input`, which print_preview calls
+    first); an array or a scene has none.
 lpi : float
     AM screen ruling, in (0, dpi).
 gcr : float
@@ -148,7 +151,7 @@ class PressOptions:
 
     dpi: float = PRINT_DEFAULTS["dpi"]
     lpi: float = PRINT_DEFAULTS["lpi"]
-    ppi: float = PRINT_DEFAULTS["ppi"]
+    ppi: float | None = PRINT_DEFAULTS["ppi"]
     gcr: float = PRINT_DEFAULTS["gcr"]
     ink_limit: float | None = PRINT_DEFAULTS["ink_limit_percent"] / 100.0
     angles: tuple = DEFAULT_ANGLES
@@ -176,9 +179,10 @@ class PressOptions:
         put = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731 - frozen
         put("loupe_size", _positive_int("loupe_size", self.loupe_size, 4096))
         put("loupe_zoom", _positive_int("loupe_zoom", self.loupe_zoom, 64))
-        device_factor(self.dpi, self.ppi)
+        device_factor(self.dpi, self.dpi if self.ppi is None else self.ppi)
+        if self.ppi is not None:
+            put("ppi", float(self.ppi))
         put("dpi", float(self.dpi))
-        put("ppi", float(self.ppi))
         lpi = float(self.lpi)
         if not 0 < lpi < self.dpi:
             raise ValueError(f"lpi must be in (0, dpi), got {lpi}")
@@ -249,6 +253,24 @@ class PressOptions:
             raise ValueError(f"yn_n: expected a Yule-Nielsen exponent >= 1, got {self.yn_n!r}")
         put("yn_n", n)
 
+    def for_input(self, image) -> tuple["PressOptions", str]:
+        """These options for ``image``, with ``ppi`` resolved when it is None (the file's resolution
+        tag when it is a print's, else the default: :func:`colorproc.commands.input_ppi`), and how
+        ``ppi`` was chosen, in words."""
+        if self.ppi is not None:
+            return self, getattr(self, "_ppi_source", "given")  # resolved before, or given
+        from colorproc.commands import input_ppi
+        from colorproc.io import image_resolution
+
+        dpi = image_resolution(image) if isinstance(image, (str, os.PathLike)) else None
+        ppi, why = input_ppi(None, dpi)
+        if ppi > self.dpi:
+            raise ValueError(f"ppi: {why} is {ppi:g}, more than the device's {self.dpi:g} dpi; give a ppi "
+                             f"(--ppi) of at most {self.dpi:g}")
+        resolved = self.replace(ppi=ppi)
+        object.__setattr__(resolved, "_ppi_source", why)  # frozen; a later replace() forgets it
+        return resolved, why
+
     def replace(self, **changes) -> "PressOptions":
         """A copy with ``changes``, checked like a new one."""
         return replace(self, **changes)
@@ -260,7 +282,9 @@ class PressOptions:
 
     @property
     def factor(self) -> float:
-        """Device pixels per input pixel, ``dpi / ppi``."""
+        """Device pixels per input pixel, ``dpi / ppi`` (``ppi`` resolved: :meth:`for_input`)."""
+        if self.ppi is None:
+            raise ValueError("ppi: not resolved for an input yet (PressOptions.for_input)")
         return self.dpi / self.ppi
 
     @property

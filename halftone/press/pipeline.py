@@ -1019,6 +1019,7 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
     opts = options if options is not None else PressOptions(**option_fields)
     if not isinstance(opts, PressOptions):
         raise TypeError(f"options: expected a PressOptions, got {type(opts).__name__}")
+    opts, ppi_source = opts.for_input(image)
     steps = Steps(progress)
     if not isinstance(outdir, (str, os.PathLike)):
         raise TypeError(f"outdir: expected a folder path, got {type(outdir).__name__}")
@@ -1062,6 +1063,7 @@ def print_preview(image, outdir, options: PressOptions | None = None, *, progres
             report = build_report(opts=opts, image=image, source=source, page=source.shape, separation=separated,
                                   curves=curves, screened=screened, loupe_shape=loupe_image.shape, errors=errors,
                                   files=names, times=steps.times, memory=memory)
+            report["parameters"]["ppi_source"] = ppi_source
             with steps.step("write"):  # what remained of the encoding after the compare
                 for job in writes:
                     job.result()

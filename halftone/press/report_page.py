@@ -88,7 +88,8 @@ def _parameters(report: dict) -> list[tuple[str, str]]:
     h, w = sizes["image"]
     mm_h, mm_w = sizes["print_mm"]
     rows = [("Input", _e(report["input"])),
-            ("Print size", f"{mm_w:g} × {mm_h:g} mm ({w} × {h} pixels at {p['ppi']:g} ppi)"),
+            ("Print size", f"{mm_w:g} × {mm_h:g} mm ({w} × {h} pixels at {p['ppi']:g} ppi"
+                           + ("" if p.get("ppi_source", "given") == "given" else f": {_e(p['ppi_source'])}") + ")"),
             ("Device", f"{p['dpi']:g} dpi, {sizes['device'][1]} × {sizes['device'][0]} pixels per plate")]
     if p.get("lpi") is not None:
         angles = ", ".join(f"{n} {a:g}°" for n, a in zip("CMYK", p["angles"]))

@@ -201,3 +201,59 @@ def test_a_page_decoded_whole_is_checked_from_its_header_first(tmp_path, monkeyp
     monkeypatch.setattr(pipeline, "load", never)
     with pytest.raises(MemoryLimitError, match="a 400 x 300 page"):
         print_preview(str(src), tmp_path / "out", screening=screening, max_memory="1M")
+
+
+def test_the_input_resolution_comes_from_the_file_when_it_is_a_prints(tmp_path, capsys):
+    # print-preview and the halftone command agree: a file tagged 300 dpi prints at 300 ppi, one
+    # tagged 72 (a screen's) at the default 150, and --ppi decides over both
+    import tifffile
+
+    from colorproc import write_image
+    from halftone.cli import main as halftone_main
+    from halftone.press.cli import main as preview_main
+
+    img = _photo()  # 24 x 32
+    write_image(tmp_path / "print.png", img, bit_depth=8, dpi=300)
+    write_image(tmp_path / "screen.jpg", img, dpi=72)
+    for name, ppi, says in (("print.png", 300.0, "the file's resolution"),
+                            ("screen.jpg", 150.0, "the file says 72 dpi, a screen's resolution")):
+        out = tmp_path / f"pp-{name}"
+        assert preview_main([str(tmp_path / name), "-o", str(out), "--dpi", "600", "--lpi", "100", "--quiet"]) == 0
+        rep = json.loads((out / "report.json").read_text())
+        assert rep["parameters"]["ppi"] == ppi and says in rep["parameters"]["ppi_source"]
+        assert rep["sizes"]["print_mm"] == [round(25.4 * 24 / ppi, 2), round(25.4 * 32 / ppi, 2)]
+        assert halftone_main([str(tmp_path / name), "-o", str(tmp_path / f"h-{name}.tif"), "--method", "cmyk-am",
+                              "--dpi", "600", "--lpi", "100"]) == 0
+        plate = tifffile.imread(tmp_path / f"h-{name}-C.tif")
+        assert list(plate.shape[:2]) == rep["sizes"]["device"]
+    out = tmp_path / "given"
+    assert preview_main([str(tmp_path / "print.png"), "-o", str(out), "--ppi", "200", "--dpi", "600", "--lpi", "100",
+                         "--quiet"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["parameters"]["ppi"] == 200.0 and rep["parameters"]["ppi_source"] == "given"
+    capsys.readouterr()
+    write_image(tmp_path / "fine.png", img, bit_depth=8, dpi=2400)
+    assert preview_main([str(tmp_path / "fine.png"), "-o", str(tmp_path / "fine"), "--dpi", "600", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "the file's resolution is 2400, more than the device's 600 dpi" in err[0]
+    assert not (tmp_path / "fine").exists()
+
+
+def test_input_ppi_and_the_resolution_tag(tmp_path):
+    from colorproc import write_image
+    from colorproc.commands import MIN_PRINT_PPI, input_ppi
+    from colorproc.io import image_resolution
+
+    assert input_ppi(220, (300, 300)) == (220.0, "given")
+    assert input_ppi(None, (299.9994, 299.9994))[0] == 300.0  # PNG's pixels per metre
+    assert input_ppi(None, (96, 96))[0] == 150.0 and input_ppi(None, None)[0] == 150.0
+    assert input_ppi(None, (MIN_PRINT_PPI, 50))[0] == MIN_PRINT_PPI
+    img = _photo()
+    write_image(tmp_path / "a.png", img, bit_depth=8, dpi=300)
+    write_image(tmp_path / "b.tif", img, bit_depth=16, dpi=(240, 240))
+    write_image(tmp_path / "c.png", img, bit_depth=8)
+    (tmp_path / "d.png").write_bytes(b"\\x89PNG\\r\\n\\x1a\\n" + b"junk" * 8)
+    assert image_resolution(tmp_path / "a.png") == (300.0, 300.0)
+    assert image_resolution(tmp_path / "b.tif") == (240.0, 240.0)
+    assert image_resolution(tmp_path / "c.png") is None
+    assert image_resolution(tmp_path / "d.png") is None and image_resolution(tmp_path / "absent.png") is None
