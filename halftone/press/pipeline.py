@@ -864,10 +864,13 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     """The banded job (:attr:`PressOptions.banded`) on a :class:`halftone.press.source.PageSource`:
     each band of rows is equalised (the histogram taken in a first pass over the source), separated,
     tone-corrected, screened and simulated (:class:`halftone.press.screening.PageScreener`); its
-    plate rows, separation codes and preview rows go to their files in ``folder`` as they come (the
-    plates and the separation compressed on ``pool``), its share of the colour-error subsample is
-    compared (:class:`BandComparison`) and its ink counted. Nothing of the page's size is held but the
-    loupe's rows and the subsample's differences, so memory is flat in the page.
+    plate rows and separation codes go to their files in ``folder`` as they come (the plates and the
+    separation compressed on ``pool``); on a thread of its own, one band behind, its share of the
+    colour-error subsample is compared (:class:`BandComparison`) and the viewing stage
+    (:class:`halftone.press.viewing.PrintViewing`) takes its fine simulation for the S-CIELAB error and
+    writes the preview's rows it completes. Its ink is counted. Nothing of the page's size is held
+    but the loupe's rows, the subsample's differences and the viewing stage's coarse copy, so memory
+    is flat in the page.
 
     Returns ``(separated, screened, errors)``: the :class:`Separated` (its ``cmyk`` is None: not
     kept), the :class:`Screened` (``sim`` and ``plates`` None) and the comparison; the files are

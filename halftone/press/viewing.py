@@ -44,8 +44,8 @@ from .separation import media_relative_xyz
 __all__ = ["ANALYSIS_SAMPLES_PER_DEGREE", "PrintViewing", "analysis_step", "memory_bytes", "resolved_ppi",
            "viewing_warnings"]
 
-#: The S-CIELAB comparison works at no fewer samples per degree than this: a sample is about a third
-#: of the standard deviation of the eye's narrowest filter term (0.05 degrees of spread).
+#: The S-CIELAB comparison works at no fewer samples per degree than this: a sample is about one
+#: standard deviation of the eye's narrowest filter term (0.05 degrees of spread, 0.035 of deviation).
 ANALYSIS_SAMPLES_PER_DEGREE = 30.0
 
 
