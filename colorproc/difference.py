@@ -439,7 +439,7 @@ class SCIELABBands:
     def _add_coarse(self, ref_lum, test_lum) -> None:
         """Box-average the band's luminance into the coarse grid: cells of ``H / Hc`` by ``W / Wc``
         samples (area-weighted where a row or column straddles two cells)."""
-        import cv2
+        from .areas import area_mean
 
         n, a = ref_lum.shape[0], self._rows.received
         Hc, Wc = self._coarse.shape[1:]
@@ -449,7 +449,7 @@ class SCIELABBands:
         w0 = np.clip((i0 + 1) * h - y, 0.0, 1.0)  # each row's share in cell i0, the rest in i0 + 1
         i1 = np.minimum(i0 + 1, Hc - 1)
         for c, lum in enumerate((ref_lum, test_lum)):
-            cols = cv2.resize(np.ascontiguousarray(lum), (Wc, n), interpolation=cv2.INTER_AREA).astype(np.float64)
+            cols = area_mean(lum, n, Wc).astype(np.float64)
             np.add.at(self._coarse[c], i0, w0[:, None] * cols)
             np.add.at(self._coarse[c], i1, (1.0 - w0)[:, None] * cols)
         np.add.at(self._row_weight, i0, w0)
@@ -457,6 +457,8 @@ class SCIELABBands:
 
     def _filter(self, y0: int, block: np.ndarray, inner: slice) -> None:
         import cv2
+
+        from .areas import block_mean
 
         y1 = y0 + inner.stop - inner.start
         lo, hi = np.searchsorted(self._ys_sorted, [y0, y1])
@@ -469,13 +471,8 @@ class SCIELABBands:
             if d == 1:
                 grids[d] = (block, None)
                 continue
-            n, W = block.shape[:2]
-            nb, wb = -(-n // d), -(-W // d)
-            padded = block
-            if (nb * d, wb * d) != (n, W):  # the page's last rows or columns: the edge repeated
-                padded = np.pad(block, ((0, nb * d - n), (0, wb * d - W), (0, 0)), mode="edge")
-            coarse = np.stack([cv2.resize(np.ascontiguousarray(padded[..., c]), (wb, nb), interpolation=cv2.INTER_AREA)
-                               for c in range(6)], axis=-1)
+            coarse = block_mean(block, d)  # the page's last rows or columns: the edge repeated
+            nb, wb = coarse.shape[:2]
             u = np.clip((by + 0.5) / d - 0.5, 0, nb - 1)
             v = np.clip((bx + 0.5) / d - 0.5, 0, wb - 1)
             i0, j0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)

@@ -90,14 +90,12 @@ def _check_image(image, name: str) -> np.ndarray:
 
 
 def _reduce(level: np.ndarray) -> np.ndarray:
-    """The next mipmap level: half the size, rounded down, at least 1; each texel the area-weighted
-    mean of what it covers (OpenCV's INTER_AREA: 24 ms against 785 for the hand-written box at
-    2048^2, within 1e-7 of the exact weights, the cover of a texel straddling two weighted in float32)."""
-    import cv2
+    """The next mipmap level: half the size, rounded down, at least 1, each texel the area mean of
+    what it covers (:func:`colorproc.areas.area_mean`: within 1e-7 of the exact weights)."""
+    from colorproc.areas import area_mean
 
-    h, w, c = level.shape
-    mh, mw = max(1, h // 2), max(1, w // 2)
-    return np.ascontiguousarray(cv2.resize(level, (mw, mh), interpolation=cv2.INTER_AREA).reshape(mh, mw, c))
+    h, w = level.shape[:2]
+    return np.ascontiguousarray(area_mean(level, max(1, h // 2), max(1, w // 2)))
 
 
 class MipMap:

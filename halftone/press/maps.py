@@ -66,7 +66,7 @@ class BlockMeans:
         self._received = 0
 
     def add(self, rows) -> None:
-        import cv2
+        from colorproc.areas import area_mean
 
         arr = np.asarray(rows, np.float32)
         self._received += arr.shape[0]
@@ -80,11 +80,7 @@ class BlockMeans:
                 self._pending = None
             return
         take = arr[:whole * k, :self.cols * k]
-        out = self.means[self._done:self._done + whole]
-        for c0 in range(0, self.channels, 4):  # cv2 resizes up to four channels at a time
-            part = np.ascontiguousarray(take[..., c0:c0 + 4])
-            small = cv2.resize(part, (self.cols, whole), interpolation=cv2.INTER_AREA) if k > 1 else part
-            out[..., c0:c0 + 4] = small.reshape(whole, self.cols, -1)
+        self.means[self._done:self._done + whole] = area_mean(take, whole, self.cols) if k > 1 else take
         self._done += whole
         if self._received >= self.height:
             self._pending = None

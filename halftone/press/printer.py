@@ -50,6 +50,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from colorproc.areas import area_mean
 from colorproc.cie import LINEAR_RGB_FROM_XYZ, lab_d50_to_xyz_d65, xyz_d65_to_lab_d50
 from colorproc.jit import njit
 from colorproc.parallel import run_kernel
@@ -158,23 +159,6 @@ def _check_n(yn_n):
     return n
 
 
-def _box(img: np.ndarray, out_h: int, out_w: int) -> np.ndarray:
-    """The area-weighted mean of what each of ``out_h x out_w`` cells covers, fractional edges by
-    area: OpenCV's INTER_AREA (38 ms against 499 for numpy's block mean, 4000 x 3000 to 1000 x 750).
-    OpenCV sums float32 in float32: within 4e-7 up to cells of 16 x 16, so larger cells are summed
-    from a float64 copy (exact to 1e-8; 1e-4 off in float32 for one cell of 384 x 384)."""
-    import cv2
-
-    H, W = img.shape[:2]
-    wide = max(H / out_h, W / out_w) > 16
-    arr = np.ascontiguousarray(img, np.float64 if wide else np.float32)
-    out = np.empty((out_h, out_w, arr.shape[2]), arr.dtype)
-    for c0 in range(0, arr.shape[2], 4):  # up to four channels a call
-        part = cv2.resize(np.ascontiguousarray(arr[..., c0:c0 + 4]), (out_w, out_h), interpolation=cv2.INTER_AREA)
-        out[..., c0:c0 + 4] = part.reshape(out_h, out_w, -1)
-    return out
-
-
 def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=None) -> Simulation:
     """Simulate the print of screened plates.
 
@@ -232,12 +216,13 @@ def _combinations(plates: np.ndarray) -> np.ndarray:
 
 def yule_nielsen_means(plates, shape, yn_n: float = 1.7, primaries=None) -> np.ndarray:
     """The mean XYZ^(1/n) of the device pixels under each cell of a ``shape`` (h, w) grid laid over
-    ``plates`` ((H, W, 4) bool, True = ink; a box, fractional edge pixels weighted by area): the
+    ``plates`` ((H, W, 4) bool, True = ink; a box, fractional edge pixels weighted by area:
+    :func:`colorproc.areas.area_mean`): the
     simulated print before its Yule-Nielsen power n (:func:`simulate_print` raises it), what the
     viewing stage filters (:mod:`halftone.press.viewing`). float32 ``(h, w, 3)``."""
     n = _check_n(yn_n)
     lut = (check_primaries(primaries, "yule_nielsen_means") ** (1.0 / n)).astype(np.float32)
-    return _box(lut[_combinations(np.asarray(plates, bool))], int(shape[0]), int(shape[1])).astype(np.float32, copy=False)
+    return area_mean(lut[_combinations(np.asarray(plates, bool))], int(shape[0]), int(shape[1]))
 
 
 def contone_prediction(cmyk, yn_n: float = 1.7, primaries=None, overlap=None) -> Simulation:

@@ -36,6 +36,7 @@ import math
 import numpy as np
 
 import colorproc
+from colorproc.areas import block_mean
 from colorproc.cie import LINEAR_RGB_FROM_XYZ
 from colorproc.difference import SCIELAB_FILTERS, EyeResolutionBands, HeldRows, SCIELABBands, samples_per_degree
 
@@ -66,21 +67,6 @@ def resolved_ppi(viewing_distance_mm: float) -> float:
     spread = SCIELAB_FILTERS["luminance"][0][1]  # degrees; the standard deviation is spread / sqrt 2
     per_degree = math.sqrt(2.0) / spread
     return per_degree / samples_per_degree(1.0, viewing_distance_mm)
-
-
-def _box(rows: np.ndarray, q: int) -> np.ndarray:
-    """Mean of each ``q x q`` block of ``rows`` (n, W, 3) (float32); a block cut by the bottom or the
-    right edge takes its last row or column in place of the missing ones."""
-    if q == 1:
-        return rows
-    import cv2
-
-    n, W = rows.shape[:2]
-    nb, wb = -(-n // q), -(-W // q)
-    arr = np.asarray(rows, np.float32)
-    if (nb * q, wb * q) != (n, W):
-        arr = np.pad(arr, ((0, nb * q - n), (0, wb * q - W), (0, 0)), mode="edge")
-    return cv2.resize(arr, (wb, nb), interpolation=cv2.INTER_AREA)
 
 
 class _AntiAlias:
@@ -175,7 +161,7 @@ class PrintViewing:
             reference, test = reference[:keep], test[:keep]
             if not keep:
                 return
-        self._scielab.push(_box(reference, self.q), _box(test, self.q))
+        self._scielab.push(block_mean(reference, self.q), block_mean(test, self.q))
 
     def errors(self) -> np.ndarray:
         """The S-CIELAB difference at each point of the subsample (its grid's shape)."""
