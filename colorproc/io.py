@@ -1235,12 +1235,13 @@ def _two_level(arr: np.ndarray) -> bool:
     return not np.count_nonzero((arr != 0) & (arr != top))
 
 
-def _png_rows(arr: np.ndarray, filtered: bool, above=None) -> np.ndarray:
-    """PNG scanlines of ``arr`` ((n, w[, c]) uint8 or uint16), each its filter byte and its bytes:
-    filter type 2 (Up: each byte less the byte above, ``above`` the raw row before the first, none
-    at the image's top) when ``filtered``, else type 0 (none). Up costs one subtraction a byte and
-    takes photos and previews 25-40 % smaller (coffee 621 -> 468 kB at level 6; Pillow's adaptive
-    filters 438 kB at 4x the time); a halftone of two levels compresses best unfiltered."""
+def _png_rows(arr: np.ndarray, filtered: bool, above=None) -> tuple[np.ndarray, np.ndarray]:
+    """PNG scanlines of ``arr`` ((n, w[, c]) uint8 or uint16), each its filter byte and its bytes,
+    and the last row's raw bytes (the next band's ``above``): filter type 2 (Up: each byte less the
+    byte above, ``above`` the raw row before the first, none at the image's top) when ``filtered``,
+    else type 0 (none). Up costs one subtraction a byte and takes photos and previews 25-40 %
+    smaller (coffee 621 -> 468 kB at level 6; Pillow's adaptive filters 438 kB at 4x the time); a
+    halftone of two levels compresses best unfiltered."""
     n = arr.shape[0]
     payload = arr.astype(">u2", copy=False) if arr.dtype == np.uint16 else np.ascontiguousarray(arr)
     raw = payload.reshape(n, -1).view(np.uint8)
@@ -1248,13 +1249,13 @@ def _png_rows(arr: np.ndarray, filtered: bool, above=None) -> np.ndarray:
     rows[:, 0] = 2 if filtered else 0
     if not filtered:
         rows[:, 1:] = raw
-        return rows
+        return rows, raw[-1]
     np.subtract(raw[1:], raw[:-1], out=rows[1:, 1:])  # uint8: modulo 256, as PNG defines it
     if above is None:
         rows[0, 1:] = raw[0]
     else:
         np.subtract(raw[0], above, out=rows[0, 1:])
-    return rows
+    return rows, raw[-1]
 
 
 def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
@@ -1270,7 +1271,7 @@ def _png_bytes(data: np.ndarray, mode: str, dpi, icc, level: int = 6) -> bytes:
     channels = 1 if arr.ndim == 2 else arr.shape[2]
     bits = 16 if arr.dtype == np.uint16 else 8
     color_type = {1: 0, 3: 2, 4: 6}[channels]
-    rows = _png_rows(arr, not _two_level(arr))
+    rows, _ = _png_rows(arr, not _two_level(arr))
 
     out = [_PNG_SIGNATURE, chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, color_type, 0, 0, 0))]
     if dpi is not None:
@@ -1345,10 +1346,8 @@ class PngStripWriter(StagedFile):
         n = arr.shape[0]
         if not n:
             return
-        lines = _png_rows(arr, self._filtered, self._above)
-        if self._filtered:  # the band's last raw row, for the next band's first
-            last = arr[-1:].astype(">u2", copy=False) if self.bits == 16 else np.ascontiguousarray(arr[-1:])
-            self._above = last.reshape(-1).view(np.uint8).copy()
+        lines, last = _png_rows(arr, self._filtered, self._above)
+        self._above = last.copy()  # the next band's first row is filtered against it
         self._pending += self._z.compress(lines.data)
         self._emit(final=False)
         self.rows_written += n

@@ -484,10 +484,9 @@ def load_mesh(path, where: str = "", *, roots=None, files: list | None = None) -
             nv = None
         mtl = None
         colour = getattr(getattr(geom.visual, "material", None), "baseColorFactor", None)
-        if colour is not None:  # glTF's base colour: linear RGB(A), 0..1 or 0..255
-            rgba = np.asarray(colour, np.float64).reshape(-1)
+        if colour is not None:  # glTF's base colour, linear RGBA, as trimesh keeps it: uint8
             mtl = str(name)
-            materials[mtl] = {"name": mtl, "diffuse": (rgba[:3] / (255.0 if rgba.max() > 1 else 1.0)).tolist()}
+            materials[mtl] = {"name": mtl, "diffuse": (np.asarray(colour, np.float64).reshape(-1)[:3] / 255.0).tolist()}
         groups.append((mtl, count, count + len(f)))
         verts.append(v)
         faces.append(f + n)

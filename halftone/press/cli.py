@@ -181,16 +181,17 @@ def _single(args, angles) -> int:
     stem = "demo" if src == "demo" else os.path.splitext(os.path.basename(os.path.normpath(src)))[0]
     outdir = args.outdir or f"{stem}-preview"
     try:
-        options, _ = PressOptions(**_options(args, angles)).for_input(src)
+        options = PressOptions(**_options(args, angles))
+        resolved, _ = options.for_input(src)  # print_preview resolves it again, and says how
     except (ValueError, TypeError) as exc:
         raise _Usage(str(exc)) from None
     if args.no_overwrite and os.path.isfile(os.path.join(outdir, "report.json")):
         if not args.quiet:
             print(f"print-preview: skipped {src}: {outdir} already holds its outputs (--no-overwrite)")
         return 0
-    plan = planned_steps(src, options)
+    plan = planned_steps(src, resolved)
     bar, progress = _step_bar(args.quiet, plan)
-    helper = warm.start(options) if plan[0] == "render" else None  # compiles the print kernels meanwhile
+    helper = warm.start(resolved) if plan[0] == "render" else None  # compiles the print kernels meanwhile
     forget = on_forced_stop(helper.kill) if helper is not None else (lambda: None)
 
     def step(name):

@@ -258,7 +258,7 @@ class PressOptions:
         tag when it is a print's, else the default: :func:`colorproc.commands.input_ppi`), and how
         ``ppi`` was chosen, in words."""
         if self.ppi is not None:
-            return self, getattr(self, "_ppi_source", "given")  # resolved before, or given
+            return self, "given"
         from colorproc.commands import input_ppi
         from colorproc.io import image_resolution
 
@@ -267,9 +267,7 @@ class PressOptions:
         if ppi > self.dpi:
             raise ValueError(f"ppi: {why} is {ppi:g}, more than the device's {self.dpi:g} dpi; give a ppi "
                              f"(--ppi) of at most {self.dpi:g}")
-        resolved = self.replace(ppi=ppi)
-        object.__setattr__(resolved, "_ppi_source", why)  # frozen; a later replace() forgets it
-        return resolved, why
+        return self.replace(ppi=ppi), why
 
     def replace(self, **changes) -> "PressOptions":
         """A copy with ``changes``, checked like a new one."""
