@@ -158,13 +158,7 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
                         a0 += lut[idx, 0]
                         a1 += lut[idx, 1]
                         a2 += lut[idx, 2]
-                    q = c * s + j
-                    facc[q, 0] += a0
-                    facc[q, 1] += a1
-                    facc[q, 2] += a2
-                    acc[c, 0] += a0
-                    acc[c, 1] += a1
-                    acc[c, 2] += a2
+                    _add_block(facc, acc, c * s + j, c, a0, a1, a2)
             rem = Wd & 7
             if rem:
                 q = nb - 1
@@ -179,6 +173,17 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
         ink[r, 2] = i2
         ink[r, 3] = i3
         _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
+
+
+@njit(cache=True, nogil=True)
+def _add_block(facc, acc, q, c, a0, a1, a2):  # pragma: no cover - compiled
+    """A block's sum of XYZ^(1/n) into its fine cell ``q`` and its contone pixel ``c``."""
+    facc[q, 0] += a0
+    facc[q, 1] += a1
+    facc[q, 2] += a2
+    acc[c, 0] += a0
+    acc[c, 1] += a1
+    acc[c, 2] += a2
 
 
 @njit(cache=True, nogil=True)
@@ -261,13 +266,7 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, vfine, r0, lo
                         a0 += lut[idx, 0]
                         a1 += lut[idx, 1]
                         a2 += lut[idx, 2]
-                    q = c * s + j
-                    facc[q, 0] += a0
-                    facc[q, 1] += a1
-                    facc[q, 2] += a2
-                    acc[c, 0] += a0
-                    acc[c, 1] += a1
-                    acc[c, 2] += a2
+                    _add_block(facc, acc, c * s + j, c, a0, a1, a2)
             rem = Wd & 7
             if rem:
                 q = nb - 1
