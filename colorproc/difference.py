@@ -250,18 +250,33 @@ class HeldRows:
     least ``chunk`` rows (or the page's last rows) can be filtered: ``block`` the rows from
     ``y0 - margin`` to ``y1 + margin`` (cut at the page's edges, where a filter mirrors them),
     ``inner`` the slice of ``y0 .. y1`` in it; ``y1`` a multiple of ``align`` but at the page's end.
-    Only those rows are held."""
+    Only those rows are held, in one buffer that the rows are copied into (no concatenation per
+    band); ``block`` is a view of it, valid until the next :meth:`add`."""
 
     def __init__(self, height: int, margin: int, chunk: int, align: int = 1):
         self.height, self.margin, self.chunk = int(height), int(margin), max(1, int(chunk))
         self.align = max(1, int(align))
-        self.held, self.held0, self.received, self.done = None, 0, 0, 0
+        self.held0, self.received, self.done = 0, 0, 0
+        self._buf, self._n, self._drop = None, 0, 0  # the buffer, its rows in use (from held0), rows to let go
 
     def add(self, rows: np.ndarray):
+        rows = np.asarray(rows)
         n = rows.shape[0]
         if self.received + n > self.height:
             raise ValueError(f"more than the page's {self.height} rows")
-        self.held = rows if self.held is None else np.concatenate([self.held, rows])
+        if self._drop:  # the rows the last block no longer needs, let go now that it has been used
+            rest = self._n - self._drop
+            self._buf[:rest] = self._buf[self._drop:self._n]
+            self._n, self._drop = rest, 0
+        need = self._n + n
+        buf = self._buf
+        if buf is None or buf.shape[0] < need or buf.shape[1:] != rows.shape[1:] or buf.dtype != rows.dtype:
+            grown = np.empty((max(need, self.chunk + 2 * self.margin + n),) + rows.shape[1:], rows.dtype)
+            if self._n:
+                grown[:self._n] = buf[:self._n]
+            self._buf = buf = grown
+        buf[self._n:need] = rows
+        self._n = need
         self.received += n
         last = self.received == self.height
         end = self.height if last else (self.received - self.margin) // self.align * self.align
@@ -269,11 +284,11 @@ class HeldRows:
             return None
         y0, y1, m = self.done, end, self.margin
         b0, b1 = max(0, y0 - m), min(self.received, y1 + m)
-        block = self.held[b0 - self.held0:b1 - self.held0]
+        block = buf[b0 - self.held0:b1 - self.held0]
         self.done = y1
         keep = y1 - m if not last else self.received
         if keep > self.held0:
-            self.held = self.held[keep - self.held0:]
+            self._drop = keep - self.held0
             self.held0 = keep
         return y0, block, slice(y0 - b0, y1 - b0)
 
@@ -312,6 +327,12 @@ class EyeResolutionBands:
         self.margin = len(self.kernel) // 2
         self._rows = HeldRows(self.height, self.margin, max(64, 2 * self.margin))
 
+    def held_bytes(self, rows: int, channels: int = 3) -> int:
+        """The bytes the filter holds between bands of ``rows`` rows of ``channels`` channels, with a
+        band's result."""
+        held = self._rows.chunk + 2 * self.margin + int(rows)
+        return int((held + int(rows)) * self.width * channels * 4)
+
     def push(self, rows):
         arr = np.asarray(rows, dtype=np.float32)
         if arr.ndim != 3 or arr.shape[1] != self.width:
@@ -339,6 +360,29 @@ def _check_page(width, height, who: str) -> tuple[int, int]:
     if w < 1 or h < 1:
         raise ValueError(f"{who}: expected a page of at least 1 x 1, got {width} x {height}")
     return w, h
+
+
+class _Grid:
+    """One of :class:`SCIELABBands`' grids: the rows box-averaged by ``d`` (1: the rows as they come),
+    its ``channels`` of the six opponent ones (reference, then test), held by ``rows``; ``pending``
+    the rows short of a block of ``d``."""
+
+    def __init__(self, d: int, channels: list, rows: HeldRows, width: int):
+        self.d, self.channels, self.rows, self.width = int(d), channels, rows, int(width)
+        self.pending = None
+        self._starts = None
+
+    def start_rows(self, ys_sorted: np.ndarray, height: int) -> np.ndarray:
+        """The grid row on which each point's bilinear interpolation starts (its own row at d = 1),
+        for the points' rows ``ys_sorted`` (sorted, so these are too)."""
+        if self._starts is None:
+            if self.d == 1:
+                self._starts = ys_sorted
+            else:
+                nb = -(-int(height) // self.d)
+                u = np.clip((ys_sorted + 0.5) / self.d - 0.5, 0, nb - 1)
+                self._starts = np.floor(u).astype(np.int32)
+        return self._starts
 
 
 class SCIELABBands:
@@ -399,15 +443,20 @@ class SCIELABBands:
                 coarse = math.sqrt(2.0 * max(sigma * sigma - (d * d - 1) / 12.0, 1e-6)) / d
                 terms.append((np.float32(w), _kernel(coarse), d))
             self._fine.append(terms)
-        self._step = max(d for terms in self._fine for _, _, d in terms)
         (self._sw, spread), = [(w, s) for w, s in SCIELAB_FILTERS["luminance"] if s >= SURROUND_DEG]
         self._sigma = sigma = spread * spd / math.sqrt(2.0)
         cell = max(1.0, sigma / 8.0)
         self._coarse = np.zeros((2, max(1, math.ceil(H / cell)), max(1, math.ceil(W / cell))))
         self._row_weight = np.zeros(self._coarse.shape[1])
-        D = self._step
-        self.margin = -(-max(len(k) // 2 * d for terms in self._fine for _, k, d in terms) // D) * D
-        self._rows = HeldRows(H, self.margin, max(64, 2 * self.margin), align=D)
+        # one grid per step d: the rows box-averaged by d as they come (the channels with a term
+        # there), held for its terms' reach plus one row (the bilinear interpolation's second row)
+        self._grids = []
+        for d in sorted({d for terms in self._fine for _, _, d in terms}):
+            channels = [3 * i + c for i in range(2) for c in range(3) if any(dd == d for _, _, dd in self._fine[c])]
+            reach = max(len(k) // 2 for terms in self._fine for _, k, dd in terms if dd == d) + (d > 1)
+            self._grids.append(_Grid(d, channels, HeldRows(-(-H // d), reach, max(64, 2 * reach)), -(-W // d)))
+        self.margin = max(g.rows.margin * g.d for g in self._grids)  # full-resolution rows held, at most
+        self._received = 0
         if points is None:
             ys, xs = np.indices((H, W))
         else:
@@ -422,6 +471,15 @@ class SCIELABBands:
         self._ys_sorted = self._ys[self._order]
         self._values = np.zeros((2, self._ys.size, 3), np.float32)  # the fine terms' opponent values at the points
 
+    def held_bytes(self, rows: int) -> int:
+        """The bytes the filter holds between bands of ``rows`` rows (each grid's held rows and a
+        plane's copy with its filtered result), besides what is kept per point and the coarse copy."""
+        total = 0
+        for g in self._grids:
+            held = g.rows.chunk + 2 * g.rows.margin + -(-int(rows) // g.d)
+            total += held * g.width * len(g.channels) * 4 + 2 * held * g.width * 4
+        return int(total)
+
     def push(self, reference, test) -> None:
         """Add the next rows of both images (XYZ, Y = 1 for white; ``(n, width, 3)`` each)."""
         ref = _check_rows(reference, self.width, "SCIELABBands.push: reference")
@@ -431,17 +489,33 @@ class SCIELABBands:
         to_opp = SCIELAB_OPPONENT.T.astype(np.float32)
         opp = np.concatenate([ref.astype(np.float32, copy=False) @ to_opp,
                               tst.astype(np.float32, copy=False) @ to_opp], axis=2)
+        if self._received + opp.shape[0] > self.height:
+            raise ValueError(f"more than the page's {self.height} rows")
         self._add_coarse(opp[..., 0], opp[..., 3])
-        ready = self._rows.add(opp)
-        if ready is not None:
-            self._filter(*ready)
+        self._received += opp.shape[0]
+        last = self._received == self.height
+        for grid in self._grids:
+            rows = opp[..., grid.channels] if len(grid.channels) < 6 else opp
+            if grid.d > 1:  # whole blocks of d rows (the page's last rows as they are), the rest for later
+                from .areas import block_mean
+
+                if grid.pending is not None:
+                    rows = np.concatenate([grid.pending, rows])
+                keep = rows.shape[0] if last else rows.shape[0] // grid.d * grid.d
+                grid.pending = rows[keep:].copy() if keep < rows.shape[0] else None
+                if not keep:
+                    continue
+                rows = block_mean(rows[:keep], grid.d)
+            ready = grid.rows.add(rows)
+            if ready is not None:
+                self._filter(grid, *ready)
 
     def _add_coarse(self, ref_lum, test_lum) -> None:
         """Box-average the band's luminance into the coarse grid: cells of ``H / Hc`` by ``W / Wc``
         samples (area-weighted where a row or column straddles two cells)."""
         from .areas import area_mean
 
-        n, a = ref_lum.shape[0], self._rows.received
+        n, a = ref_lum.shape[0], self._received
         Hc, Wc = self._coarse.shape[1:]
         h = self.height / Hc
         y = np.arange(a, a + n, dtype=np.float64)
@@ -455,52 +529,51 @@ class SCIELABBands:
         np.add.at(self._row_weight, i0, w0)
         np.add.at(self._row_weight, i1, 1.0 - w0)
 
-    def _filter(self, y0: int, block: np.ndarray, inner: slice) -> None:
+    def _filter(self, grid, c0: int, block: np.ndarray, inner: slice) -> None:
+        """The terms of ``grid`` on its rows ``c0 ..`` (``block[inner]``, with the rows around),
+        added at the points whose interpolation starts on those rows."""
         import cv2
 
-        from .areas import block_mean
-
-        y1 = y0 + inner.stop - inner.start
-        lo, hi = np.searchsorted(self._ys_sorted, [y0, y1])
+        d = grid.d
+        c1 = c0 + inner.stop - inner.start
+        # the grid row each point's interpolation starts on grows with the point's row
+        lo, hi = np.searchsorted(grid.start_rows(self._ys_sorted, self.height), [c0, c1])
         idx = self._order[lo:hi]
         if not idx.size:
             return
-        by, bx = self._ys[idx] - (y0 - inner.start), self._xs[idx]  # the points in the block
-        grids = {}
-        for d in sorted({d for terms in self._fine for _, _, d in terms}):
-            if d == 1:
-                grids[d] = (block, None)
-                continue
-            coarse = block_mean(block, d)  # the page's last rows or columns: the edge repeated
-            nb, wb = coarse.shape[:2]
-            u = np.clip((by + 0.5) / d - 0.5, 0, nb - 1)
-            v = np.clip((bx + 0.5) / d - 0.5, 0, wb - 1)
+        b0 = c0 - inner.start  # the block's first row on the grid
+        if d == 1:
+            at = None
+            by, bx = self._ys[idx] - b0, self._xs[idx]
+        else:
+            nb = -(-self.height // d)
+            u = np.clip((self._ys[idx] + 0.5) / d - 0.5, 0, nb - 1)
+            v = np.clip((self._xs[idx] + 0.5) / d - 0.5, 0, grid.width - 1)
             i0, j0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
-            grids[d] = (coarse, (i0, j0, np.minimum(i0 + 1, nb - 1), np.minimum(j0 + 1, wb - 1),
-                                 (u - i0).astype(np.float32), (v - j0).astype(np.float32)))
-        for i in range(2):
-            for c in range(3):
-                acc = None
-                for weight, k, d in self._fine[c]:
-                    grid, at = grids[d]
-                    out = cv2.sepFilter2D(np.ascontiguousarray(grid[..., 3 * i + c]), cv2.CV_32F, k, k,
-                                          borderType=cv2.BORDER_REFLECT)
-                    if at is None:
-                        val = out[by, bx]
-                    else:
-                        i0, j0, i1, j1, fu, fv = at
-                        val = ((1 - fu) * ((1 - fv) * out[i0, j0] + fv * out[i0, j1])
-                               + fu * ((1 - fv) * out[i1, j0] + fv * out[i1, j1]))
-                    acc = weight * val if acc is None else acc + weight * val
-                self._values[i, idx, c] = acc
+            i1, j1 = np.minimum(i0 + 1, nb - 1), np.minimum(j0 + 1, grid.width - 1)
+            at = (i0 - b0, j0, i1 - b0, j1, (u - i0).astype(np.float32), (v - j0).astype(np.float32))
+        for slot, ch in enumerate(grid.channels):
+            i, c = divmod(ch, 3)
+            plane = np.ascontiguousarray(block[..., slot])
+            for weight, k, dd in self._fine[c]:
+                if dd != d:
+                    continue
+                out = cv2.sepFilter2D(plane, cv2.CV_32F, k, k, borderType=cv2.BORDER_REFLECT)
+                if at is None:
+                    val = out[by, bx]
+                else:
+                    i0, j0, i1, j1, fu, fv = at
+                    val = ((1 - fu) * ((1 - fv) * out[i0, j0] + fv * out[i0, j1])
+                           + fu * ((1 - fv) * out[i1, j0] + fv * out[i1, j1]))
+                self._values[i, idx, c] += weight * val
 
     def filtered(self) -> tuple[np.ndarray, np.ndarray]:
         """Both images as the eye sees them (XYZ, float64) at the points, ``(n, 3)`` each in the
         points' order (flattened), once every row was pushed."""
         import cv2
 
-        if self._rows.received != self.height:
-            raise ValueError(f"SCIELABBands: {self._rows.received} of the page's {self.height} rows pushed")
+        if self._received != self.height:
+            raise ValueError(f"SCIELABBands: {self._received} of the page's {self.height} rows pushed")
         values = self._values.astype(np.float64)
         Hc, Wc = self._coarse.shape[1:]
         hy, hx = self.height / Hc, self.width / Wc

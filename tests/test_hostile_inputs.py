@@ -151,7 +151,7 @@ OVER_LIMIT = {
     "print-preview": ("halftone.press.cli", "print-preview", lambda i, o: [i, "-o", o / "pv", "--quiet",
                                                                         "--screening", "floyd-steinberg",
                                                                         "--dpi", "600", "--lpi", "100"],
-                      4000, "a 4000 x 4000 page at 150 ppi printed at 600 dpi (held whole) needs about 9.5 GiB"),
+                      4000, "a 4000 x 4000 page at 150 ppi printed at 600 dpi (held whole) needs about 9.4 GiB"),
     "render3d": ("render3d.cli", "render3d", lambda i, o: ["cornell-box", "-o", o / "r.png", "--size", "6000x4000"],
                  None, "a 6000 x 4000 render by zbuffer needs about 15.4 GiB of memory"),
 }

@@ -75,12 +75,12 @@ from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_pac
 from .printer import Simulation, contone_xyz, simulate_print, yule_nielsen_means
 from .report import GAMUT_DE, PLATE_NAMES, build_report, screening_info
 from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, view_blocks
-from .source import BAND_ROWS, ArraySource, open_source
+from .source import BAND_ROWS, ArraySource, band_rows, open_source
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
 from .maps import MAP_FILES, BlockMeans, map_images, write_maps
 from .report_page import REPORT_PAGE, write_report_page
-from .viewing import PrintViewing, memory_bytes as viewing_memory
+from .viewing import PrintViewing, along_rows, memory_bytes as viewing_memory
 
 __all__ = ["PLATE_NAMES", "SEPARATIONS", "SCREENINGS", "MAX_BANDED_PIXELS", "MAX_WHOLE_PIXELS", "OUTPUT_FILES",
            "PressOptions", "load", "separate", "screen", "screen_plates", "screening_method", "simulate",
@@ -472,11 +472,12 @@ def estimate_memory(shape, opts: PressOptions, *, held: bool) -> int:
     f2 = opts.factor ** 2
     fixed = COMPARE_PIXELS * 96 + 4 * opts.loupe_size ** 2 * (4 + 3 * opts.loupe_zoom ** 2)
     blocks = view_blocks(int(opts.factor)) if float(opts.factor).is_integer() else 2 if opts.factor >= 2 else 1
-    fixed += viewing_memory(W, opts, blocks, BAND_ROWS)
+    rows = band_rows(W) if opts.banded else BAND_ROWS
+    fixed += viewing_memory(W, opts, blocks, rows)
     if opts.banded:
-        band = W * BAND_ROWS * (BAND_BYTES_PER_PIXEL + 4 * f2)
+        band = W * rows * (BAND_BYTES_PER_PIXEL + 4 * f2)
         if not opts.am:  # a piece of the band at a time, at least one contone row
-            band += FM_BAND_BYTES_PER_DEVICE_PIXEL * min(W * BAND_ROWS * f2, max(FM_PIECE_DEVICE_PIXELS, W * f2))
+            band += FM_BAND_BYTES_PER_DEVICE_PIXEL * min(W * rows * f2, max(FM_PIECE_DEVICE_PIXELS, W * f2))
         # Group 4 plates are coded from the whole packed plate: the four of them kept, and a plate's
         # inverted copy while it is coded
         whole_plates = 0 if opts.plate_compression in STREAMED_COMPRESSIONS else H * W * f2 * 5 / 8
@@ -656,7 +657,7 @@ def screen_page(cmyk, opts: PressOptions, curves, primaries, folder: Path, pool,
                                 who="screen_page", screening=opts.screening)
             b = page.blocks
             srgb, xyz = np.empty((H, W, 3), np.float32), np.empty((H, W, 3), np.float32)
-            fine = np.empty((H * b, W * b, 3), np.float32)
+            fine = np.empty((H * b, W, 3), np.float32)
             rows = max(1, 256 // f)  # about 256 device rows a band
             for a in range(0, H, rows):
                 srgb[a:a + rows], xyz[a:a + rows] = page.push(cmyk[a:a + rows])
@@ -743,7 +744,7 @@ def view_page(rgb, screened: Screened, opts: PressOptions, primaries=None):
     else:
         f = opts.factor
         s = view_blocks(int(f)) if float(f).is_integer() else 2 if f >= 2 else 1
-        fine = yule_nielsen_means(screened.plates, (H * s, W * s), opts.yn_n, primaries)
+        fine = along_rows(yule_nielsen_means(screened.plates, (H * s, W * s), opts.yn_n, primaries), s)
     ref = np.asarray(rgb)[:H, :W]
     if ref.shape[:2] != (H, W):  # a fractional dpi / ppi rounds the print a pixel larger
         ref = np.pad(ref, ((0, H - ref.shape[0]), (0, W - ref.shape[1]), (0, 0)), mode="edge")
@@ -878,6 +879,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     steps = steps or Steps()
     writers = [] if writers is None else writers
     H, W = source.height, source.width
+    rows = band_rows(W)  # the same pixels a band, however wide the page
     f = int(opts.factor)
     Hd, Wd = H * f, W * f
     s, y0, x0 = _loupe_window(Hd, Wd, opts.loupe_size)
@@ -885,7 +887,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     if opts.equalize is not None:
         with steps.step("equalize"):  # pass 1: the page's lightness histogram
             eq = colorproc.Equalization(opts.equalize)
-            for _, band in source.bands():
+            for _, band in source.bands(rows):
                 eq.add(band)
     with steps.step("separate"):
         ink_overlap, primaries = _printer(opts)
@@ -893,7 +895,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     srgb_profile = srgb_icc()
     plates = _PlateFiles(folder, Wd, Hd, opts, pool, writers)
     sep_writer = StripTiffWriter(folder / "separation.tif", W, H, opts.ppi, samples=4, bits=16, photometric=5,
-                                 rows_per_strip=BAND_ROWS, pool=pool)
+                                 rows_per_strip=rows, pool=pool)
     writers.append(sep_writer)
     preview_writer = PngStripWriter(folder / "preview.png", W, H, dpi=opts.ppi, icc_profile=srgb_profile,
                                     compress_level=PNG_LEVEL)
@@ -910,7 +912,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
     comparison = BandComparison(H, W, separated, opts, equalised=eq is not None, proof=proof_writer is not None)
     viewing = PrintViewing(H, W, opts, None if primaries is None else primaries[0], _subsample, screener.blocks)
     ink, report = _InkSums(), None
-    reading = iter(source.bands())
+    reading = iter(source.bands(rows))
     pending = None
     # each band compared on a thread of its own while the next is screened, one band at a time, in
     # page order (so the results are those of a serial run)

@@ -36,7 +36,8 @@ from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _r
 from .tone import _interp_one
 from .printer import Simulation, _check_n, check_primaries
 
-__all__ = ["FM_SCREENINGS", "PageScreener", "screen_and_simulate", "screen_simulate_bands", "view_blocks"]
+__all__ = ["FM_SCREENINGS", "PageScreener", "anti_alias_kernel", "screen_and_simulate", "screen_simulate_bands",
+           "view_blocks"]
 
 @njit(cache=True, nogil=True)
 def _table_value(r, N):  # pragma: no cover - compiled
@@ -75,7 +76,7 @@ def _encode32(v):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
-              packed, srgb, xyz, ink, s, vfine, lo, hi):  # pragma: no cover - compiled
+              packed, srgb, xyz, ink, s, hk, vfine, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``lo .. hi - 1``, each with its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
     XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
 
@@ -84,8 +85,9 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
     and becomes its level on each plate's threshold table once (:func:`_level`); a device pixel is
     inked where that level exceeds the rank of its table cell, found in the fixed-point geometry of
     :func:`halftone.screens._fixed_geometry` (one integer step per pixel): the bits of
-    :func:`halftone.screens.am_screen` exactly. ``vfine`` ((rows s, W s, 3) float32) gets the mean
-    XYZ^(1/n) of each ``f/s x f/s`` block of device pixels (:func:`_finish_fine`)."""
+    :func:`halftone.screens.am_screen` exactly. ``vfine`` ((rows s, W, 3) float32) gets the mean
+    XYZ^(1/n) of each ``f/s x f/s`` block of device pixels, ``s`` blocks a contone pixel, filtered
+    along the row by ``hk`` and taken once per contone pixel (:func:`_finish_fine`)."""
     H, W = cov.shape[0], cov.shape[1]
     Wd = W * f
     nb = packed.shape[2]
@@ -167,7 +169,7 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
                 packed[2, yd, q] = b2 << (8 - rem)
                 packed[3, yd, q] = b3 << (8 - rem)
             if (dy + 1) % g == 0:
-                _finish_fine(facc, 1.0 / (g * g), vfine, r * s + dy // g)
+                _finish_fine(facc, 1.0 / (g * g), s, hk, vfine, r * s + dy // g)
         ink[r, 0] = i0
         ink[r, 1] = i1
         ink[r, 2] = i2
@@ -187,13 +189,32 @@ def _add_block(facc, acc, q, c, a0, a1, a2):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True)
-def _finish_fine(facc, inv_area, vfine, row):  # pragma: no cover - compiled
-    """Row ``row`` of ``vfine`` from ``facc`` (W s, 3), each block's sum of XYZ^(1/n): the means
-    (float32); ``facc`` is zeroed for the next row of blocks."""
-    for q in range(facc.shape[0]):
-        vfine[row, q, 0] = np.float32(facc[q, 0] * inv_area)
-        vfine[row, q, 1] = np.float32(facc[q, 1] * inv_area)
-        vfine[row, q, 2] = np.float32(facc[q, 2] * inv_area)
+def _finish_fine(facc, inv_area, s, hk, vfine, row):  # pragma: no cover - compiled
+    """Row ``row`` of ``vfine`` (W, 3) from ``facc`` (W s, 3), each block's sum of XYZ^(1/n): the
+    blocks' means filtered along the row by ``hk`` (:func:`anti_alias_kernel`, centred on each
+    contone pixel's middle, the row's ends mirrored as OpenCV's ``BORDER_REFLECT`` mirrors them) and
+    taken once per contone pixel (float32); ``facc`` is zeroed for the next row of blocks."""
+    n = facc.shape[0]
+    L = hk.shape[0]
+    off = s // 2 - L // 2
+    for x in range(vfine.shape[1]):
+        a0 = 0.0
+        a1 = 0.0
+        a2 = 0.0
+        for k in range(L):
+            p = s * x + off + k
+            if p < 0:
+                p = -p - 1
+            elif p >= n:
+                p = 2 * n - p - 1
+            w = hk[k]
+            a0 += w * facc[p, 0]
+            a1 += w * facc[p, 1]
+            a2 += w * facc[p, 2]
+        vfine[row, x, 0] = np.float32(a0 * inv_area)
+        vfine[row, x, 1] = np.float32(a1 * inv_area)
+        vfine[row, x, 2] = np.float32(a2 * inv_area)
+    for q in range(n):
         facc[q, 0] = 0.0
         facc[q, 1] = 0.0
         facc[q, 2] = 0.0
@@ -218,7 +239,7 @@ def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r):  # pragma: no cover - c
 
 
 @njit(cache=True, nogil=True)
-def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, vfine, r0, lo, hi):  # pragma: no cover - compiled
+def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``r0 + lo .. r0 + hi - 1`` of a band from the screened device plates ``plates``
     of its rows from ``r0`` on ((rows f, W f, 4) bool, True = ink): each device pixel's ink
     combination picks its primary's XYZ^(1/n) in ``lut`` (16, 3), summed per contone pixel and finished by
@@ -275,7 +296,7 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, vfine, r0, lo
                 packed[2, yd, q] = b2 << (8 - rem)
                 packed[3, yd, q] = b3 << (8 - rem)
             if (dy + 1) % g == 0:
-                _finish_fine(facc, 1.0 / (g * g), vfine, r * s + dy // g)
+                _finish_fine(facc, 1.0 / (g * g), s, hk, vfine, r * s + dy // g)
         ink[r, 0] = i0
         ink[r, 1] = i1
         ink[r, 2] = i2
@@ -289,6 +310,15 @@ def view_blocks(f: int) -> int:
     3, else 1 (the contone pixel itself)."""
     f = int(f)
     return 2 if f % 2 == 0 else f if f <= 3 else 1
+
+
+def anti_alias_kernel(s: int) -> np.ndarray:
+    """The viewing stage's anti-aliasing filter for ``s`` blocks a contone pixel
+    (:mod:`halftone.press.viewing`): three boxes of ``s`` blocks convolved, a quadratic B-spline of
+    ``3 s - 2`` taps (1, 3, 3, 1 over 8 for ``s = 2``; 1 for ``s = 1``), centred on each contone
+    pixel's middle, block ``s i + s // 2`` with the tap ``len // 2``. float64."""
+    box = np.ones(int(s)) / int(s)
+    return np.convolve(np.convolve(box, box), box)
 
 
 def _check_cmyk(arr, who):
@@ -333,11 +363,13 @@ class _BandScreens:
         self.n = _check_n(yn_n)
         self.lut = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / self.n))
         self.f = f
+        self.hk = anti_alias_kernel(view_blocks(f))
 
     def run(self, arr, row0, who, check=True, curves=None, packed=None):
         """``(packed, srgb, xyz, ink, vfine)`` of a band: packed plates, the simulated print (float32),
         the inked device pixels per contone row and plate and the fine simulation's XYZ^(1/n)
-        (:func:`view_blocks` a side per contone pixel; ``check=False``: the band is known to be
+        (:func:`view_blocks` rows per contone row, filtered along the rows and taken once per
+        contone pixel: :func:`anti_alias_kernel`; ``check=False``: the band is known to be
         valid; ``curves``: :func:`halftone.press.tone.curve_tables` of the tone corrections)."""
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
@@ -351,13 +383,13 @@ class _BandScreens:
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
         s = view_blocks(f)
-        vfine = np.empty((H * s, W * s, 3), dtype=np.float32)
+        vfine = np.empty((H * s, W, 3), dtype=np.float32)
         xp, fp, sl, kn, seg = curves if curves is not None else _NO_CURVES
         y2 = _u64(2 * int(row0) + 1)
 
         def rows(a, b):
             _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, y2, curves is not None, xp, fp,
-                     sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, vfine, a, b)
+                     sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, a, b)
 
         run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))  # about 64 K device pixels at least
         return packed, srgb, xyz, ink, vfine
@@ -377,6 +409,7 @@ class _FMBandScreens:
         self.n = _check_n(yn_n)
         self.lut = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / self.n))
         self._fm = FMBands(int(width) * self.f, method)
+        self.hk = anti_alias_kernel(view_blocks(self.f))
 
     def run(self, arr, row0, who, check=True, curves=None, packed=None):
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
@@ -394,7 +427,7 @@ class _FMBandScreens:
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
         s = view_blocks(f)
-        vfine = np.empty((H * s, W * s, 3), dtype=np.float32)
+        vfine = np.empty((H * s, W, 3), dtype=np.float32)
         # in pieces of about FM_PIECE_DEVICE_PIXELS: the device-resolution temporaries (the
         # upsampled coverages, the plates, each plate's light) are a piece's, not the band's
         step = max(1, FM_PIECE_DEVICE_PIXELS // max(1, W * f * f))
@@ -404,7 +437,7 @@ class _FMBandScreens:
             plates = self._fm.push(device, check=False)
 
             def rows(a, b, plates=plates, r0=a0):
-                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, vfine, r0, a, b)
+                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, r0, a, b)
 
             run_over(piece.shape[0], rows, smallest=max(1, 65536 // max(1, W * f * f)))
         return packed, srgb, xyz, ink, vfine
@@ -450,7 +483,8 @@ class PageScreener:
     :meth:`push` screens and simulates the next band and returns its simulated print
     ``(srgb, xyz)``, float32 ``(rows, W, 3)``; :attr:`fine` is then the band's fine simulation,
     XYZ^(1/n) of blocks of ``f / s`` device pixels a side (:attr:`blocks` ``= s``,
-    :func:`view_blocks`), ``(rows s, W s, 3)`` float32, what the viewing stage filters;
+    :func:`view_blocks`), filtered along each row by :func:`anti_alias_kernel` and taken once per
+    contone pixel, ``(rows s, W, 3)`` float32, what the viewing stage filters down the columns;
     :attr:`ink` counts the inked device pixels per plate.
     """
 

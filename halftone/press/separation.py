@@ -378,9 +378,12 @@ def target_lab(srgb, intent: str = "relative") -> np.ndarray:
 
 def media_relative_xyz(xyz_print, paper=None) -> np.ndarray:
     """Inverse of the relative intent's white mapping: print XYZ (D65-adapted) scaled by white/paper
-    (``paper``: the paper's XYZ, default the standard primaries' paper)."""
+    (``paper``: the paper's XYZ, default the standard primaries' paper); float32 stays float32, anything
+    else is float64."""
     paper = PRIMARIES_XYZ[0] if paper is None else np.asarray(paper, dtype=np.float64)
-    return np.asarray(xyz_print, dtype=np.float64) * (_WHITE_XYZ / paper)
+    arr = np.asarray(xyz_print)
+    dtype = np.float32 if arr.dtype == np.float32 else np.float64
+    return np.asarray(arr, dtype) * (_WHITE_XYZ / paper).astype(dtype)
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -26,10 +26,23 @@ import numpy as np
 
 from colorproc.errors import ImageFileError, ImageValueError
 
-__all__ = ["PageSource", "ArraySource", "StreamedSource", "open_source", "BAND_ROWS"]
+__all__ = ["PageSource", "ArraySource", "StreamedSource", "open_source", "BAND_ROWS", "BAND_PIXELS", "band_rows"]
 
-#: Rows per band the job reads (64: a strip of the separation TIFF).
+#: Rows per band of a page held whole, and the most a banded job takes at a time.
 BAND_ROWS = 64
+#: Pixels per band the banded job reads (64 rows of an A4 page at 300 ppi): a wider page is read in
+#: fewer rows at a time (:func:`band_rows`), so that what a band holds (its screened device rows,
+#: its fine simulation, the rows the filters hold) is the same on an A0 page as on an A4.
+BAND_PIXELS = 64 * 2480
+#: The fewest rows per band, however wide the page.
+MIN_BAND_ROWS = 8
+
+
+def band_rows(width: int) -> int:
+    """Rows per band of the banded job for a page ``width`` pixels wide: :data:`BAND_PIXELS` a band,
+    between :data:`MIN_BAND_ROWS` and :data:`BAND_ROWS` rows (64 up to A4 at 300 ppi, 15 for A0;
+    a strip of the separation TIFF)."""
+    return int(min(BAND_ROWS, max(MIN_BAND_ROWS, BAND_PIXELS // max(1, int(width)))))
 
 
 class PageSource:

@@ -4,7 +4,8 @@ and its preview, band by band.
 At a normal viewing distance the eye does not resolve a halftone screen: what it sees is the print
 through its own spatial filter, sharp in luminance and much blurrier in colour. The stage takes the
 screening pass's fine simulation (the Yule-Nielsen mean XYZ^(1/n) of blocks of about half a preview
-pixel, :attr:`halftone.press.screening.PageScreener.fine`) and makes of it, band by band:
+pixel, filtered along the rows as the screening kernels make it:
+:attr:`halftone.press.screening.PageScreener.fine`) and makes of it, band by band:
 
 - the print at the preview's resolution, sampled without aliasing: the blocks are filtered with a
   quadratic B-spline before each pixel is taken (in the Yule-Nielsen domain, so that a flat tint
@@ -40,9 +41,10 @@ from colorproc.areas import block_mean
 from colorproc.cie import LINEAR_RGB_FROM_XYZ
 from colorproc.difference import SCIELAB_FILTERS, EyeResolutionBands, HeldRows, SCIELABBands, samples_per_degree
 
+from .screening import anti_alias_kernel
 from .separation import media_relative_xyz
 
-__all__ = ["ANALYSIS_SAMPLES_PER_DEGREE", "PrintViewing", "analysis_step", "memory_bytes", "resolved_ppi",
+__all__ = ["ANALYSIS_SAMPLES_PER_DEGREE", "PrintViewing", "along_rows", "analysis_step", "memory_bytes", "resolved_ppi",
            "viewing_warnings"]
 
 #: The S-CIELAB comparison works at no fewer samples per degree than this: a sample is about one
@@ -69,46 +71,71 @@ def resolved_ppi(viewing_distance_mm: float) -> float:
     return per_degree / samples_per_degree(1.0, viewing_distance_mm)
 
 
+def along_rows(fine, s: int) -> np.ndarray:
+    """The anti-aliasing filter along the rows of a fine simulation held whole (``(H s, W s, 3)``
+    XYZ^(1/n), :func:`halftone.press.printer.yule_nielsen_means`), taken once per pixel: ``(H s, W,
+    3)`` float32, what the screening kernels give band by band
+    (:attr:`halftone.press.screening.PageScreener.fine`; the same to float32 rounding)."""
+    import cv2
+
+    s = int(s)
+    arr = np.ascontiguousarray(fine, np.float32)
+    if s == 1:
+        return arr
+    k = anti_alias_kernel(s).astype(np.float32)
+    out = cv2.sepFilter2D(arr, cv2.CV_32F, k, np.ones(1, np.float32), borderType=cv2.BORDER_REFLECT)
+    return np.ascontiguousarray(out[:, s // 2::s])
+
+
 class _AntiAlias:
-    """The fine simulation (XYZ^(1/n) of ``s x s`` blocks a preview pixel) to XYZ at the preview's
-    resolution, over bands: each preview pixel the mean of its blocks convolved with three boxes of
-    ``s`` blocks (a quadratic B-spline; for ``s = 2`` the weights 1, 3, 3, 1 over 4 blocks a side), raised
-    to the Yule-Nielsen ``n``. The B-spline's response is zero at every multiple of the preview's
-    sampling rate, where a screen's frequencies fold into moire near zero, and below 0.2 % within a
-    tenth of it; the preview pixel's own box, the simulation the report compares pixel by pixel,
-    lets through the sinc of the distance there (up to 20 %)."""
+    """The fine simulation, filtered along its rows (``s`` rows of XYZ^(1/n) a preview row,
+    :attr:`halftone.press.screening.PageScreener.fine`), to XYZ at the preview's resolution, over
+    bands: each preview row the same filter down the columns (:func:`halftone.press.screening.
+    anti_alias_kernel`, three boxes of ``s`` blocks: a quadratic B-spline; for ``s = 2`` the weights
+    1, 3, 3, 1 over 4 rows), the page's top and bottom mirrored, raised to the Yule-Nielsen ``n``.
+    The B-spline's response is zero at every multiple of the preview's sampling rate, where a
+    screen's frequencies fold into moire near zero, and below 0.2 % within a tenth of it; the
+    preview pixel's own box, the simulation the report compares pixel by pixel, lets through the
+    sinc of the distance there (up to 20 %)."""
 
     def __init__(self, width: int, height: int, s: int, yn_n: float):
         self.s, self.n = int(s), np.float32(yn_n)
-        self.width = int(width)
-        box = np.ones(self.s) / self.s
-        self.kernel = np.convolve(np.convolve(box, box), box).astype(np.float32)
-        margin = -(-(len(self.kernel) // 2 + 1) // self.s) * self.s
-        self._rows = HeldRows(int(height) * self.s, margin, max(64, 2 * margin), align=self.s)
+        self.width, self.rows = int(width), int(height) * self.s
+        self.kernel = anti_alias_kernel(self.s).astype(np.float32)
+        L = len(self.kernel)
+        self._off = self.s // 2 - L // 2  # preview row i takes fine rows s i + off .. s i + off + L - 1
+        margin = max(0, -self._off, self._off + L - self.s)
+        self._held = HeldRows(self.rows, margin, self.s, align=self.s)
 
     def push(self, fine):
         """The next fine rows; returns ``(row, xyz)``: the preview-resolution XYZ from preview row
         ``row`` on that is complete (possibly none)."""
-        import cv2
-
-        ready = self._rows.add(np.asarray(fine, np.float32))
+        ready = self._held.add(np.asarray(fine, np.float32))
         if ready is None:
-            return self._rows.done // self.s, np.empty((0, self.width, 3), np.float32)
+            return self._held.done // self.s, np.empty((0, self.width, 3), np.float32)
         y0, block, inner = ready
-        s = self.s
-        if s == 1:
-            v = block[inner]
-        else:  # the kernel's centre on each preview pixel's centre: block s i + s // 2 (see the docstring)
-            v = cv2.sepFilter2D(np.ascontiguousarray(block), cv2.CV_32F, self.kernel, self.kernel,
-                                borderType=cv2.BORDER_REFLECT)[inner][s // 2::s, s // 2::s]
-        return y0 // s, np.maximum(v, 0.0) ** self.n
+        s, b0 = self.s, y0 - inner.start
+        n = (inner.stop - inner.start) // s
+        out = np.zeros((n, self.width, 3), np.float32)
+        first = y0 + self._off  # fine row of the first preview row's first tap
+        for k, w in enumerate(self.kernel):
+            lo = first + k - b0
+            if first + k >= 0 and first + k + s * (n - 1) < self.rows:
+                taps = block[lo:lo + s * (n - 1) + 1:s]
+            else:  # the page's first or last rows: mirrored as OpenCV's BORDER_REFLECT
+                r = first + k + s * np.arange(n)
+                r = np.where(r < 0, -r - 1, np.where(r >= self.rows, 2 * self.rows - r - 1, r))
+                taps = block[r - b0]
+            out += w * taps
+        np.maximum(out, 0.0, out=out)
+        return y0 // s, np.power(out, self.n, out=out)
 
 
 class PrintViewing:
     """The print seen at ``opts.viewing_distance_mm``, over bands of rows of a ``height x width``
     page at ``opts.ppi``: :meth:`push` takes each band of the image as separated (encoded sRGB) and
-    of the fine simulation (``blocks x blocks`` blocks a pixel, XYZ^(1/n) of the print, absolute:
-    :attr:`halftone.press.screening.PageScreener.fine`) and returns the preview's rows that are
+    of the fine simulation (``blocks`` rows a pixel, XYZ^(1/n) of the print filtered along the rows,
+    absolute: :attr:`halftone.press.screening.PageScreener.fine`) and returns the preview's rows that are
     complete; :meth:`errors` gives the S-CIELAB differences at the end (see the module's notes).
 
     ``subsample(shape) -> (index, k)`` picks the comparison's points on the analysis grid (the
@@ -187,16 +214,14 @@ def viewing_warnings(ppi: float, viewing_distance_mm: float) -> list[str]:
 
 def memory_bytes(width: int, opts, blocks: int, band_rows: int) -> int:
     """The bytes :class:`PrintViewing` holds for a page ``width`` pixels wide with ``opts``
-    (``blocks`` a side per pixel of the fine simulation, bands of ``band_rows``): two bands of the
-    fine simulation in flight and the rows its anti-aliasing holds, the S-CIELAB filter's rows on
-    the analysis grid and the eye filter's at the preview's resolution (each with a copy for
-    filtering); besides, per point of the subsample, 40 bytes (its filtered values and place)."""
-    W, s = int(width), int(blocks)
+    (``blocks`` rows a pixel of the fine simulation, bands of ``band_rows``): two bands of the fine
+    simulation in flight and the rows its anti-aliasing holds; the rows the S-CIELAB filter holds on
+    the analysis grid (six channels, with a plane's copy while filtering) and the eye filter's at the
+    preview's resolution; besides, per point of the subsample, 40 bytes (its filtered values and place)."""
+    W, s, n = int(width), int(blocks), int(band_rows)
     spd = samples_per_degree(opts.ppi, opts.viewing_distance_mm)
     q = analysis_step(opts.ppi, opts.viewing_distance_mm)
-    m_sc = SCIELABBands(1, 1, spd / q).margin
-    m_eye = EyeResolutionBands(1, 1, spd).margin
-    fine = 3 * band_rows * s * s * W * 12
-    scielab = 2 * (max(64, 2 * m_sc) + 2 * m_sc + band_rows // q) * (-(-W // q)) * 24
-    eye = 2 * (max(64, 2 * m_eye) + 2 * m_eye + band_rows) * W * 12
+    fine = 3 * (n + 2) * s * W * 12
+    scielab = SCIELABBands(-(-W // q), 1, spd / q).held_bytes(-(-n // q))
+    eye = EyeResolutionBands(W, 1, spd).held_bytes(n)
     return int(fine + scielab + eye)

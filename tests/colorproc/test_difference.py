@@ -258,3 +258,32 @@ def test_eye_resolution_bands_blur_only_what_the_eye_cannot_resolve():
     assert np.ptp(out[mid, 20:-20, 0]) < 0.02 * 0.8  # the fine grating is gone
     assert np.ptp(out[mid, 20:-20, 1]) > 0.95 * 0.8  # the coarse one stays
     np.testing.assert_allclose(out[..., 2], 0.25, atol=1e-6)  # a flat field is unchanged
+
+
+@pytest.mark.parametrize("margin, chunk, align", [(0, 1, 1), (3, 8, 1), (5, 16, 4)])
+def test_held_rows_give_each_block_with_its_margin_and_hold_no_more(margin, chunk, align):
+    from colorproc.difference import HeldRows
+
+    H = 97
+    page = np.arange(H * 5 * 2, dtype=np.float32).reshape(H, 5, 2)
+    rng = np.random.default_rng(3)
+    held, done, sizes = HeldRows(H, margin, chunk, align), 0, []
+    a = 0
+    while a < H:
+        n = int(rng.integers(1, 12))
+        ready = held.add(page[a:a + n])
+        a += n
+        if ready is None:
+            continue
+        y0, block, inner = ready
+        assert y0 == done
+        y1 = y0 + inner.stop - inner.start
+        assert y1 == H or (y1 % align == 0 and y1 - y0 >= chunk)
+        np.testing.assert_array_equal(block, page[max(0, y0 - margin):min(a, y1 + margin)])
+        np.testing.assert_array_equal(block[inner], page[y0:y1])
+        done = y1
+        sizes.append(held._buf.shape[0])
+    assert done == H
+    assert max(sizes) <= chunk + 2 * margin + 11 + align  # one buffer, never the page
+    with pytest.raises(ValueError, match="more than the page's 97 rows"):
+        held.add(page[:1])

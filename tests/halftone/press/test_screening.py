@@ -204,3 +204,36 @@ def test_fm_bands_equal_the_whole_page(screening, dpi, piece, monkeypatch):
         screen_simulate_bands(cmyk, 1200, 300, 150, screening=screening, curves=[None] * 4)
     with pytest.raises(ValueError, match="screening"):
         screen_simulate_bands(cmyk, 1200, 300, 150, screening="fm-sparkle")
+
+
+@pytest.mark.parametrize("dpi, ppi, screening", [
+    (1200, 300, "am"),   # f = 4: blocks of 2 x 2 device pixels, 2 a pixel
+    (900, 300, "am"),    # f = 3: single device pixels, 3 a pixel
+    (1500, 300, "am"),   # f = 5: the pixel itself
+    (1200, 300, "fm"),
+])
+def test_the_fine_simulation_is_the_plates_blocks_filtered_along_the_rows(dpi, ppi, screening):
+    from halftone.press.pipeline import screen, screen_plates
+    from halftone.press.printer import yule_nielsen_means
+    from halftone.press.screening import PageScreener, anti_alias_kernel
+    from halftone.press.viewing import along_rows
+
+    rng = np.random.default_rng(9)
+    H, W = 29, 41
+    cmyk = rng.uniform(0, 1, (H, W, 4)).astype(np.float32)
+    page = PageScreener(W, H, dpi, ppi, 150, screening=screening)
+    s = page.blocks
+    fine = []
+    for a in range(0, H, 8):
+        page.push(cmyk[a:a + 8])
+        fine.append(page.fine)
+    fine = np.concatenate(fine)
+    plates = screen(cmyk, dpi, 150, ppi=ppi) if screening == "am" else screen_plates(upsample(cmyk, dpi, ppi), "fm")
+    blocks = yule_nielsen_means(plates, (H * s, W * s))
+    assert fine.shape == (H * s, W, 3)
+    np.testing.assert_allclose(fine, along_rows(blocks, s), atol=2e-6)
+    # the filter by hand at one pixel inside the row: taps s x + s // 2 - len // 2 ..
+    k = anti_alias_kernel(s)
+    x = W // 2
+    taps = s * x + s // 2 - len(k) // 2 + np.arange(len(k))
+    np.testing.assert_allclose(fine[7, x], (k[:, None] * blocks[7, taps]).sum(axis=0), atol=2e-6)

@@ -124,3 +124,14 @@ def test_a_grey_png_with_a_transparent_colour_reads_one_way(tmp_path):
     img[:, 15:] = 40000
     Image.fromarray(img).save(tmp_path / "g16.png", transparency=0)
     assert isinstance(open_source(tmp_path / "g16.png", load, None), ArraySource)
+
+
+def test_a_wider_page_is_read_in_fewer_rows_a_band():
+    from halftone.press.source import BAND_PIXELS, BAND_ROWS, MIN_BAND_ROWS, band_rows
+
+    assert band_rows(2480) == BAND_ROWS == 64  # A4 at 300 ppi
+    assert band_rows(500) == BAND_ROWS
+    assert band_rows(4961) == 31 and band_rows(9933) == 15  # A2, A0
+    assert band_rows(10 ** 6) == MIN_BAND_ROWS
+    for w in (2481, 4961, 9933, 14043):
+        assert band_rows(w) * w <= BAND_PIXELS
