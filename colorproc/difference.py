@@ -325,7 +325,7 @@ class EyeResolutionBands:
         self.width, self.height = _check_page(width, height, "EyeResolutionBands")
         self.kernel = _kernel(SCIELAB_FILTERS["luminance"][0][1] * spd)
         self.margin = len(self.kernel) // 2
-        self._rows = HeldRows(self.height, self.margin, max(64, 2 * self.margin))
+        self._rows = HeldRows(self.height, self.margin, max(16, 2 * self.margin))
 
     def held_bytes(self, rows: int, channels: int = 3) -> int:
         """The bytes the filter holds between bands of ``rows`` rows of ``channels`` channels, with a

@@ -64,7 +64,7 @@ from colorproc.checks import check_choice, warn_if_narrow
 from colorproc.commands import PRINT_DEFAULTS
 from colorproc.errors import ImageFileError, ImageTypeError, ImageValueError
 from colorproc.io import DEFAULT_MAX_PIXELS, ImageData, PngStripWriter, read_image, write_image
-from colorproc.memory import check_memory, with_small_pages
+from colorproc.memory import check_memory, release_free_memory, with_small_pages
 from colorproc.outputs import staged_folder
 
 from ..screens import DEFAULT_ANGLES, screen_cmyk
@@ -851,6 +851,11 @@ class _InkSums:
         return self.sums / n, self.max, self.total / n
 
 
+#: The banded job gives the allocator's free pages back every this many bands
+#: (:func:`colorproc.memory.release_free_memory`).
+TRIM_BANDS = 8
+
+
 def _compare_band(comparison: BandComparison, viewing: PrintViewing, preview_writer, a, original, rgb, srgb, cmyk,
                   fine, proof) -> None:
     """One band's share of the comparison, and the preview's rows it completes."""
@@ -945,6 +950,8 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
                     pending.result()
                 pending = comparing.submit(_compare_band, comparison, viewing, preview_writer, a, original, rgb,
                                            srgb, cmyk, screener.fine, proof)
+            if (a // rows) % TRIM_BANDS == TRIM_BANDS - 1:  # what the bands freed, back to the system
+                release_free_memory()
         with steps.step("compare", announce=False):
             if pending is not None:
                 pending.result()

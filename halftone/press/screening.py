@@ -33,7 +33,6 @@ from colorproc.cie import LINEAR_RGB_FROM_XYZ
 
 from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _row_start, _spot_name, _table,
                       _table_layout, _u64)
-from .tone import _interp_one
 from .printer import Simulation, _check_n, check_primaries
 
 __all__ = ["FM_SCREENINGS", "PageScreener", "anti_alias_kernel", "screen_and_simulate", "screen_simulate_bands",
@@ -63,6 +62,84 @@ def _level(v, N):  # pragma: no cover - compiled
     return L
 
 
+#: Buckets of coverage a :func:`level_tables` lookup starts from (a power of two: ``v * G`` is exact).
+LEVEL_BUCKETS = 1 << 16
+
+
+def _levels_of(v, N: int) -> np.ndarray:
+    """:func:`_level` of the float32 values ``v`` for a table of ``N`` values, vectorised (the same
+    float64 expressions, so the same counts)."""
+    w = np.asarray(v, np.float32).astype(np.float64)
+    inv = 1.0 / N
+
+    def value(r):
+        return (r + 0.5) * inv if N & (N - 1) == 0 else (r + 0.5) / N
+
+    L = np.clip(np.floor(w * N - 0.5).astype(np.int64) + 1, 0, N)
+    while True:
+        down = (L > 0) & (value(L - 1) >= w)
+        if not down.any():
+            break
+        L -= down
+    while True:
+        up = (L < N) & (value(L) < w)
+        if not up.any():
+            break
+        L += up
+    return L
+
+
+def level_tables(tn, curves=None) -> tuple[np.ndarray, np.ndarray]:
+    """Each plate's coverage-to-level map as a table the AM kernel looks a level up in: the level of a
+    float32 coverage ``v`` (how many of the plate's ``N = tn**2`` threshold-table values lie below it,
+    :func:`_level`, after the tone correction of ``curves`` when given, rounded to float32 as the
+    pipeline screens it) is the number of the plate's thresholds at or below ``v``, where threshold
+    ``j`` is the smallest float32 coverage whose level is ``j`` or more (the map is monotone: the
+    corrections are). Returns ``(starts, thresholds)``: ``thresholds`` ``(4, max N)`` float32 (2 where
+    a level is never reached), ``starts[k, g]`` the number of plate ``k``'s thresholds below ``g /``
+    :data:`LEVEL_BUCKETS`, so that a lookup compares only the thresholds inside one bucket (none or
+    one at 64 K buckets). Found by bisection on the float32 bit patterns of [0, 1], the exact levels;
+    tested against :func:`_level` over the whole range."""
+    from .tone import linearize
+
+    tn = np.asarray(tn, np.int64)
+    nmax = int((tn * tn).max())
+    one = int(np.float32(1.0).view(np.uint32))
+    lo = np.zeros((nmax, 4), np.int64)  # the smallest bit pattern with the level, in (lo, hi]
+    hi = np.full((nmax, 4), one + 1, np.int64)
+    lo -= 1
+    want = np.arange(1, nmax + 1)[:, None]
+
+    def levels(bits):
+        v = np.minimum(bits, one).astype(np.uint32).view(np.float32)
+        if curves is not None:
+            v = linearize(v, curves)
+        return np.stack([_levels_of(v[:, k], int(tn[k]) ** 2) for k in range(4)], axis=1)
+
+    while (hi - lo > 1).any():
+        mid = (lo + hi) // 2
+        ok = levels(np.maximum(mid, 0)) >= want
+        hi = np.where(ok, mid, hi)
+        lo = np.where(ok, lo, mid)
+    thresholds = np.where(hi <= one, np.minimum(hi, one).astype(np.uint32).view(np.float32), np.float32(2.0))
+    thresholds = np.ascontiguousarray(thresholds.T.astype(np.float32))
+    for k in range(4):  # levels past the plate's own count are never reached
+        thresholds[k, int(tn[k]) ** 2:] = 2.0
+    edges = np.arange(LEVEL_BUCKETS + 1, dtype=np.float64) / LEVEL_BUCKETS
+    starts = np.stack([np.searchsorted(thresholds[k].astype(np.float64), edges, side="left") for k in range(4)])
+    return np.ascontiguousarray(starts.astype(np.int32)), thresholds
+
+
+@njit(cache=True, nogil=True)
+def _table_level(v, starts, thresholds, k):  # pragma: no cover - compiled
+    """The level of coverage ``v`` on plate ``k`` from :func:`level_tables`."""
+    L = starts[k, int(v * np.float32(LEVEL_BUCKETS))]
+    n = thresholds.shape[1]
+    while L < n and thresholds[k, L] <= v:
+        L += 1
+    return L
+
+
 _ENC_T32 = np.float32(SRGB_ENCODE_T)
 
 
@@ -75,14 +152,13 @@ def _encode32(v):  # pragma: no cover - compiled
 
 
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
-def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg, yn, m_rgb,
+def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, starts, thresholds, yn, m_rgb,
               packed, srgb, xyz, ink, s, hk, vfine, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``lo .. hi - 1``, each with its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
     XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
 
-    Each contone pixel's coverage is tone-corrected (``curved``: np.interp on the knots, as
-    :func:`halftone.press.tone.linearize` does it, rounded to float32 as the pipeline screens it)
-    and becomes its level on each plate's threshold table once (:func:`_level`); a device pixel is
+    Each contone pixel's coverage becomes its level on each plate's threshold table once, tone
+    correction included (``starts``, ``thresholds``: :func:`level_tables`); a device pixel is
     inked where that level exceeds the rank of its table cell, found in the fixed-point geometry of
     :func:`halftone.screens._fixed_geometry` (one integer step per pixel): the bits of
     :func:`halftone.screens.am_screen` exactly. ``vfine`` ((rows s, W, 3) float32) gets the mean
@@ -91,7 +167,6 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
     H, W = cov.shape[0], cov.shape[1]
     Wd = W * f
     nb = packed.shape[2]
-    N0, N1, N2, N3 = tn[0] * tn[0], tn[1] * tn[1], tn[2] * tn[2], tn[3] * tn[3]
     n0, n1, n2, n3 = np.uint64(tn[0]), np.uint64(tn[1]), np.uint64(tn[2]), np.uint64(tn[3])
     R0, R1, R2, R3 = ranks[0], ranks[1], ranks[2], ranks[3]
     inv_area = 1.0 / (f * f)
@@ -102,16 +177,8 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, curved, xp, fp, sl, kn, seg
         facc = np.zeros((W * s, 3))
         i0 = i1 = i2 = i3 = 0
         for c in range(W):
-            v0, v1, v2, v3 = cov[r, c, 0], cov[r, c, 1], cov[r, c, 2], cov[r, c, 3]
-            if curved:
-                v0 = np.float32(_interp_one(np.float64(v0), xp, fp, sl, kn[0], seg, np.int64(0)))
-                v1 = np.float32(_interp_one(np.float64(v1), xp, fp, sl, kn[1], seg, np.int64(1)))
-                v2 = np.float32(_interp_one(np.float64(v2), xp, fp, sl, kn[2], seg, np.int64(2)))
-                v3 = np.float32(_interp_one(np.float64(v3), xp, fp, sl, kn[3], seg, np.int64(3)))
-            lev[c, 0] = _level(v0, N0)
-            lev[c, 1] = _level(v1, N1)
-            lev[c, 2] = _level(v2, N2)
-            lev[c, 3] = _level(v3, N3)
+            for k in range(4):
+                lev[c, k] = _table_level(cov[r, c, k], starts, thresholds, k)
         for dy in range(f):
             yd = r * f + dy
             y2 = row0 + np.uint64(2 * yd)
@@ -364,13 +431,15 @@ class _BandScreens:
         self.lut = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / self.n))
         self.f = f
         self.hk = anti_alias_kernel(view_blocks(f))
+        self._levels = None  # the screens' own level tables, made at the first band
 
-    def run(self, arr, row0, who, check=True, curves=None, packed=None):
+    def run(self, arr, row0, who, check=True, levels=None, packed=None):
         """``(packed, srgb, xyz, ink, vfine)`` of a band: packed plates, the simulated print (float32),
         the inked device pixels per contone row and plate and the fine simulation's XYZ^(1/n)
         (:func:`view_blocks` rows per contone row, filtered along the rows and taken once per
         contone pixel: :func:`anti_alias_kernel`; ``check=False``: the band is known to be
-        valid; ``curves``: :func:`halftone.press.tone.curve_tables` of the tone corrections)."""
+        valid; ``levels``: :func:`level_tables` of the screens and their tone corrections, default
+        the screens' own, uncorrected)."""
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
             _check_cmyk(arr, who)
@@ -384,12 +453,16 @@ class _BandScreens:
         ink = np.empty((H, 4), dtype=np.int64)
         s = view_blocks(f)
         vfine = np.empty((H * s, W, 3), dtype=np.float32)
-        xp, fp, sl, kn, seg = curves if curves is not None else _NO_CURVES
+        if levels is None:
+            if self._levels is None:
+                self._levels = level_tables(self.tn)
+            levels = self._levels
+        starts, thresholds = levels
         y2 = _u64(2 * int(row0) + 1)
 
         def rows(a, b):
-            _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, y2, curves is not None, xp, fp,
-                     sl, kn, seg, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, a, b)
+            _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, y2, starts, thresholds,
+                     self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, a, b)
 
         run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))  # about 64 K device pixels at least
         return packed, srgb, xyz, ink, vfine
@@ -411,7 +484,7 @@ class _FMBandScreens:
         self._fm = FMBands(int(width) * self.f, method)
         self.hk = anti_alias_kernel(view_blocks(self.f))
 
-    def run(self, arr, row0, who, check=True, curves=None, packed=None):
+    def run(self, arr, row0, who, check=True, levels=None, packed=None):
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
             _check_cmyk(arr, who)
@@ -448,7 +521,6 @@ FM_PIECE_DEVICE_PIXELS = 1 << 22
 #: The FM screenings a :class:`PageScreener` runs in bands, and their :class:`halftone.fm.FMBands` method.
 FM_SCREENINGS = {"fm": "blue-noise", "fm-ed": "error-diffusion"}
 
-_NO_CURVES = (np.zeros((4, 1)), np.zeros((4, 1)), np.zeros((4, 1)), np.ones(4, np.int64), np.zeros((4, 2), np.int64))
 
 
 def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, yn_n: float = 1.7,
@@ -513,11 +585,9 @@ class PageScreener:
                 raise ValueError(f"{who}: keep_rows {keep_rows!r} outside the page's {self.height * f} device rows")
             self._keep = (y0, y1)
             self.kept = np.empty((4, y1 - y0, (self.width * f + 7) // 8), np.uint8)
-        self._tables = None
-        if curves is not None:
-            from .tone import curve_tables
-
-            self._tables = curve_tables(curves)
+        self._levels = None
+        if screening == "am":  # each plate's coverage-to-level table, tone correction included
+            self._levels = level_tables(self._job.tn, curves)
         self._sinks = sinks
         self._packed = None
         self.rows_done = 0
@@ -533,7 +603,7 @@ class PageScreener:
                              f"{self.width} x {self.height} at row {self.rows_done}")
         a, f = self.rows_done, self.f
         b = a + arr.shape[0]
-        packed, srgb, xyz, band_ink, vfine = self._job.run(arr, a * f, self.who, check=False, curves=self._tables,
+        packed, srgb, xyz, band_ink, vfine = self._job.run(arr, a * f, self.who, check=False, levels=self._levels,
                                                            packed=self._packed)
         self.fine = vfine
         self._packed = packed

@@ -113,3 +113,15 @@ def test_a_palette_image_is_counted_as_the_colours_it_decodes_to(tmp_path):
     with pytest.raises(MemoryLimitError, match="palette.png: decoding its 100 x 100 pixels of 1 sample of 8 bits"):
         read_image(path, max_memory=100 * 100 * 20)
     assert read_image(path, max_memory=100 * 100 * 40).pixels.shape[:2] == (100, 100)
+
+
+def test_free_memory_goes_back_to_the_system_where_the_allocator_allows():
+    import platform
+
+    from colorproc.memory import release_free_memory
+
+    blocks = [bytearray(100_000) for _ in range(200)]  # freed into the allocator's arena
+    del blocks
+    done = release_free_memory()
+    assert done is (platform.system() == "Linux" and platform.libc_ver()[0] == "glibc")
+    assert release_free_memory() is done  # safe to call again, any time

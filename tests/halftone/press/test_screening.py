@@ -237,3 +237,22 @@ def test_the_fine_simulation_is_the_plates_blocks_filtered_along_the_rows(dpi, p
     x = W // 2
     taps = s * x + s // 2 - len(k) // 2 + np.arange(len(k))
     np.testing.assert_allclose(fine[7, x], (k[:, None] * blocks[7, taps]).sum(axis=0), atol=2e-6)
+
+
+@pytest.mark.parametrize("corrected", [False, True])
+def test_the_level_tables_give_each_coverage_the_level_the_table_values_give_it(corrected):
+    from halftone.press.screening import _BandScreens, _level, _table_level, level_tables
+    from halftone.press.tone import linearize, tone_curves
+
+    job = _BandScreens(1200, 300, 150, (15, 75, 0, 45), "round", 1.7, "test")
+    curves = tone_curves(1200, 150) if corrected else None
+    starts, thresholds = level_tables(job.tn, curves)
+    rng = np.random.default_rng(4)
+    v = rng.random(3000, dtype=np.float32)
+    edges = thresholds[thresholds <= 1.0]  # each threshold and the float32 just below it
+    v = np.concatenate([v, np.float32([0.0, 1.0, 1e-38]), edges, np.nextafter(edges, np.float32(0.0))])
+    screened = linearize(np.repeat(v[:, None], 4, axis=1), curves) if corrected else np.repeat(v[:, None], 4, 1)
+    for k in range(4):
+        N = int(job.tn[k]) ** 2
+        for x, w in zip(v, screened[:, k]):  # the kernel's lookup against the values' own count
+            assert _table_level(x, starts, thresholds, k) == _level(np.float32(w), N)
