@@ -74,7 +74,7 @@ from .overlap import overlap_model
 from .plates import BilevelTiffWriter, StripTiffWriter, unpack_plates, write_packed_plate, write_plate
 from .printer import Simulation, contone_xyz, simulate_print, yule_nielsen_means
 from .report import GAMUT_DE, PLATE_NAMES, build_report, screening_info
-from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, view_blocks
+from .screening import FM_PIECE_DEVICE_PIXELS, PageScreener, finish_means, view_blocks
 from .source import BAND_ROWS, ArraySource, band_rows, open_source
 from .separation import DEFAULT_GRID, INTENTS, ink_totals, media_relative_xyz, separate_model
 from .tone import linearize, tone_curves
@@ -795,8 +795,10 @@ class BandComparison:
         self._relative = opts.separation_method in ("model", "icc") and opts.intent == "relative"
         self.blocks = BlockMeans(height, width, self.k, 8)
 
-    def add(self, a: int, original, rgb, srgb, cmyk, proof=None) -> None:
-        """Take the subsample's pixels of the band starting at row ``a`` (and its block means)."""
+    def add(self, a: int, original, rgb, means, cmyk, proof=None) -> None:
+        """Take the subsample's pixels of the band starting at row ``a`` (and its block means); ``means``:
+        the band's simulated print as its Yule-Nielsen means (:attr:`halftone.press.screening.PageScreener.means`),
+        finished at those pixels only."""
         self.blocks.add(_block_channels(original, cmyk, self._opts.ink_limit))
         n = original.shape[0]
         if self.k == 1:
@@ -810,7 +812,7 @@ class BandComparison:
         sep, opts, de2000 = self._separated, self._opts, colorproc.delta_e_2000
         paper = None if sep.primaries is None else sep.primaries[0]
         lab_original = _lab(rgb=original[pick])
-        self.out["preview"][dest] = de2000(lab_original, _lab(rgb=srgb[pick]))
+        self.out["preview"][dest] = de2000(lab_original, _lab(rgb=finish_means(means[pick], opts.yn_n)[0]))
         xyz_contone = contone_xyz(cmyk[pick], opts.yn_n, sep.primaries, overlap=sep.overlap)
         lab_separated = _lab(rgb=rgb[pick]) if self._equalised else lab_original
         self.out["contone"][dest] = de2000(lab_separated, _lab(xyz=media_relative_xyz(xyz_contone, paper)
@@ -856,10 +858,10 @@ class _InkSums:
 TRIM_BANDS = 8
 
 
-def _compare_band(comparison: BandComparison, viewing: PrintViewing, preview_writer, a, original, rgb, srgb, cmyk,
+def _compare_band(comparison: BandComparison, viewing: PrintViewing, preview_writer, a, original, rgb, means, cmyk,
                   fine, proof) -> None:
     """One band's share of the comparison, and the preview's rows it completes."""
-    comparison.add(a, original, rgb, srgb, cmyk, proof)
+    comparison.add(a, original, rgb, means, cmyk, proof)
     _, seen = viewing.push(rgb, fine)
     if seen.shape[0]:
         preview_writer.write_rows(seen)
@@ -912,7 +914,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
         writers.append(proof_writer)
     screener = PageScreener(W, H, opts.dpi, opts.ppi, opts.lpi, opts.angles, opts.spot, yn_n=opts.yn_n,
                             curves=curves, sinks=plates.sinks, keep_rows=(y0, y0 + s), primaries=primaries,
-                            who="print_preview", screening=opts.screening)
+                            who="print_preview", screening=opts.screening, finish=False)
     separated = Separated(None, None, ink_overlap, primaries, None)
     comparison = BandComparison(H, W, separated, opts, equalised=eq is not None, proof=proof_writer is not None)
     viewing = PrintViewing(H, W, opts, None if primaries is None else primaries[0], _subsample, screener.blocks)
@@ -935,8 +937,8 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
                 cmyk, rep = _separate_rgb(rgb, opts, ink_overlap)
                 report = merge_separation_reports(report, rep)
                 ink.add(cmyk)
-            with steps.step("screen_simulate", announce=False):
-                srgb, _ = screener.push(cmyk)
+            with steps.step("screen_simulate", announce=False):  # the print's Yule-Nielsen means
+                screener.push(cmyk)
             with steps.step("write", announce=False):
                 sep_writer.write_rows(separation_codes(cmyk, opts.ink_limit))
                 proof = None
@@ -949,7 +951,7 @@ def stream_page(source, opts: PressOptions, curves, folder: Path, pool, steps: S
                 if pending is not None:
                     pending.result()
                 pending = comparing.submit(_compare_band, comparison, viewing, preview_writer, a, original, rgb,
-                                           srgb, cmyk, screener.fine, proof)
+                                           screener.means, cmyk, screener.fine, proof)
             if (a // rows) % TRIM_BANDS == TRIM_BANDS - 1:  # what the bands freed, back to the system
                 release_free_memory()
         with steps.step("compare", announce=False):

@@ -35,7 +35,8 @@ from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _r
                       _table_layout, _u64)
 from .printer import Simulation, _check_n, check_primaries
 
-__all__ = ["FM_SCREENINGS", "PageScreener", "anti_alias_kernel", "screen_and_simulate", "screen_simulate_bands",
+__all__ = ["FM_SCREENINGS", "PageScreener", "anti_alias_kernel", "finish_means", "screen_and_simulate",
+           "screen_simulate_bands",
            "view_blocks"]
 
 @njit(cache=True, nogil=True)
@@ -153,7 +154,7 @@ def _encode32(v):  # pragma: no cover - compiled
 
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
 def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, starts, thresholds, yn, m_rgb,
-              packed, srgb, xyz, ink, s, hk, vfine, lo, hi):  # pragma: no cover - compiled
+              packed, srgb, xyz, ink, s, hk, vfine, finish, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``lo .. hi - 1``, each with its f device rows, 4 plates, bits packed 8 to a byte, the primaries'
     XYZ^(1/n) summed per contone pixel and turned into the simulated XYZ and sRGB at the row's end.
 
@@ -241,7 +242,7 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, starts, thresholds, yn, m_r
         ink[r, 1] = i1
         ink[r, 2] = i2
         ink[r, 3] = i3
-        _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
+        _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r, finish)
 
 
 @njit(cache=True, nogil=True)
@@ -288,10 +289,18 @@ def _finish_fine(facc, inv_area, s, hk, vfine, row):  # pragma: no cover - compi
 
 
 @njit(cache=True, nogil=True)
-def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r):  # pragma: no cover - compiled
+def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r, finish):  # pragma: no cover - compiled
     """Contone row ``r`` of the simulated print from ``acc`` (W, 3), each pixel's sum of XYZ^(1/n)
     over its device pixels: the mean to the power n (Yule-Nielsen) into ``xyz``, encoded sRGB into
-    ``srgb``; the powers in float32 (the outputs' precision: powf is several times cheaper than pow)."""
+    ``srgb``; the powers in float32 (the outputs' precision: powf is several times cheaper than pow).
+    Without ``finish``, ``xyz`` gets the mean itself (float32) and ``srgb`` nothing:
+    :func:`finish_means` finishes the pixels a caller needs, to the same bits."""
+    if not finish:
+        for c in range(acc.shape[0]):
+            xyz[r, c, 0] = np.float32(acc[c, 0] * inv_area)
+            xyz[r, c, 1] = np.float32(acc[c, 1] * inv_area)
+            xyz[r, c, 2] = np.float32(acc[c, 2] * inv_area)
+        return
     yn32 = np.float32(yn)
     for c in range(acc.shape[0]):
         X = np.float32(max(acc[c, 0] * inv_area, 0.0)) ** yn32
@@ -306,7 +315,7 @@ def _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r):  # pragma: no cover - c
 
 
 @njit(cache=True, nogil=True)
-def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0, lo, hi):  # pragma: no cover - compiled
+def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0, finish, lo, hi):  # pragma: no cover - compiled
     """Contone rows ``r0 + lo .. r0 + hi - 1`` of a band from the screened device plates ``plates``
     of its rows from ``r0`` on ((rows f, W f, 4) bool, True = ink): each device pixel's ink
     combination picks its primary's XYZ^(1/n) in ``lut`` (16, 3), summed per contone pixel and finished by
@@ -314,7 +323,7 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0
     pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
     contone row. The inner loop repeats :func:`_am_band`'s: sharing it through a row of ink
     flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300)."""
-    W = srgb.shape[1]
+    W = xyz.shape[1]
     Wd = W * f
     nb = packed.shape[2]
     inv_area = 1.0 / (f * f)
@@ -368,7 +377,21 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0
         ink[r, 1] = i1
         ink[r, 2] = i2
         ink[r, 3] = i3
-        _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r)
+        _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r, finish)
+
+
+def finish_means(means, yn_n: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(srgb, xyz)`` of the simulated print from its Yule-Nielsen means (XYZ^(1/n) per contone pixel,
+    float32: :attr:`PageScreener.means`), for any shape ``(..., 3)``: the screening kernels' own
+    finishing (:func:`_finish_row`), so the same bits as a pass that finishes every pixel."""
+    m = np.asarray(means, np.float32)
+    shape = m.shape
+    flat = np.ascontiguousarray(m.reshape(-1, 3), np.float64)
+    srgb = np.empty((1, flat.shape[0], 3), np.float32)
+    xyz = np.empty((1, flat.shape[0], 3), np.float32)
+    if flat.shape[0]:
+        _finish_row(flat, 1.0, float(yn_n), LINEAR_RGB_FROM_XYZ, srgb, xyz, 0, True)
+    return srgb.reshape(shape), xyz.reshape(shape)
 
 
 def view_blocks(f: int) -> int:
@@ -433,8 +456,9 @@ class _BandScreens:
         self.hk = anti_alias_kernel(view_blocks(f))
         self._levels = None  # the screens' own level tables, made at the first band
 
-    def run(self, arr, row0, who, check=True, levels=None, packed=None):
-        """``(packed, srgb, xyz, ink, vfine)`` of a band: packed plates, the simulated print (float32),
+    def run(self, arr, row0, who, check=True, levels=None, packed=None, finish=True):
+        """``(packed, srgb, xyz, ink, vfine)`` of a band: packed plates, the simulated print (float32;
+        without ``finish``, ``srgb`` is None and ``xyz`` its Yule-Nielsen means: :func:`finish_means`),
         the inked device pixels per contone row and plate and the fine simulation's XYZ^(1/n)
         (:func:`view_blocks` rows per contone row, filtered along the rows and taken once per
         contone pixel: :func:`anti_alias_kernel`; ``check=False``: the band is known to be
@@ -448,7 +472,7 @@ class _BandScreens:
         shape = (4, H * f, (W * f + 7) // 8)
         if packed is None or packed.shape != shape:
             packed = np.empty(shape, dtype=np.uint8)
-        srgb = np.empty((H, W, 3), dtype=np.float32)
+        srgb = np.empty((H, W, 3) if finish else (1, 1, 3), dtype=np.float32)
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
         s = view_blocks(f)
@@ -462,10 +486,10 @@ class _BandScreens:
 
         def rows(a, b):
             _am_band(arr, f, self.ranks, self.tn, self.A, self.B, self.SH, self.lut, y2, starts, thresholds,
-                     self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, a, b)
+                     self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, finish, a, b)
 
         run_over(H, rows, smallest=max(1, 65536 // max(1, W * f * f)))  # about 64 K device pixels at least
-        return packed, srgb, xyz, ink, vfine
+        return packed, srgb if finish else None, xyz, ink, vfine
 
 
 class _FMBandScreens:
@@ -484,7 +508,7 @@ class _FMBandScreens:
         self._fm = FMBands(int(width) * self.f, method)
         self.hk = anti_alias_kernel(view_blocks(self.f))
 
-    def run(self, arr, row0, who, check=True, levels=None, packed=None):
+    def run(self, arr, row0, who, check=True, levels=None, packed=None, finish=True):
         arr = np.ascontiguousarray(np.asarray(arr, dtype=np.float32))
         if check:
             _check_cmyk(arr, who)
@@ -496,7 +520,7 @@ class _FMBandScreens:
         shape = (4, H * f, (W * f + 7) // 8)
         if packed is None or packed.shape != shape:
             packed = np.empty(shape, dtype=np.uint8)
-        srgb = np.empty((H, W, 3), dtype=np.float32)
+        srgb = np.empty((H, W, 3) if finish else (1, 1, 3), dtype=np.float32)
         xyz = np.empty((H, W, 3), dtype=np.float32)
         ink = np.empty((H, 4), dtype=np.int64)
         s = view_blocks(f)
@@ -510,10 +534,11 @@ class _FMBandScreens:
             plates = self._fm.push(device, check=False)
 
             def rows(a, b, plates=plates, r0=a0):
-                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, r0, a, b)
+                _fm_band(plates, f, self.lut, self.n, LINEAR_RGB_FROM_XYZ, packed, srgb, xyz, ink, s, self.hk, vfine, r0,
+                         finish, a, b)
 
             run_over(piece.shape[0], rows, smallest=max(1, 65536 // max(1, W * f * f)))
-        return packed, srgb, xyz, ink, vfine
+        return packed, srgb if finish else None, xyz, ink, vfine
 
 
 #: Device pixels an FM band is screened and simulated in at a time (its temporaries about 60 bytes each).
@@ -553,7 +578,10 @@ class PageScreener:
     each plate's error from band to band, so any split into bands gives the whole page's bits.
 
     :meth:`push` screens and simulates the next band and returns its simulated print
-    ``(srgb, xyz)``, float32 ``(rows, W, 3)``; :attr:`fine` is then the band's fine simulation,
+    ``(srgb, xyz)``, float32 ``(rows, W, 3)``; with ``finish=False`` it returns ``(None, None)`` and
+    leaves the print as its Yule-Nielsen means in :attr:`means` (XYZ^(1/n), float32), for a job that
+    needs the print at some pixels only (:func:`finish_means` gives them the same bits), the powers
+    and the encoding of the others skipped; :attr:`fine` is then the band's fine simulation,
     XYZ^(1/n) of blocks of ``f / s`` device pixels a side (:attr:`blocks` ``= s``,
     :func:`view_blocks`), filtered along each row by :func:`anti_alias_kernel` and taken once per
     contone pixel, ``(rows s, W, 3)`` float32, what the viewing stage filters down the columns;
@@ -562,7 +590,7 @@ class PageScreener:
 
     def __init__(self, width, height, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *,
                  yn_n: float = 1.7, curves=None, sinks=None, keep_rows=None, primaries=None,
-                 who: str = "PageScreener", screening: str = "am"):
+                 who: str = "PageScreener", screening: str = "am", finish: bool = True):
         if screening == "am":
             self._job = _BandScreens(dpi, ppi, lpi, angles, spot, yn_n, who, primaries)
         elif screening in FM_SCREENINGS:
@@ -572,6 +600,8 @@ class PageScreener:
         else:
             raise ValueError(f"{who}: screening must be am, {' or '.join(FM_SCREENINGS)}, got {screening!r}")
         self.who = who
+        self.finish = bool(finish)
+        self.means = None
         self.f = f = self._job.f
         self.blocks = view_blocks(f)
         self.fine = None
@@ -604,8 +634,10 @@ class PageScreener:
         a, f = self.rows_done, self.f
         b = a + arr.shape[0]
         packed, srgb, xyz, band_ink, vfine = self._job.run(arr, a * f, self.who, check=False, levels=self._levels,
-                                                           packed=self._packed)
+                                                           packed=self._packed, finish=self.finish)
         self.fine = vfine
+        if not self.finish:
+            self.means, xyz = xyz, None
         self._packed = packed
         self.ink += band_ink.sum(axis=0)
         if self._keep is not None:

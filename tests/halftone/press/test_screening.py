@@ -256,3 +256,23 @@ def test_the_level_tables_give_each_coverage_the_level_the_table_values_give_it(
         N = int(job.tn[k]) ** 2
         for x, w in zip(v, screened[:, k]):  # the kernel's lookup against the values' own count
             assert _table_level(x, starts, thresholds, k) == _level(np.float32(w), N)
+
+
+@pytest.mark.parametrize("screening", ["am", "fm"])
+def test_a_pass_that_leaves_the_means_finishes_them_to_the_same_bits(screening):
+    from halftone.press.screening import PageScreener, finish_means
+
+    rng = np.random.default_rng(12)
+    cmyk = rng.uniform(0, 1, (24, 33, 4)).astype(np.float32)
+    cmyk[:4] = 0.0  # paper, and solids
+    cmyk[4:8] = 1.0
+    whole = PageScreener(33, 24, 1200, 300, 150, screening=screening)
+    lean = PageScreener(33, 24, 1200, 300, 150, screening=screening, finish=False)
+    for a in range(0, 24, 8):
+        srgb, xyz = whole.push(cmyk[a:a + 8])
+        assert lean.push(cmyk[a:a + 8]) == (None, None)
+        assert lean.means.shape == (8, 33, 3) and lean.means.dtype == np.float32
+        got_srgb, got_xyz = finish_means(lean.means, 1.7)
+        np.testing.assert_array_equal(got_xyz, xyz)
+        np.testing.assert_array_equal(got_srgb, srgb)
+        np.testing.assert_array_equal(lean.fine, whole.fine)
