@@ -150,12 +150,17 @@ def dither(image, method: str = "floyd-steinberg", **options):
         Passed on: ``serpentine``, ``linear``, ``levels``, ``kernel``, ``integer``, ``threads`` for error diffusion;
         ``levels`` for ordered dithering; ``size`` (64), ``sigma`` (1.5), ``seed`` (0), ``levels`` for
         ``"blue-noise"``; ``seed``, ``amplitude`` for ``"random"``; ``sigma``, ``initial``,
-        ``max_passes`` for ``"dbs"``.
+        ``max_passes`` for ``"dbs"``. With ``palette=`` (``(P, 3)`` sRGB colours in [0, 1] or 8-bit
+        integers), a colour image ``(H, W, 3)`` is dithered to those colours by an error-diffusion
+        kernel or a threshold map (:mod:`halftone.palette`); ``space`` (``"linear"`` or ``"lab"``),
+        ``serpentine``, ``spread`` and ``kernel`` go with it.
 
     Returns
     -------
     numpy.ndarray
-        The halftone; exactly 0 (black dot) and 1 (white) unless more ``levels`` are asked for.
+        The halftone; exactly 0 (black dot) and 1 (white) unless more ``levels`` are asked for. With a
+        ``palette``: the image in the palette's colours, ``(H, W, 3)`` (uint8 for uint8 input, float32
+        for float32, else float64).
 
     Raises
     ------
@@ -171,6 +176,9 @@ def dither(image, method: str = "floyd-steinberg", **options):
     """
     key = str(method).strip().lower()
     key = _ORDERED_ALIASES.get(key, key)
+    if "palette" in options:
+        _only(options, ("palette", "space", "serpentine", "spread", "kernel"), method)
+        return _palette_dither(image, key, **options)
     pattern = _re.fullmatch(r"pattern(\d+)", key)
     if pattern:
         _only(options, (), method)
@@ -206,6 +214,21 @@ def dither(image, method: str = "floyd-steinberg", **options):
         raise _unknown_name("halftone method", method, METHODS + ["bayer<N>", "clustered<N>"])
     _only(options, ("levels",), method)
     return ordered_dither(image, key, **options)
+
+
+def _palette_dither(image, method, palette, **options):
+    """:func:`dither` with a ``palette``: the image in the palette's colours (uint8 for uint8 input,
+    else float32 for float32, float64 otherwise)."""
+    import numpy as np
+
+    from .palette import check_palette, dither_to_palette
+
+    index = dither_to_palette(image, palette, method, **options)
+    colours = check_palette(palette)
+    arr = np.asarray(image)
+    if arr.dtype == np.uint8:
+        return np.rint(colours * 255.0).astype(np.uint8)[index]
+    return colours.astype(np.float32 if arr.dtype == np.float32 else np.float64)[index]
 
 
 def _only(options, allowed, method):
