@@ -1,6 +1,8 @@
 """The ``halftone`` command (also ``python -m halftone``): halftone an image file by any method of the package.
 
 ``halftone IN OUT --method floyd-steinberg [--serpentine] [--linear] [--levels N]``;
+``halftone IN OUT --palette COLOURS [--space linear|lab]`` dithers the colour image to a palette
+(:mod:`halftone.palette`; an image file of the colours or ``#rrggbb,...``);
 ``halftone IN OUT --method cmyk-am --lpi 150 --dpi 1200`` (or ``cmyk-fm``, FM blue noise;
 ``cmyk-fm-ed``, FM error diffusion) separates the image into CMYK (:func:`halftone.press.pipeline.separate`,
 ``--gcr``, ``--ink-limit``), takes it to be at ``--ppi`` (default: the file's resolution when 100 ppi or more, else 150),
@@ -37,6 +39,8 @@ def _parser() -> argparse.ArgumentParser:
                       "      Ostromoukhov's variable coefficients in linear light, a Group 4 TIFF\n"
                       "  halftone photo.png ordered.png --method bayer8 --levels 4\n"
                       "      8x8 Bayer ordered dither to four grey levels\n"
+                      "  halftone photo.png eink.png --palette '#000000,#ffffff,#c81e1e'\n"
+                      "      Floyd-Steinberg to a three-ink e-paper palette, in linear light\n"
                       "  halftone photo.jpg plates.tif --method cmyk-am --lpi 150 --dpi 1200\n"
                       "      four AM plates plates-C.tif .. plates-K.tif\n"
                       "  halftone --list\n"
@@ -50,6 +54,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--serpentine", action="store_true", help="error diffusion: alternate row direction")
     p.add_argument("--linear", action="store_true", help="error diffusion: diffuse in linear light")
     p.add_argument("--levels", type=int, default=2, help="output levels (default 2: black and white)")
+    p.add_argument("--palette", metavar="COLOURS", default=None,
+                   help="dither the colour image to these colours: an image file of them (its distinct "
+                        "colours) or #rrggbb,#rrggbb,... (an error-diffusion kernel or a threshold map)")
+    p.add_argument("--space", choices=("linear", "lab"), default="linear",
+                   help="with --palette: compare colours and spread the error in linear light (default) or CIELAB")
     d = PRINT_DEFAULTS
     p.add_argument("--lpi", type=float, default=d["lpi"], help=f"cmyk-am: screen ruling (default {d['lpi']:g})")
     p.add_argument("--dpi", type=float, default=d["dpi"], help=f"cmyk-*: device resolution (default {d['dpi']:g})")
@@ -168,6 +177,8 @@ def _run(args) -> str:
         img = convert(img, "lab", "rgb")
     if data.encoding == "linear":
         img = linear_to_srgb(np.clip(img, 0, 1))
+    if args.palette is not None:
+        return _run_palette(args, img, data.dpi)
     if img.ndim == 3:
         img = (img[..., :3] @ _LUMA.astype(img.dtype)).astype(img.dtype)
     options = {}
@@ -181,6 +192,26 @@ def _run(args) -> str:
     if args.levels == 2:
         return write_image(args.output, out > 0.5, mode="1bit", dpi=data.dpi, protect=[args.input])
     return write_image(args.output, out, bit_depth=8, dpi=data.dpi, protect=[args.input])
+
+
+def _run_palette(args, img, dpi) -> str:
+    """``--palette``: the colour image dithered to the palette, written in its colours (8-bit RGB)."""
+    from colorproc import write_image
+
+    from . import dither
+    from .palette import read_palette
+
+    for flag, given in (("--linear", args.linear), ("--levels", args.levels != 2)):
+        if given:
+            raise _UsageError(f"{flag} is not taken with --palette (use --space)")
+    try:
+        palette = read_palette(args.palette)
+    except ValueError as exc:
+        raise _UsageError(str(exc)) from None
+    rgb = np.repeat(img[..., None], 3, axis=2) if img.ndim == 2 else img[..., :3]
+    out = dither(np.clip(rgb, 0, 1), args.method, palette=palette, space=args.space,
+                 serpentine=bool(args.serpentine))
+    return write_image(args.output, out, bit_depth=8, dpi=dpi, protect=[args.input])
 
 
 @with_small_pages

@@ -13,7 +13,7 @@ nearest colour and the error are measured:
 **Error diffusion** (:data:`halftone.diffusion.DIFFUSION_KERNELS`, or a user kernel): each pixel,
 with the error its neighbours passed on, takes the nearest palette colour, and its error (in all
 three channels) goes to its unvisited neighbours by the kernel's weights, rows alternating
-direction when ``serpentine``. A pixel's value is clamped to the working space's box (what a
+direction when ``serpentine`` (off by default, as for grey error diffusion). A pixel's value is clamped to the working space's box (what a
 palette can show lies inside it) so that a colour far outside the palette's hull cannot pile up
 error without bound.
 
@@ -38,7 +38,7 @@ import numpy as np
 
 from colorproc.jit import njit
 
-__all__ = ["PALETTE_SPACES", "GRID_CELLS", "PaletteLookup", "dither_to_palette", "check_palette"]
+__all__ = ["PALETTE_SPACES", "GRID_CELLS", "PaletteLookup", "dither_to_palette", "check_palette", "read_palette"]
 
 #: The working spaces (see the module's notes).
 PALETTE_SPACES = ("linear", "lab")
@@ -236,7 +236,7 @@ def _spread(colours: np.ndarray) -> float:
 
 
 def dither_to_palette(image, palette, method: str = "floyd-steinberg", *, space: str = "linear",
-                      serpentine: bool = True, spread: float | None = None, kernel=None) -> np.ndarray:
+                      serpentine: bool = False, spread: float | None = None, kernel=None) -> np.ndarray:
     """The index into ``palette`` of each pixel of ``image`` dithered to it (see the module's notes).
 
     Parameters
@@ -251,7 +251,8 @@ def dither_to_palette(image, palette, method: str = "floyd-steinberg", *, space:
     space : {"linear", "lab"}
         Where colours are compared and errors measured.
     serpentine : bool
-        Error diffusion: alternate the rows' direction (default).
+        Error diffusion: alternate the rows' direction (off by default, as
+        :func:`halftone.error_diffusion` runs the fixed kernels).
     spread : float, optional
         Ordered dithering: how far the thresholds 0 to 1 move a pixel along the grey axis, in the
         working space's units (default the palette's median nearest-neighbour distance).
@@ -324,3 +325,37 @@ def _is_kernel_name(key: str, diffusion_kernel) -> bool:
     except ValueError:
         return False
     return True
+
+
+def read_palette(spec: str) -> np.ndarray:
+    """A palette from the command line: an image file whose distinct colours are the palette (in the
+    order they first appear, row by row, as ImageMagick's ``-remap`` takes a palette image), or
+    colours written as hexadecimal sRGB separated by commas (``"#000000,#ffffff,c81e1e"``). Returns
+    ``(P, 3)`` uint8; a ``ValueError`` naming ``--palette`` and the problem otherwise."""
+    import os
+    import re
+
+    text = str(spec).strip()
+    if not os.path.exists(text) and re.fullmatch(r"#?[0-9a-fA-F]{6}(\s*,\s*#?[0-9a-fA-F]{6})*", text):
+        colours = [c.strip().lstrip("#") for c in text.split(",")]
+        pal = np.array([[int(c[i:i + 2], 16) for i in (0, 2, 4)] for c in colours], np.uint8)
+    else:
+        if not os.path.exists(text):
+            raise ValueError(f"--palette {text}: no such file, and not colours written as hexadecimal sRGB "
+                             "(#rrggbb, separated by commas)")
+        from colorproc import read_image
+
+        data = read_image(text, alpha="composite")
+        px = np.asarray(data.pixels, np.float64)
+        if data.encoding not in ("srgb", "grey") and px.ndim == 3 and px.shape[2] != 3:
+            raise ValueError(f"--palette {text}: expected an sRGB or grey image of the palette's colours")
+        if px.ndim == 2:
+            px = np.repeat(px[..., None], 3, axis=2)
+        codes = np.rint(np.clip(px[..., :3], 0.0, 1.0) * 255.0).astype(np.uint8).reshape(-1, 3)
+        _, first = np.unique(codes, axis=0, return_index=True)
+        pal = codes[np.sort(first)]
+    try:
+        check_palette(pal)
+    except ValueError as exc:
+        raise ValueError(f"--palette {text}: {exc}") from None
+    return pal

@@ -129,3 +129,31 @@ def test_cmyk_bad_options_exit_2(tmp_path, capsys):
     assert not list(tmp_path.glob("p-*.tif"))
     assert main(["--list"]) == 0
     assert "cmyk-am" in capsys.readouterr().out
+
+
+def test_palette_output_is_the_librarys_in_the_palettes_colours(tmp_path, capsys):
+    import halftone
+
+    rng = np.random.default_rng(7)
+    rgb = (rng.random((30, 40, 3)) * 255).astype(np.uint8)
+    src = tmp_path / "in.png"
+    Image.fromarray(rgb).save(src)
+    pal_img = tmp_path / "pal.png"
+    pal = np.array([[0, 0, 0], [255, 255, 255], [200, 30, 30]], np.uint8)
+    Image.fromarray(np.repeat(pal[None], 2, axis=0)).save(pal_img)  # each colour twice: taken once, in order
+    for spec in ("#000000,#FFFFFF,c81e1e", str(pal_img)):
+        out = tmp_path / "eink.png"
+        assert main([str(src), str(out), "--palette", spec, "--method", "jjn", "--space", "lab"]) == 0
+        got = np.asarray(Image.open(out).convert("RGB"))
+        want = halftone.dither(rgb, "jjn", palette=pal, space="lab")
+        np.testing.assert_array_equal(got, want)
+    capsys.readouterr()
+    before = sorted(p.name for p in tmp_path.iterdir())
+    for extra, says in ((["--palette", "#000000"], "--palette #000000: palette: expected 2 to"),
+                        (["--palette", "nothing.png"], "--palette nothing.png: no such file"),
+                        (["--palette", "#000000,#ffffff", "--levels", "3"], "--levels is not taken with --palette"),
+                        (["--palette", "#000000,#ffffff", "-m", "zhou-fang"], "chooses its weights by the grey level")):
+        assert main([str(src), str(tmp_path / "bad.png"), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("halftone: error: ") and says in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written

@@ -77,8 +77,8 @@ def test_dither_returns_the_image_in_the_palettes_colours_and_its_dtype():
     assert as_bytes.dtype == np.uint8 and {tuple(c) for c in as_bytes.reshape(-1, 3)} <= {tuple(c) for c in pal}
     once, again = (halftone.dither(img, "fs", palette=pal) for _ in range(2))
     np.testing.assert_array_equal(once, again)  # deterministic
-    plain = halftone.dither(img, "fs", palette=pal, serpentine=False)
-    assert not np.array_equal(plain, once)
+    serpentine = halftone.dither(img, "fs", palette=pal, serpentine=True)
+    assert not np.array_equal(serpentine, once)
 
 
 def test_a_two_colour_palette_is_the_bi_level_ordered_dither():
