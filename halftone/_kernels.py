@@ -493,25 +493,38 @@ def _vc_row(orow, vi, kk, th, tab, R, d, mod, mid, white):  # pragma: no cover -
     return a
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, literal=("mod",))
 def _vc_diffuse_row(orow, vi, kk, th, tab, R, rev, mod, white):  # pragma: no cover - compiled
     """One prepared row of :func:`varcoeff_fixed`, right to left where ``rev``; stores the cell the
     row leaves behind its last pixel."""
     W = vi.shape[0]
     mid = (np.int64(1) << FIX_BITS) >> 1
-    if rev:
-        if mod:
-            R[1] = _vc_row(orow, vi, kk, th, tab, R, -1, True, mid, white)
-        else:
-            R[1] = _vc_row(orow, vi, kk, th, tab, R, -1, False, mid, white)
-    elif mod:
-        R[W] = _vc_row(orow, vi, kk, th, tab, R, 1, True, mid, white)
+    if rev:  # mod is a constant (see varcoeff_fixed): the two variants of its value only
+        R[1] = _vc_row(orow, vi, kk, th, tab, R, -1, mod, mid, white)
     else:
-        R[W] = _vc_row(orow, vi, kk, th, tab, R, 1, False, mid, white)
+        R[W] = _vc_row(orow, vi, kk, th, tab, R, 1, mod, mid, white)
+
+
+def varcoeff_fixed(src, work, out, tab, amp, key, mod, serpentine, zero, one, s255, white, R, y0):
+    """:func:`_varcoeff_rows` compiled for the one value of ``mod`` a call has (Ostromoukhov's
+    method, or Zhou-Fang's threshold modulation), so a job compiles the row loops of its own method
+    only (two of the four: one per direction)."""
+    rows = _varcoeff_zhou_fang if mod else _varcoeff_ostromoukhov
+    return rows(src, work, out, tab, amp, key, serpentine, zero, one, s255, white, R, y0)
 
 
 @njit(cache=True, nogil=True)
-def varcoeff_fixed(src, work, out, tab, amp, key, mod, serpentine, zero, one, s255, white, R, y0):
+def _varcoeff_ostromoukhov(src, work, out, tab, amp, key, serpentine, zero, one, s255, white, R, y0):  # pragma: no cover - compiled
+    return _varcoeff_rows(src, work, out, tab, amp, key, False, serpentine, zero, one, s255, white, R, y0)
+
+
+@njit(cache=True, nogil=True)
+def _varcoeff_zhou_fang(src, work, out, tab, amp, key, serpentine, zero, one, s255, white, R, y0):  # pragma: no cover - compiled
+    return _varcoeff_rows(src, work, out, tab, amp, key, True, serpentine, zero, one, s255, white, R, y0)
+
+
+@njit(cache=True, nogil=True, literal=("mod",))
+def _varcoeff_rows(src, work, out, tab, amp, key, mod, serpentine, zero, one, s255, white, R, y0):  # pragma: no cover - compiled
     """Bi-level variable-coefficient error diffusion (Ostromoukhov, Zhou-Fang) in 28-bit fixed point.
 
     ``src`` (H, W) float32/float64 input as given: clamped to [0, 1] (``zero``, ``one`` of its dtype);
@@ -568,8 +581,24 @@ def vc_produce(src, work, amp, key, mod, zero, one, s255, VI, KK, TH, prog):  # 
     return flag
 
 
+def vc_consume(out, tab, VI, KK, TH, prog, mod, serpentine, white):
+    """:func:`_vc_consume_rows` compiled for ``mod``'s one value (as :func:`varcoeff_fixed`)."""
+    rows = _vc_consume_zhou_fang if mod else _vc_consume_ostromoukhov
+    return rows(out, tab, VI, KK, TH, prog, serpentine, white)
+
+
 @njit(cache=True, nogil=True)
-def vc_consume(out, tab, VI, KK, TH, prog, mod, serpentine, white):  # pragma: no cover - compiled
+def _vc_consume_ostromoukhov(out, tab, VI, KK, TH, prog, serpentine, white):  # pragma: no cover - compiled
+    _vc_consume_rows(out, tab, VI, KK, TH, prog, False, serpentine, white)
+
+
+@njit(cache=True, nogil=True)
+def _vc_consume_zhou_fang(out, tab, VI, KK, TH, prog, serpentine, white):  # pragma: no cover - compiled
+    _vc_consume_rows(out, tab, VI, KK, TH, prog, True, serpentine, white)
+
+
+@njit(cache=True, nogil=True, literal=("mod",))
+def _vc_consume_rows(out, tab, VI, KK, TH, prog, mod, serpentine, white):  # pragma: no cover - compiled
     """The diffusing half: each row once :func:`vc_produce` has prepared it, then ``prog[STRIDE] = y
     + 1`` (release), which frees its slot."""
     H, W = out.shape
