@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["area_mean", "block_mean", "FLOAT32_CELL"]
+__all__ = ["area_mean", "block_mean", "whole_blocks", "FLOAT32_CELL"]
 
 #: The largest cell side (samples) summed in float32 (:func:`area_mean`).
 FLOAT32_CELL = 16
@@ -53,3 +53,15 @@ def block_mean(image, q: int) -> np.ndarray:
         pad = ((0, nb * q - n), (0, wb * q - w)) + ((0, 0),) * (arr.ndim - 2)
         arr = np.pad(arr, pad, mode="edge")
     return area_mean(arr, nb, wb)
+
+
+def whole_blocks(pending, rows, q: int, last: bool):
+    """Rows of a page coming in bands, in whole blocks of ``q`` rows for :func:`block_mean`:
+    ``(take, pending)``, where ``take`` is the rows held back by the last call (``pending``, or None)
+    followed by ``rows``, cut to a multiple of ``q`` (all of them when ``last``: the page's last
+    block as it is), and the new ``pending`` the rest, copied (None when there is none)."""
+    arr = np.asarray(rows)
+    if pending is not None:
+        arr = np.concatenate([pending, arr])
+    keep = arr.shape[0] if last else arr.shape[0] // int(q) * int(q)
+    return arr[:keep], (arr[keep:].copy() if keep < arr.shape[0] else None)

@@ -362,6 +362,13 @@ def _check_page(width, height, who: str) -> tuple[int, int]:
     return w, h
 
 
+def _cell_position(pos, cell, n: int) -> np.ndarray:
+    """Where samples at ``pos`` (rows or columns) fall on a grid of cells of ``cell`` samples, in
+    cells from the first cell's centre, clamped to the grid's ``n`` cells: bilinear interpolation
+    starts on its floor."""
+    return np.clip((np.asarray(pos) + 0.5) / cell - 0.5, 0, n - 1)
+
+
 class _Grid:
     """One of :class:`SCIELABBands`' grids: the rows box-averaged by ``d`` (1: the rows as they come),
     its ``channels`` of the six opponent ones (reference, then test), held by ``rows``; ``pending``
@@ -379,9 +386,7 @@ class _Grid:
             if self.d == 1:
                 self._starts = ys_sorted
             else:
-                nb = -(-int(height) // self.d)
-                u = np.clip((ys_sorted + 0.5) / self.d - 0.5, 0, nb - 1)
-                self._starts = np.floor(u).astype(np.int32)
+                self._starts = np.floor(_cell_position(ys_sorted, self.d, -(-int(height) // self.d))).astype(np.int32)
         return self._starts
 
 
@@ -486,26 +491,23 @@ class SCIELABBands:
         tst = _check_rows(test, self.width, "SCIELABBands.push: test")
         if ref.shape != tst.shape:
             raise ValueError(f"SCIELABBands.push: reference and test bands differ: {ref.shape} and {tst.shape}")
+        from .areas import block_mean, whole_blocks
+
         to_opp = SCIELAB_OPPONENT.T.astype(np.float32)
         opp = np.concatenate([ref.astype(np.float32, copy=False) @ to_opp,
                               tst.astype(np.float32, copy=False) @ to_opp], axis=2)
         if self._received + opp.shape[0] > self.height:
-            raise ValueError(f"more than the page's {self.height} rows")
+            raise ValueError(f"SCIELABBands.push: more than the page's {self.height} rows")
         self._add_coarse(opp[..., 0], opp[..., 3])
         self._received += opp.shape[0]
         last = self._received == self.height
         for grid in self._grids:
             rows = opp[..., grid.channels] if len(grid.channels) < 6 else opp
             if grid.d > 1:  # whole blocks of d rows (the page's last rows as they are), the rest for later
-                from .areas import block_mean
-
-                if grid.pending is not None:
-                    rows = np.concatenate([grid.pending, rows])
-                keep = rows.shape[0] if last else rows.shape[0] // grid.d * grid.d
-                grid.pending = rows[keep:].copy() if keep < rows.shape[0] else None
-                if not keep:
+                rows, grid.pending = whole_blocks(grid.pending, rows, grid.d, last)
+                if not rows.shape[0]:
                     continue
-                rows = block_mean(rows[:keep], grid.d)
+                rows = block_mean(rows, grid.d)
             ready = grid.rows.add(rows)
             if ready is not None:
                 self._filter(grid, *ready)
@@ -547,8 +549,8 @@ class SCIELABBands:
             by, bx = self._ys[idx] - b0, self._xs[idx]
         else:
             nb = -(-self.height // d)
-            u = np.clip((self._ys[idx] + 0.5) / d - 0.5, 0, nb - 1)
-            v = np.clip((self._xs[idx] + 0.5) / d - 0.5, 0, grid.width - 1)
+            u = _cell_position(self._ys[idx], d, nb)
+            v = _cell_position(self._xs[idx], d, grid.width)
             i0, j0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
             i1, j1 = np.minimum(i0 + 1, nb - 1), np.minimum(j0 + 1, grid.width - 1)
             at = (i0 - b0, j0, i1 - b0, j1, (u - i0).astype(np.float32), (v - j0).astype(np.float32))
@@ -580,8 +582,7 @@ class SCIELABBands:
         # the coarse Gaussian: the page's, less the box's own variance (a cell of h samples: h**2 / 12)
         ky = _kernel(math.sqrt(2.0 * max(self._sigma ** 2 - hy * hy / 12.0, 1e-6)) / hy).astype(np.float64)
         kx = _kernel(math.sqrt(2.0 * max(self._sigma ** 2 - hx * hx / 12.0, 1e-6)) / hx).astype(np.float64)
-        u = np.clip((self._ys + 0.5) / hy - 0.5, 0, Hc - 1)
-        v = np.clip((self._xs + 0.5) / hx - 0.5, 0, Wc - 1)
+        u, v = _cell_position(self._ys, hy, Hc), _cell_position(self._xs, hx, Wc)
         i0, j0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
         i1, j1 = np.minimum(i0 + 1, Hc - 1), np.minimum(j0 + 1, Wc - 1)
         fu, fv = u - i0, v - j0

@@ -159,8 +159,8 @@ def dither(image, method: str = "floyd-steinberg", **options):
     -------
     numpy.ndarray
         The halftone; exactly 0 (black dot) and 1 (white) unless more ``levels`` are asked for. With a
-        ``palette``: the image in the palette's colours, ``(H, W, 3)`` (uint8 for uint8 input, float32
-        for float32, else float64).
+        ``palette``: the image in the palette's colours, ``(H, W, 3)`` (uint8 or uint16 for such input,
+        float32 for float32, else float64).
 
     Raises
     ------
@@ -176,9 +176,10 @@ def dither(image, method: str = "floyd-steinberg", **options):
     """
     key = str(method).strip().lower()
     key = _ORDERED_ALIASES.get(key, key)
-    if "palette" in options:
+    if options.get("palette") is not None:
         _only(options, ("palette", "space", "serpentine", "spread", "kernel"), method)
         return _palette_dither(image, key, **options)
+    options.pop("palette", None)
     pattern = _re.fullmatch(r"pattern(\d+)", key)
     if pattern:
         _only(options, (), method)
@@ -217,18 +218,18 @@ def dither(image, method: str = "floyd-steinberg", **options):
 
 
 def _palette_dither(image, method, palette, **options):
-    """:func:`dither` with a ``palette``: the image in the palette's colours (uint8 for uint8 input,
-    else float32 for float32, float64 otherwise)."""
+    """:func:`dither` with a ``palette``: the image in the palette's colours (uint8 or uint16 for such
+    input, float32 for float32, else float64)."""
     import numpy as np
 
     from .palette import check_palette, dither_to_palette
 
-    index = dither_to_palette(image, palette, method, **options)
     colours = check_palette(palette)
-    arr = np.asarray(image)
-    if arr.dtype == np.uint8:
-        return np.rint(colours * 255.0).astype(np.uint8)[index]
-    return colours.astype(np.float32 if arr.dtype == np.float32 else np.float64)[index]
+    index = dither_to_palette(image, colours, method, **options)
+    dtype = np.asarray(image).dtype
+    if dtype in (np.uint8, np.uint16):
+        return np.rint(colours * float(np.iinfo(dtype).max)).astype(dtype)[index]
+    return colours.astype(np.float32 if dtype == np.float32 else np.float64)[index]
 
 
 def _only(options, allowed, method):

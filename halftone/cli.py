@@ -57,7 +57,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--palette", metavar="COLOURS", default=None,
                    help="dither the colour image to these colours: an image file of them (its distinct "
                         "colours) or #rrggbb,#rrggbb,... (an error-diffusion kernel or a threshold map)")
-    p.add_argument("--space", choices=("linear", "lab"), default="linear",
+    p.add_argument("--space", choices=("linear", "lab"), default="linear",  # used with --palette only
                    help="with --palette: compare colours and spread the error in linear light (default) or CIELAB")
     d = PRINT_DEFAULTS
     p.add_argument("--lpi", type=float, default=d["lpi"], help=f"cmyk-am: screen ruling (default {d['lpi']:g})")
@@ -179,6 +179,8 @@ def _run(args) -> str:
         img = linear_to_srgb(np.clip(img, 0, 1))
     if args.palette is not None:
         return _run_palette(args, img, data.dpi)
+    if args.space != "linear":
+        raise _UsageError("--space is for --palette (grey error diffusion takes --linear)")
     if img.ndim == 3:
         img = (img[..., :3] @ _LUMA.astype(img.dtype)).astype(img.dtype)
     options = {}
@@ -201,9 +203,10 @@ def _run_palette(args, img, dpi) -> str:
     from . import dither
     from .palette import read_palette
 
-    for flag, given in (("--linear", args.linear), ("--levels", args.levels != 2)):
-        if given:
-            raise _UsageError(f"{flag} is not taken with --palette (use --space)")
+    if args.linear:
+        raise _UsageError("--linear is not taken with --palette (--space linear, the default, is linear light)")
+    if args.levels != 2:
+        raise _UsageError("--levels is not taken with --palette (the palette's colours are the levels)")
     try:
         palette = read_palette(args.palette)
     except ValueError as exc:

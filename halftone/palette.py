@@ -272,20 +272,13 @@ def dither_to_palette(image, palette, method: str = "floyd-steinberg", *, space:
 
     space = check_choice(space, PALETTE_SPACES, "space")
     pal = check_palette(palette)
-    arr = np.asarray(image)
-    if arr.ndim != 3 or arr.shape[2] != 3:
-        raise ValueError(f"dither to a palette: expected an (H, W, 3) sRGB image, got shape {arr.shape}")
-    if arr.dtype.kind not in "fiu":
-        raise ValueError(f"dither to a palette: expected numbers, got {arr.dtype}")
-    rgb = arr.astype(np.float64) / 255.0 if arr.dtype == np.uint8 else arr.astype(np.float64)
-    if np.isnan(rgb).any():
-        raise ValueError("dither to a palette: the image has NaN values")
+    rgb = _check_image(image)
     rgb = np.clip(rgb, 0.0, 1.0)
     lo, hi = _BOXES[space]
     colours = _to_space(pal, space)
     lookup = PaletteLookup(colours, lo, hi)
     work = np.ascontiguousarray(_to_space(rgb, space))
-    out = np.empty(arr.shape[:2], np.uint16)
+    out = np.empty(rgb.shape[:2], np.uint16)
     key = str(method).strip().lower()
     args = (work, lookup.colours, lookup.lo, lookup.hi, lookup.inv, lookup.cells, lookup.starts, lookup.candidates)
     if kernel is not None or _is_kernel_name(key, diffusion_kernel):
@@ -298,25 +291,51 @@ def dither_to_palette(image, palette, method: str = "floyd-steinberg", *, space:
         _palette_diffuse(*args, dy, dx, np.ascontiguousarray(fractions, np.float64), bool(serpentine), out)
         return out
     if variable_method(key) is not None:
-        raise ValueError(f"dither to a palette: {method!r} chooses its weights by the grey level; use a fixed "
+        raise ValueError(f"method: {method!r} chooses its weights by the grey level; to a palette, use a fixed "
                          "kernel (floyd-steinberg, jarvis-judice-ninke, stucki, ...) or a threshold map")
     if not is_threshold_map_name(key):
         from .diffusion import DIFFUSION_KERNELS
         from .matrices import THRESHOLD_MAPS
 
-        raise ValueError(f"dither to a palette: unknown method {method!r} (an error-diffusion kernel: "
+        raise ValueError(f"method: unknown method {method!r} for a palette (an error-diffusion kernel: "
                          f"{', '.join(DIFFUSION_KERNELS)}; or a threshold map: {', '.join(THRESHOLD_MAPS)}, "
                          "bayer<N>, clustered<N>)")
     t = np.ascontiguousarray(_as_thresholds(key), np.float64)
-    s = _spread(colours) if spread is None else float(spread)
-    if not np.isfinite(s) or s < 0:
-        raise ValueError(f"spread: expected a non-negative number, got {spread!r}")
+    if spread is None:
+        s = _spread(colours)
+    else:
+        try:
+            s = float(spread)
+        except (TypeError, ValueError):
+            s = float("nan")
+        if not np.isfinite(s) or s < 0:
+            raise ValueError(f"spread: expected a non-negative number, got {spread!r}")
     from colorproc.parallel import run_over
 
     offset = s * _GREY_AXES[space]
     run_over(out.shape[0], lambda a, b: _palette_ordered(*args, t, offset, out, a, b),
              smallest=max(1, 65536 // out.shape[1]))
     return out
+
+
+#: Integer images taken, and the code of white in each.
+_INTEGER_WHITE = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+
+
+def _check_image(image) -> np.ndarray:
+    """``image`` as ``(H, W, 3)`` float64 encoded sRGB: floats as given, uint8 and uint16 codes
+    scaled from their full range; a ``ValueError`` naming ``image`` and the problem otherwise."""
+    arr = np.asarray(image)
+    if arr.ndim != 3 or arr.shape[2] != 3:
+        raise ValueError(f"image: expected an (H, W, 3) sRGB image to dither to a palette, got shape {arr.shape}")
+    if arr.dtype in _INTEGER_WHITE:
+        return arr.astype(np.float64) / _INTEGER_WHITE[arr.dtype]
+    if arr.dtype.kind != "f":
+        raise ValueError(f"image: expected uint8, uint16 or float sRGB values, got {arr.dtype}")
+    rgb = arr.astype(np.float64)
+    if np.isnan(rgb).any():
+        raise ValueError("image: NaN values cannot be dithered to a palette")
+    return rgb
 
 
 def _is_kernel_name(key: str, diffusion_kernel) -> bool:
@@ -347,8 +366,16 @@ def read_palette(spec: str) -> np.ndarray:
 
         data = read_image(text, alpha="composite")
         px = np.asarray(data.pixels, np.float64)
-        if data.encoding not in ("srgb", "grey") and px.ndim == 3 and px.shape[2] != 3:
-            raise ValueError(f"--palette {text}: expected an sRGB or grey image of the palette's colours")
+        if data.encoding == "coverage":
+            raise ValueError(f"--palette {text}: a CMYK image; give an RGB or grey image of the palette's colours")
+        if data.encoding == "cielab":  # its colours, not L*, a*, b* taken as R, G, B
+            import colorproc
+
+            px = np.asarray(colorproc.convert(px, "lab", "rgb"), np.float64)
+        elif data.encoding == "linear":
+            import colorproc
+
+            px = np.asarray(colorproc.linear_to_srgb(np.clip(px, 0.0, 1.0)), np.float64)
         if px.ndim == 2:
             px = np.repeat(px[..., None], 3, axis=2)
         codes = np.rint(np.clip(px[..., :3], 0.0, 1.0) * 255.0).astype(np.uint8).reshape(-1, 3)

@@ -736,8 +736,9 @@ def view_page(rgb, screened: Screened, opts: PressOptions, primaries=None):
     preview (:class:`halftone.press.viewing.PrintViewing`, encoded sRGB float32 of the simulation's
     shape) and the viewing whose :meth:`~halftone.press.viewing.PrintViewing.errors` give the
     S-CIELAB differences of ``rgb`` (the image as separated) and the print of ``screened.plates``
-    (its fine simulation: :func:`halftone.press.printer.yule_nielsen_means` of blocks of about half a
-    pixel a side, :func:`halftone.press.screening.view_blocks`)."""
+    (its fine simulation: the screening pass's, or :func:`halftone.press.printer.yule_nielsen_means` of
+    blocks of about half a pixel a side, :func:`halftone.press.screening.view_blocks`, filtered along
+    the rows by :func:`halftone.press.viewing.along_rows`)."""
     H, W = screened.sim.xyz.shape[:2]
     if screened.fine is not None:
         fine, s = screened.fine, screened.blocks

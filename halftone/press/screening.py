@@ -35,9 +35,8 @@ from ..screens import (_cell, _check_angle, _check_geometry, _fixed_geometry, _r
                       _table_layout, _u64)
 from .printer import Simulation, _check_n, check_primaries
 
-__all__ = ["FM_SCREENINGS", "PageScreener", "anti_alias_kernel", "finish_means", "screen_and_simulate",
-           "screen_simulate_bands",
-           "view_blocks"]
+__all__ = ["FM_SCREENINGS", "LEVEL_BUCKETS", "PageScreener", "anti_alias_kernel", "finish_means", "level_tables",
+           "screen_and_simulate", "screen_simulate_bands", "view_blocks"]
 
 @njit(cache=True, nogil=True)
 def _table_value(r, N):  # pragma: no cover - compiled
@@ -99,8 +98,9 @@ def level_tables(tn, curves=None) -> tuple[np.ndarray, np.ndarray]:
     corrections are). Returns ``(starts, thresholds)``: ``thresholds`` ``(4, max N)`` float32 (2 where
     a level is never reached), ``starts[k, g]`` the number of plate ``k``'s thresholds below ``g /``
     :data:`LEVEL_BUCKETS`, so that a lookup compares only the thresholds inside one bucket (none or
-    one at 64 K buckets). Found by bisection on the float32 bit patterns of [0, 1], the exact levels;
-    tested against :func:`_level` over the whole range."""
+    one while the corrected map rises by less than a level per bucket: so for the screens and tone
+    curves measured at 600 to 2400 dpi). Found by bisection on the float32 bit patterns of [0, 1],
+    the exact levels; tested against :func:`_level` over the whole range."""
     from .tone import linearize
 
     tn = np.asarray(tn, np.int64)
@@ -319,7 +319,8 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0
     """Contone rows ``r0 + lo .. r0 + hi - 1`` of a band from the screened device plates ``plates``
     of its rows from ``r0`` on ((rows f, W f, 4) bool, True = ink): each device pixel's ink
     combination picks its primary's XYZ^(1/n) in ``lut`` (16, 3), summed per contone pixel and finished by
-    :func:`_finish_row` (and per ``f/s x f/s`` block into ``vfine``, as :func:`_am_band`); the plates packed 8
+    :func:`_finish_row` (and per ``f/s x f/s`` block into ``vfine``, filtered along the row, as
+    :func:`_am_band`); the plates packed 8
     pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
     contone row. The inner loop repeats :func:`_am_band`'s: sharing it through a row of ink
     flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300)."""
@@ -545,7 +546,6 @@ class _FMBandScreens:
 FM_PIECE_DEVICE_PIXELS = 1 << 22
 #: The FM screenings a :class:`PageScreener` runs in bands, and their :class:`halftone.fm.FMBands` method.
 FM_SCREENINGS = {"fm": "blue-noise", "fm-ed": "error-diffusion"}
-
 
 
 def screen_and_simulate(cmyk, dpi, ppi, lpi, angles=(15.0, 75.0, 0.0, 45.0), spot="round", *, yn_n: float = 1.7,

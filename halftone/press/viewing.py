@@ -37,7 +37,7 @@ import math
 import numpy as np
 
 import colorproc
-from colorproc.areas import block_mean
+from colorproc.areas import block_mean, whole_blocks
 from colorproc.cie import LINEAR_RGB_FROM_XYZ
 from colorproc.difference import SCIELAB_FILTERS, EyeResolutionBands, HeldRows, SCIELABBands, samples_per_degree
 
@@ -180,13 +180,12 @@ class PrintViewing:
         """Rows of both images to the comparison, box-averaged by ``q``: whole blocks of ``q`` rows,
         the rest held for the next rows (the page's last block as it is)."""
         if self.q > 1:
-            if self._pending is not None:
-                reference = np.concatenate([self._pending[0], reference])
-                test = np.concatenate([self._pending[1], test])
-            keep = reference.shape[0] if end == self.height else reference.shape[0] // self.q * self.q
-            self._pending = (reference[keep:], test[keep:]) if keep < reference.shape[0] else None
-            reference, test = reference[:keep], test[:keep]
-            if not keep:
+            last = end == self.height
+            held = self._pending or (None, None)
+            reference, ref_rest = whole_blocks(held[0], reference, self.q, last)
+            test, test_rest = whole_blocks(held[1], test, self.q, last)
+            self._pending = None if ref_rest is None else (ref_rest, test_rest)
+            if not reference.shape[0]:
                 return
         self._scielab.push(block_mean(reference, self.q), block_mean(test, self.q))
 

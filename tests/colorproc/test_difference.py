@@ -287,3 +287,21 @@ def test_held_rows_give_each_block_with_its_margin_and_hold_no_more(margin, chun
     assert max(sizes) <= chunk + 2 * margin + 11 + align  # one buffer, never the page
     with pytest.raises(ValueError, match="more than the page's 97 rows"):
         held.add(page[:1])
+
+
+@pytest.mark.parametrize("spd", [30.9, 61.8])  # grids of 1 and 4 samples; of 1, 2 and 8
+def test_scielab_bands_of_any_size_on_a_page_no_grid_divides(spd):
+    from colorproc.difference import SCIELABBands
+
+    img, test = _photo_pair()
+    xa, xb = cp.rgb_to_xyz(img[:203, :157]), cp.rgb_to_xyz(test[:203, :157])
+    whole = SCIELABBands(157, 203, spd)
+    assert sorted({g.d for g in whole._grids})[-1] in (4, 8)
+    whole.push(xa, xb)
+    want = whole.filtered()
+    for band in (1, 7, 64):
+        bands = SCIELABBands(157, 203, spd)
+        for a in range(0, 203, band):
+            bands.push(xa[a:a + band], xb[a:a + band])
+        for got, ref in zip(bands.filtered(), want):
+            np.testing.assert_allclose(got, ref, atol=1e-6)

@@ -152,7 +152,8 @@ def test_palette_output_is_the_librarys_in_the_palettes_colours(tmp_path, capsys
     for extra, says in ((["--palette", "#000000"], "--palette #000000: palette: expected 2 to"),
                         (["--palette", "nothing.png"], "--palette nothing.png: no such file"),
                         (["--palette", "#000000,#ffffff", "--levels", "3"], "--levels is not taken with --palette"),
-                        (["--palette", "#000000,#ffffff", "-m", "zhou-fang"], "chooses its weights by the grey level")):
+                        (["--palette", "#000000,#ffffff", "-m", "zhou-fang"], "chooses its weights by the grey level"),
+                        (["--space", "lab"], "--space is for --palette")):
         assert main([str(src), str(tmp_path / "bad.png"), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("halftone: error: ") and says in err[0], err

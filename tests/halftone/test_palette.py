@@ -114,6 +114,21 @@ def test_bad_palettes_images_and_methods_are_refused_with_what_is_wrong():
         dither_to_palette(img, BW, "bayer4", spread=-1.0)
     with pytest.raises(ValueError, match="takes no option levels"):
         halftone.dither(img, "fs", palette=BW, levels=3)
+    with pytest.raises(ValueError, match="image: expected uint8, uint16 or float sRGB values, got int64"):
+        dither_to_palette(np.zeros((4, 4, 3), np.int64), BW)
+    with pytest.raises(ValueError, match="spread: expected a non-negative number, got 'wide'"):
+        dither_to_palette(img, BW, "bayer4", spread="wide")
+
+
+def test_sixteen_bit_images_are_taken_from_their_full_range_and_no_palette_is_plain_dithering():
+    ramp = np.linspace(0.0, 1.0, 64)
+    img = np.repeat(np.tile(ramp, (16, 1))[..., None], 3, axis=2)
+    as16 = np.rint(img * 65535).astype(np.uint16)
+    np.testing.assert_array_equal(dither_to_palette(as16, BW, "bayer4"), dither_to_palette(img, BW, "bayer4"))
+    out = halftone.dither(as16, "bayer4", palette=BW)
+    assert out.dtype == np.uint16 and set(np.unique(out)) == {0, 65535}
+    grey = img[..., 0]
+    np.testing.assert_array_equal(halftone.dither(grey, "fs", palette=None), halftone.dither(grey, "fs"))
 
 
 def test_against_imagemagick_remap_the_same_palette_at_least_as_close_as_the_eye_sees_it(tmp_path):

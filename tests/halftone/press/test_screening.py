@@ -232,10 +232,12 @@ def test_the_fine_simulation_is_the_plates_blocks_filtered_along_the_rows(dpi, p
     blocks = yule_nielsen_means(plates, (H * s, W * s))
     assert fine.shape == (H * s, W, 3)
     np.testing.assert_allclose(fine, along_rows(blocks, s), atol=2e-6)
-    # the filter by hand at one pixel inside the row: taps s x + s // 2 - len // 2 ..
-    k = anti_alias_kernel(s)
+    # the filter by hand at one pixel inside the row: the quadratic B-spline of s blocks, its taps
+    # centred on the pixel's middle (1, 3, 3, 1 / 8 over blocks 2x - 1 .. 2x + 2 for s = 2)
+    k = {1: np.array([1.0]), 2: np.array([1, 3, 3, 1]) / 8, 3: np.array([1, 3, 6, 7, 6, 3, 1]) / 27}[s]
+    np.testing.assert_allclose(anti_alias_kernel(s), k, rtol=1e-15)
     x = W // 2
-    taps = s * x + s // 2 - len(k) // 2 + np.arange(len(k))
+    taps = s * x + {1: 0, 2: -1, 3: -2}[s] + np.arange(len(k))
     np.testing.assert_allclose(fine[7, x], (k[:, None] * blocks[7, taps]).sum(axis=0), atol=2e-6)
 
 

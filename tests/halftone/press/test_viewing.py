@@ -60,3 +60,28 @@ def test_viewing_conditions_and_the_analysis_grid():
             PressOptions(viewing_distance_mm=bad)
     with pytest.raises(ValueError, match="viewing_distance_mm: expected a finite number"):
         PressOptions(viewing_distance_mm=float("nan"))
+
+
+@pytest.mark.parametrize("s", [1, 2, 3])
+@pytest.mark.parametrize("height", [1, 2, 5, 13])
+def test_the_anti_aliasing_down_the_columns_over_ragged_bands_is_the_whole_page_filter(s, height):
+    import cv2
+
+    from halftone.press.screening import anti_alias_kernel
+    from halftone.press.viewing import _AntiAlias
+
+    rng = np.random.default_rng(height * 10 + s)
+    fine = rng.random((height * s, 9, 3)).astype(np.float32)  # already filtered along the rows
+    aa = _AntiAlias(9, height, s, 1.7)
+    out, done, a = np.empty((height, 9, 3), np.float32), 0, 0
+    while a < height * s:
+        n = int(rng.integers(1, 5))
+        row, rows = aa.push(fine[a:a + n])
+        a += n
+        assert row == done
+        out[row:row + rows.shape[0]] = rows
+        done += rows.shape[0]
+    assert done == height
+    k = anti_alias_kernel(s).astype(np.float32)
+    whole = cv2.sepFilter2D(fine, cv2.CV_32F, np.ones(1, np.float32), k, borderType=cv2.BORDER_REFLECT)
+    np.testing.assert_allclose(out, np.maximum(whole[s // 2::s], 0) ** np.float32(1.7), rtol=2e-6, atol=2e-7)
