@@ -47,6 +47,8 @@ ENTRIES: dict[str, tuple[str, str, str | None]] = {
     "halftone.dither fs": (_GREY + "import halftone", "halftone.dither(grey, 'fs')", None),
     "halftone.dither jjn": (_GREY + "import halftone", "halftone.dither(grey, 'jjn')", None),
     "halftone.dither ostromoukhov": (_GREY + "import halftone", "halftone.dither(grey, 'ostromoukhov')", None),
+    "halftone.dither fs to a palette": (_IMG + "import halftone\npal = [[0, 0, 0], [255, 255, 255], [200, 30, 30]]",
+                                        "halftone.dither(rgb, 'fs', palette=pal)", None),
     "render3d.render cornell-box zbuffer 128x128": (
         "import render3d\nscene = render3d.scenes.load('cornell-box')", "render3d.render(scene, 128, 128)", None),
     "render3d.render still-life raytrace 160x120": (
