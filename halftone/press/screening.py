@@ -167,7 +167,6 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, starts, thresholds, yn, m_r
     along the row by ``hk`` and taken once per contone pixel (:func:`_finish_fine`)."""
     H, W = cov.shape[0], cov.shape[1]
     Wd = W * f
-    nb = packed.shape[2]
     n0, n1, n2, n3 = np.uint64(tn[0]), np.uint64(tn[1]), np.uint64(tn[2]), np.uint64(tn[3])
     R0, R1, R2, R3 = ranks[0], ranks[1], ranks[2], ranks[3]
     inv_area = 1.0 / (f * f)
@@ -229,13 +228,7 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, starts, thresholds, yn, m_r
                         a1 += lut[idx, 1]
                         a2 += lut[idx, 2]
                     _add_block(facc, acc, c * s + j, c, a0, a1, a2)
-            rem = Wd & 7
-            if rem:
-                q = nb - 1
-                packed[0, yd, q] = b0 << (8 - rem)
-                packed[1, yd, q] = b1 << (8 - rem)
-                packed[2, yd, q] = b2 << (8 - rem)
-                packed[3, yd, q] = b3 << (8 - rem)
+            _pack_tail(packed, yd, Wd, b0, b1, b2, b3)
             if (dy + 1) % g == 0:
                 _finish_fine(facc, 1.0 / (g * g), s, hk, vfine, r * s + dy // g)
         ink[r, 0] = i0
@@ -243,6 +236,18 @@ def _am_band(cov, f, ranks, tn, A, B, SH, lut, row0, starts, thresholds, yn, m_r
         ink[r, 2] = i2
         ink[r, 3] = i3
         _finish_row(acc, inv_area, yn, m_rgb, srgb, xyz, r, finish)
+
+
+@njit(cache=True, nogil=True)
+def _pack_tail(packed, yd, Wd, b0, b1, b2, b3):  # pragma: no cover - compiled
+    """The last, partial byte of row ``yd`` (``Wd`` device pixels), its bits at the top."""
+    rem = Wd & 7
+    if rem:
+        q = packed.shape[2] - 1
+        packed[0, yd, q] = b0 << (8 - rem)
+        packed[1, yd, q] = b1 << (8 - rem)
+        packed[2, yd, q] = b2 << (8 - rem)
+        packed[3, yd, q] = b3 << (8 - rem)
 
 
 @njit(cache=True, nogil=True)
@@ -323,10 +328,11 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0
     :func:`_am_band`); the plates packed 8
     pixels to a byte as :func:`_am_band` packs them, and the inked device pixels counted per
     contone row. The inner loop repeats :func:`_am_band`'s: sharing it through a row of ink
-    flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300)."""
+    flags made the AM pass 5-8 % slower (A/B on 2500 x 1200 at 1200 / 300), and the bit packing
+    through a helper returning the four accumulators 1.4-1.7 times as slow (A/B on 1240 x 1754);
+    the row's last byte is shared (:func:`_pack_tail`)."""
     W = xyz.shape[1]
     Wd = W * f
-    nb = packed.shape[2]
     inv_area = 1.0 / (f * f)
     g = f // s
     for r in range(r0 + lo, r0 + hi):
@@ -365,13 +371,7 @@ def _fm_band(plates, f, lut, yn, m_rgb, packed, srgb, xyz, ink, s, hk, vfine, r0
                         a1 += lut[idx, 1]
                         a2 += lut[idx, 2]
                     _add_block(facc, acc, c * s + j, c, a0, a1, a2)
-            rem = Wd & 7
-            if rem:
-                q = nb - 1
-                packed[0, yd, q] = b0 << (8 - rem)
-                packed[1, yd, q] = b1 << (8 - rem)
-                packed[2, yd, q] = b2 << (8 - rem)
-                packed[3, yd, q] = b3 << (8 - rem)
+            _pack_tail(packed, yd, Wd, b0, b1, b2, b3)
             if (dy + 1) % g == 0:
                 _finish_fine(facc, 1.0 / (g * g), s, hk, vfine, r * s + dy // g)
         ink[r, 0] = i0
