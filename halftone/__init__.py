@@ -1,7 +1,10 @@
 """halftone: halftone patterns, ordered dithering and error diffusion for the print pipeline.
 
 Images are LIGHT intensities in [0, 1] (0 = black, 1 = white paper), grey ``(H, W)`` or channels last
-``(H, W, C)``; outputs hold exactly the output levels (0 = black dot, 1 = white, no ink).
+``(H, W, C)``. Bi-level results, of every method and of the screens, are ``bool`` arrays with one
+polarity: ``True`` = white (paper, no ink), ``False`` = black (a dot), so a result is its own light
+image (``out.astype(np.float32)``) and :func:`colorproc.write_image` writes it as a 1-bit file as it is.
+Results of more levels hold exactly the levels ``k / (levels - 1)`` in floats.
 """
 
 import colorproc as _colorproc  # first: it settles numba's cache folder before any kernel is defined
@@ -158,7 +161,8 @@ def dither(image, method: str = "floyd-steinberg", **options):
     Returns
     -------
     numpy.ndarray
-        The halftone; exactly 0 (black dot) and 1 (white) unless more ``levels`` are asked for. With a
+        The halftone: bool, ``True`` = white, ``False`` = black (a dot); floats ``k / (levels - 1)``
+        where more ``levels`` are asked for. With a
         ``palette``: the image in the palette's colours, ``(H, W, 3)`` (uint8 or uint16 for such input,
         float32 for float32, else float64).
 

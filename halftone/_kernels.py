@@ -46,7 +46,7 @@ def range_check(flat):
 
 @njit(cache=True, nogil=True)
 def ordered_bilevel(img, tiled, out):
-    """Bi-level ordered dither: ``out = 1`` where ``img > tiled[y mod h]``, else 0.
+    """Bi-level ordered dither: ``out = img > tiled[y mod h]`` (``out`` bool: True = white).
 
     ``img`` (H, W) and ``tiled`` (h, W) thresholds already repeated to the row width. Returns a flag,
     nonzero when some value was NaN or outside [0, 1] (checked in the same pass, so the data is read
@@ -60,7 +60,7 @@ def ordered_bilevel(img, tiled, out):
         f = 0
         for x in range(W):
             v = img[y, x]
-            out[y, x] = 1.0 if v > trow[x] else 0.0
+            out[y, x] = v > trow[x]
             f |= (v < 0) | (v > 1) | (v != v)
         flag |= f
     return flag
@@ -143,7 +143,7 @@ def diffuse_int8(img, out, dy, dx, wi, divisor, serpentine):
 
     ``img`` (H, W) uint8. Each pixel reads ``v = clamp(img + trunc(acc / divisor), 0, 255)`` where
     ``acc`` is the integer sum of ``e * wi[t]`` it has received (C division: toward zero); it is white
-    (``out = 1``) where ``v > 128``, and ``e = v - (255 or 0)`` is spread with the integer weights.
+    (``out = 1``; ``out`` uint8, the bytes of a bool array) where ``v > 128``, and ``e = v - (255 or 0)`` is spread with the integer weights.
     Error leaving the image is dropped.
     """
     H, W = img.shape
@@ -175,10 +175,10 @@ def diffuse_int8(img, out, dy, dx, wi, divisor, serpentine):
             elif v > 255:
                 v = 255
             if v > 128:
-                out[y, x] = 1.0
+                out[y, x] = 1
                 e = v - 255
             else:
-                out[y, x] = 0.0
+                out[y, x] = 0
                 e = v
             for t in range(nt):
                 buf[tr[t], x + tx[t]] += e * wi[t]
@@ -234,7 +234,7 @@ def _fs_px_float(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
     # bi-level Floyd-Steinberg works and writes in the levels 0 and 1 (``lo``, ``hi``: the callers'
     # contract, linear light included); one select, not a branch: the pattern is unpredictable
     q = 1.0 if v > mid else 0.0
-    out[y, x] = q
+    out[y, x] = q  # out: uint8, the bytes of the bool result (1 = white)
     e = v - q
     line[x + 1 - d] = p0 + e * 0.1875
     return e * 0.4375, p1 + e * 0.3125, e * 0.0625, f
@@ -245,7 +245,7 @@ def _fs_px_int(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
     q = (a + ((a >> 63) & 15)) >> 4  # C division by 16: toward zero
     v = min(max(np.int64(img[y, x]) + q, 0), 255)
     b = v > 128
-    out[y, x] = 1.0 if b else 0.0
+    out[y, x] = b
     e = v - (255 if b else 0)
     line[x + 1 - d] = p0 + 3 * e
     return 7 * e, p1 + 5 * e, e, False
@@ -436,12 +436,12 @@ def noise_plane(key, out):
 
 @njit(cache=True, nogil=True)
 def random_threshold(img, out, key, amp):
-    """``out = img > 1/2 + amp (u - 1/2)`` (1.0 / 0.0), ``u = noise24(key, y, x) / 2^24`` per element
-    of the 2-D ``img`` (white-noise dither)."""
+    """``out = img > 1/2 + amp (u - 1/2)`` (``out`` bool), ``u = noise24(key, y, x) / 2^24`` per
+    element of the 2-D ``img`` (white-noise dither)."""
     for y in range(img.shape[0]):
         for x in range(img.shape[1]):
             u = noise24(key, y, x) * (1.0 / 16777216.0)
-            out[y, x] = 1.0 if img[y, x] > 0.5 + amp * (u - 0.5) else 0.0
+            out[y, x] = img[y, x] > 0.5 + amp * (u - 0.5)
 
 
 @njit(cache=True, nogil=True)
@@ -469,8 +469,7 @@ def _vc_prepare(srow, wrow, lin, amp, key, y, mod, mid, zero, one, s255, vi, kk,
 def _vc_row(orow, vi, kk, th, tab, R, d, mod, mid, white):  # pragma: no cover - compiled
     """One row of :func:`varcoeff_fixed` in direction ``d`` (a constant at each call site, as is
     ``mod``, so each of the four variants compiles to its own lean loop: 1.5 times as fast as one
-    loop for both, measured A/B). ``white``: the bits of 1.0
-    in ``orow``'s integer view. Returns the cell the row leaves behind its last pixel."""
+    loop for both, measured A/B). ``orow``: uint8, the bytes of the bool result; ``white`` = 1. Returns the cell the row leaves behind its last pixel."""
     W = vi.shape[0]
     hi = np.int64(1) << FIX_BITS
     a = np.int64(0)
@@ -539,7 +538,7 @@ def _varcoeff_rows(src, work, out, tab, amp, key, mod, serpentine, zero, one, s2
     keeps the multiplication off the chain from one pixel to the next. The decision is the sign of
     ``t - v`` used as a mask (|v|, |t| < 2^62: no overflow), not a compare and select: the compiler
     turns those into a branch, which the unpredictable pattern mispredicts at every other pixel.
-    ``out`` is written through its integer view (``white``: the bits of 1.0, or 0). Right-to-left
+    ``out`` (uint8, the bytes of the bool result) gets ``white`` (1) or 0. Right-to-left
     rows (``serpentine``, odd rows) mirror the kernel; error leaving the image is dropped. One line
     of ``W + 2`` (index = column + 1): ``R``, zero for the top of an image; a page diffused in bands
     of rows passes each band the line the band above left (updated in place) and ``y0``, the page
@@ -653,7 +652,7 @@ def _g_decide_ov(img, out, y, x, n1, mid, lo, hi, real):
             f = v != v0  # clamped, or NaN (NaN != anything)
             v = v + n1
             q = 1.0 if v > mid else 0.0  # the levels 0 and 1 (the callers' contract): one select
-            out[y, x] = q
+            out[y, x] = v > mid  # uint8: the bytes of the bool result
             return v - q, f
         return 0.0 * n1, False
 

@@ -144,9 +144,9 @@ def _run_cmyk(args, method: str) -> str:
     cmyk, _ = separate(rgb, gcr=args.gcr, ink_limit=ink_limit)
     device = upsample(cmyk, args.dpi, ppi)
     if method == "cmyk-am":
-        plates = screen_cmyk(device, args.dpi, args.lpi, angles, args.spot)
+        plates = screen_cmyk(device, args.dpi, args.lpi, angles, args.spot, ink=True)
     else:
-        plates = screen_cmyk_fm(device, "blue-noise" if method == "cmyk-fm" else "error-diffusion")
+        plates = screen_cmyk_fm(device, "blue-noise" if method == "cmyk-fm" else "error-diffusion", ink=True)
     with staged_outputs(targets, protect=[args.input]) as tmp:  # the four plates or none
         for k, target in enumerate(targets):
             write_plate(tmp[str(target)], plates[..., k], float(args.dpi), "group4", PLATE_NAMES[k])
@@ -192,7 +192,7 @@ def _run(args) -> str:
         options["levels"] = args.levels
     out = dither(np.clip(img, 0, 1), args.method, **options)
     if args.levels == 2:
-        return write_image(args.output, out > 0.5, mode="1bit", dpi=data.dpi, protect=[args.input])
+        return write_image(args.output, out, mode="1bit", dpi=data.dpi, protect=[args.input])  # bool
     return write_image(args.output, out, bit_depth=8, dpi=data.dpi, protect=[args.input])
 
 

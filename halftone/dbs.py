@@ -141,8 +141,8 @@ def direct_binary_search(image, sigma: float = 1.5, *, initial=None, max_passes:
                          return_info: bool = False):
     """Halftone a grey ``image`` (H, W) of light intensities in [0, 1] by DBS (see the module docstring).
 
-    ``initial``: the starting halftone (same shape, values 0/1); default Floyd-Steinberg's.
-    ``max_passes`` bounds the passes. Returns float64 0/1 (the package's convention), and with
+    ``initial``: the starting halftone (same shape, bool or values 0/1); default Floyd-Steinberg's.
+    ``max_passes`` bounds the passes. Returns bool, True = white (the package's convention), and with
     ``return_info`` a dict ``{"passes", "changes_per_pass", "error_start", "error_end"}``.
     """
     f = np.asarray(as_float_image(image, "image", ndim=(2,)), dtype=np.float64)
@@ -171,8 +171,8 @@ def direct_binary_search(image, sigma: float = 1.5, *, initial=None, max_passes:
     start = float(np.sum(e0 * cpe))
     passes, per_pass = _passes(g, cpe, cpp, int(max_passes))
     if not return_info:
-        return g
+        return g == 1
     e1 = g - f
     info = {"passes": int(passes), "changes_per_pass": per_pass[:passes].tolist(), "error_start": start,
             "error_end": float(np.sum(e1 * _cpe(e1, cpp)))}
-    return g, info
+    return g == 1, info

@@ -1,7 +1,7 @@
 """Error diffusion: quantise each pixel and spread its error over the pixels not yet visited.
 
-Light intensities (0 = black, 1 = white); outputs hold exactly the levels ``k / (levels - 1)``
-(bi-level: 0 = black dot, 1 = white, no ink). Pixels are visited row by row, left to right (raster
+Light intensities (0 = black, 1 = white); bi-level outputs are bool (True = white, no ink; False =
+a black dot), outputs of more levels hold exactly the levels ``k / (levels - 1)``. Pixels are visited row by row, left to right (raster
 order), or alternately right to left on odd rows (``serpentine=True``, the kernel mirrored). Each pixel
 goes to the nearest output level (ties to the darker); error pushed past the image's edges is dropped.
 
@@ -250,13 +250,16 @@ def error_diffusion(
     Returns
     -------
     numpy.ndarray
-        Same shape; float32 for float32 input, float64 otherwise. Range: exactly the values
-        ``k / (levels - 1)`` (0 and 1 for the default).
+        Same shape. Bi-level (the default): bool, ``True`` = white (no ink), ``False`` = black (a dot),
+        the package's one polarity. More levels: float32 for float32 input, float64 otherwise, exactly
+        the values ``k / (levels - 1)``.
 
     Examples
     --------
     >>> import numpy as np
     >>> out = error_diffusion(np.full((6, 6), 0.5))
+    >>> out.dtype
+    dtype('bool')
     >>> out[2:5, 2:5].astype(int)
     array([[0, 1, 0],
            [1, 0, 1],
@@ -299,12 +302,14 @@ def error_diffusion(
     arr = image if raw8 else as_light_image(image, check=not fused_check)
     dy, dx = kern.as_arrays()
     serp = bool(serpentine)
-    odt = np.float64 if raw8 else arr.dtype
+    # bi-level results are bool (True = white); the bi-level kernels write its bytes (uint8 0 / 1)
+    odt = np.bool_ if levels == 2 else arr.dtype
     out = np.empty(arr.shape, dtype=odt)
     planes = [arr] if arr.ndim == 2 else [arr[..., c] for c in range(arr.shape[2])]
     if raw8:
         planes = [np.ascontiguousarray(p) for p in planes]  # one byte a pixel; one compiled layout
     outs = [out] if arr.ndim == 2 else [np.empty(arr.shape[:2], dtype=odt) for _ in planes]
+    bytes_of = [o.view(np.uint8) if levels == 2 else o for o in outs]
     if integer:
         if levels != 2 or linear:
             raise ValueError(
@@ -313,7 +318,7 @@ def error_diffusion(
         if kern.divisor == 0:
             raise ValueError("error_diffusion: integer=True needs a kernel with rational weights")
         wi = np.array(kern.weights, dtype=np.int64)
-        for p, o in zip(planes, outs):
+        for p, o in zip(planes, bytes_of):
             u8 = np.rint(np.clip(p, 0, 1) * 255.0).astype(np.uint8)
             if fast:
                 _fs(u8, o, np.zeros(u8.shape[1] + 2, dtype=np.int64), serp, 0.5, 0.0, 1.0, threads)
@@ -332,7 +337,7 @@ def error_diffusion(
         mid, lo, hi = float(mids[0]), float(lv_work[0]), float(lv_work[1])
         # the bi-level fast kernels work in the levels 0 and 1 (linear light maps them to themselves)
         assert not (fast or wfix is not None) or (lo, hi) == (0.0, 1.0), (lo, hi)
-        for p, o in zip(planes, outs):
+        for p, o, ob in zip(planes, outs, bytes_of):
             if fused_check:
                 work = p
             else:
@@ -341,14 +346,18 @@ def error_diffusion(
                     work = srgb_to_linear(work)
                 work = np.ascontiguousarray(work)
             if fast:
-                flag |= _fs(work, o, np.zeros(work.shape[1] + 2), serp, mid, lo, hi, threads)
+                flag |= _fs(work, ob, np.zeros(work.shape[1] + 2), serp, mid, lo, hi, threads)
             elif wfix is not None:
                 if _wavefront_threads(serp, threads, work) > 1:
                     from ._wavefront import fixed_diffuse_threads
 
-                    flag |= fixed_diffuse_threads(work, o, wfix, mid, lo, hi, threads)
+                    flag |= fixed_diffuse_threads(work, ob, wfix, mid, lo, hi, threads)
                 else:
-                    flag |= K.fixed_diffuse(work, o, wfix, serp, mid, lo, hi)
+                    flag |= K.fixed_diffuse(work, ob, wfix, serp, mid, lo, hi)
+            elif levels == 2:  # a user kernel outside the fast layouts: the generic kernel, in floats
+                levels_out = np.empty(work.shape, dtype=work.dtype)
+                K.diffuse_float(work, levels_out, dy, dx, fr, mids, lv_work, lv_out, serp)
+                np.equal(levels_out, 1.0, out=o)
             else:
                 K.diffuse_float(work, o, dy, dx, fr, mids, lv_work, lv_out, serp)
         if flag:
@@ -358,6 +367,9 @@ def error_diffusion(
             out[..., c] = o
     return out
 
+
+#: The byte the bi-level variable-coefficient kernels write for white (the bytes of ``True``).
+WHITE = np.int64(1)
 
 #: From this many pixels on, error diffusion runs on all of numba's threads by default.
 THREADED_PIXELS = 1 << 20
@@ -409,8 +421,8 @@ class VariableRows:
     ``width``: the image's width in pixels; ``method``: a name or alias of :data:`VARIABLE_METHODS`;
     ``seed``: Zhou-Fang's threshold noise. :meth:`push` diffuses the next band ((rows, width) float32
     or float64 light intensities, 0 = black, 1 = white; NaN raises, values outside [0, 1] are
-    clipped with a :class:`colorproc.ClippingWarning`) and returns it as 0.0 / 1.0 of the same
-    dtype. Bands may be pushed from any thread, one at a time.
+    clipped with a :class:`colorproc.ClippingWarning`) and returns it as bool (True = white). Bands
+    may be pushed from any thread, one at a time.
     """
 
     def __init__(self, width: int, method: str = "ostromoukhov", *, seed: int = 0):
@@ -431,10 +443,9 @@ class VariableRows:
             raise ValueError(f"VariableRows.push: expected a band of shape (rows, {self.width}), got {arr.shape}")
         arr = np.ascontiguousarray(arr)
         one = arr.dtype.type(1)
-        ints = np.int32 if arr.dtype == np.float32 else np.int64
-        out = np.empty(arr.shape, dtype=arr.dtype)
-        flag = K.varcoeff_fixed(arr, np.zeros((0, 0)), out.view(ints), self._tab, self._amp, self._key, self._mod,
-                                True, one - one, one, arr.dtype.type(255.0), one.view(ints), self._line,
+        out = np.empty(arr.shape, dtype=np.bool_)
+        flag = K.varcoeff_fixed(arr, np.zeros((0, 0)), out.view(np.uint8), self._tab, self._amp, self._key,
+                                self._mod, True, one - one, one, arr.dtype.type(255.0), WHITE, self._line,
                                 self.rows_done)
         self.rows_done += arr.shape[0]
         if flag:
@@ -450,7 +461,7 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
     raw8 = not linear and _is_raw8(image)
     arr = image if raw8 else as_light_image(image, check=linear)
     odt = np.dtype(np.float64) if raw8 else arr.dtype
-    out = np.empty(arr.shape, dtype=odt)
+    out = np.empty(arr.shape, dtype=np.bool_)
     planes = [arr] if arr.ndim == 2 else [arr[..., c] for c in range(arr.shape[2])]
     one = odt.type(1)
     flag = False
@@ -462,10 +473,8 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
             work = np.ascontiguousarray(srgb_to_linear(np.clip(p, 0, 1)), dtype=np.float64)
         else:
             work = np.zeros((0, 0))
-        o = np.empty(p.shape, dtype=odt) if arr.ndim == 3 else out
-        ints = np.int32 if odt == np.float32 else np.int64
-        args = (p, work, o.view(ints), tab, amp, key, mod, serp, one - one, one, odt.type(255.0),
-                one.view(ints))
+        o = np.empty(p.shape, dtype=np.bool_) if arr.ndim == 3 else out
+        args = (p, work, o.view(np.uint8), tab, amp, key, mod, serp, one - one, one, odt.type(255.0), WHITE)
         if threads > 1 and p.shape[0] > 1:
             from ._wavefront import varcoeff_pipelined
 

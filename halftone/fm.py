@@ -3,7 +3,8 @@
 Frequency-modulated screens print every tone with dots of one size (a device pixel) and vary how
 many there are, so they have no screen angle, no rosette and no moire; their cost is a grainier
 look on presses with large dot gain. Plates follow :mod:`halftone.screens`' conventions: input ink
-coverage 0 (none) .. 1 (solid), output ``bool`` with ``True`` = ink.
+coverage 0 (none) .. 1 (solid), output ``bool`` with ``True`` = paper, ``False`` = ink (the package's
+one polarity); :class:`FMBands` gives the ink bits (``True`` = ink) for plate files with ``ink=True``.
 
 ``method="blue-noise"`` (default)
     A pixel at global position ``(Y, X)`` (``origin`` plus its index) is inked where
@@ -64,16 +65,17 @@ def plate_thresholds(k: int, size: int = 64, seed: int = 0) -> np.ndarray:
     return np.ascontiguousarray(t)
 
 
-def _blue_noise(arr, y0: int, x0: int, size: int, seed: int, out) -> None:
+def _blue_noise(arr, y0: int, x0: int, size: int, seed: int, out, ink: bool) -> None:
     """Blue-noise plates of the coverages ``arr`` (rows, W, 4) whose first pixel lies at page
-    position ``(y0, x0)``, into ``out`` (rows, W, 4) bool."""
+    position ``(y0, x0)``, into ``out`` (rows, W, 4) bool: True = ink with ``ink``, else True = paper."""
+    compare = np.greater if ink else np.less_equal
     H, W = arr.shape[:2]
     ys = (np.arange(H) + y0) % size
     x0 %= size
     reps = -(-(W + x0) // size)
     for k in range(4):  # the tile's rows, repeated across: 2.6 times as fast as indexing every pixel
         rows = np.tile(plate_thresholds(k, size, seed)[ys], (1, reps))[:, x0:x0 + W]
-        np.greater(arr[:, :, k], rows, out=out[:, :, k])
+        compare(arr[:, :, k], rows, out=out[:, :, k])
 
 
 def _method_key(method) -> str:
@@ -104,20 +106,22 @@ class FMBands:
     :func:`screen_cmyk_fm`; ``size``, ``seed``: the blue-noise mask; ``threads``: threads the four
     plates of a band are diffused on (default :func:`colorproc.parallel.thread_count`).
     :meth:`push` screens the next band ((rows, width, 4) coverages in [0, 1], float32 or float64)
-    and returns its (rows, width, 4) bool plates, True = ink: together the bits of
+    and returns its (rows, width, 4) bool plates, True = paper (``ink=True``: True = ink, the bits
+    plate files store): together the bits of
     :func:`screen_cmyk_fm` on the whole page (blue noise from the band's position; diffusion
     carrying each plate's error line, :class:`halftone.diffusion.VariableRows`). The fixed
     diffusion kernels run over whole plates only (:func:`screen_cmyk_fm`).
     """
 
     def __init__(self, width: int, method: str = "blue-noise", *, size: int = 64, seed: int = 0,
-                 threads: int | None = None):
+                 threads: int | None = None, ink: bool = False):
         from .diffusion import VariableRows, variable_method
 
         self.width = int(width)
         self.method = _method_key(method)
         self.size, self.seed = int(size), int(seed)
         self.threads = threads
+        self.ink = bool(ink)
         self._rows = None
         if self.method != "blue-noise":
             if variable_method(self.method) is None:
@@ -142,14 +146,18 @@ class FMBands:
             raise ValueError(f"FMBands: expected a band of shape (rows, {self.width}, 4), got {arr.shape}")
         out = np.empty(arr.shape, dtype=np.bool_)
         if self._rows is None:
-            _blue_noise(arr, self.rows_done, 0, self.size, self.seed, out)
+            _blue_noise(arr, self.rows_done, 0, self.size, self.seed, out, self.ink)
         else:
             from colorproc.parallel import run_in_batches
 
             def plates(a, b):
                 for k in range(a, b):
-                    # light intensities (1 = white) diffused: ink where the plate prints black
-                    np.less(self._rows[k].push(1.0 - arr[:, :, k]), 0.5, out=out[:, :, k])
+                    # light intensities diffused: True = white, paper
+                    white = self._rows[k].push(1.0 - arr[:, :, k])
+                    if self.ink:
+                        np.logical_not(white, out=out[:, :, k])
+                    else:
+                        out[:, :, k] = white
 
             try:
                 run_in_batches(4, plates, 1, threads=self.threads)
@@ -170,9 +178,11 @@ def _check_origin(origin):
     return y0, x0
 
 
-def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int = 64, seed: int = 0) -> np.ndarray:
+def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int = 64, seed: int = 0,
+                   ink: bool = False) -> np.ndarray:
     """FM-screen the four plates of ``cmyk`` ((H, W, 4) ink coverages in [0, 1]; NaN or values
-    outside raise :class:`colorproc.ImageValueError`). Returns (H, W, 4) bool, True = ink. See the
+    outside raise :class:`colorproc.ImageValueError`). Returns (H, W, 4) bool, True = paper, False
+    = ink (``ink=True``: the complement, the bits plate files store). See the
     module docstring for the methods; ``size`` and ``seed`` choose the blue-noise mask, ``seed``
     also Zhou-Fang's threshold noise."""
     arr = as_float_image(cmyk, "cmyk", ndim=(3,))
@@ -182,7 +192,7 @@ def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int
     H, W = arr.shape[:2]
     if key == "blue-noise":
         out = np.empty((H, W, 4), dtype=np.bool_)
-        _blue_noise(arr, y0, x0, size, seed, out)
+        _blue_noise(arr, y0, x0, size, seed, out, bool(ink))
         return out
     from .diffusion import error_diffusion, variable_method
 
@@ -190,12 +200,16 @@ def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int
         raise ValueError("screen_cmyk_fm: error diffusion runs over the whole plate and cannot be tiled "
                          f"(origin must be (0, 0), got {origin!r})")
     if variable_method(key) is not None:
-        return FMBands(W, key, seed=seed).push(arr, check=False)
+        return FMBands(W, key, seed=seed, ink=ink).push(arr, check=False)
     out = np.empty((H, W, 4), dtype=np.bool_)
     try:
         for k in range(4):
-            # error_diffusion halftones light intensities (1 = white): ink where it prints black
-            out[:, :, k] = error_diffusion(1.0 - arr[:, :, k], key) < 0.5
+            # error_diffusion halftones light intensities: True = white, paper
+            white = error_diffusion(1.0 - arr[:, :, k], key)
+            if ink:
+                np.logical_not(white, out=out[:, :, k])
+            else:
+                out[:, :, k] = white
     except ValueError as exc:
         if "unknown" in str(exc).lower():
             raise ValueError(f"screen_cmyk_fm: unknown method {method!r}; use one of {', '.join(FM_METHODS)} "

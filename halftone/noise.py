@@ -11,8 +11,8 @@ __all__ = ["random_dither"]
 
 
 def random_dither(image, seed: int = 0, amplitude: float = 1.0) -> np.ndarray:
-    """White where ``I > 1/2 + amplitude * (u - 1/2)``, ``u`` uniform in [0, 1) per pixel (and channel),
-    0 (black) elsewhere.
+    """White (``True``) where ``I > 1/2 + amplitude * (u - 1/2)``, ``u`` uniform in [0, 1) per pixel
+    (and channel), black (``False``) elsewhere: a bool array of the image's shape.
 
     ``u`` is :func:`halftone.varcoeff.threshold_noise` of the seed at the pixel's row and column (for
     colour, the column ``x * C + c``): a counter-based hash, so the same seed gives the same
@@ -27,6 +27,6 @@ def random_dither(image, seed: int = 0, amplitude: float = 1.0) -> np.ndarray:
     key = noise_key(seed)
     arr = as_light_image(image)
     flat = np.ascontiguousarray(arr).reshape(arr.shape[0], -1)
-    out = np.empty(flat.shape, dtype=arr.dtype)
+    out = np.empty(flat.shape, dtype=np.bool_)
     K.random_threshold(flat, out, key, float(amplitude))
     return out.reshape(arr.shape)

@@ -9,8 +9,8 @@ levels first (equivalently: lit where ``I > (D + 1/2) / n**2``, see
 
 The work is memory-bound: the threshold block is tiled once to the full row width (channels
 included) and one numba pass compares every row with its tiled threshold row while checking the values
-for NaN and range, so the image is read once (measured: 1.2x the time of ``numpy`` copying a 1024 x
-1024 float32 image; the ``(H/n, n, W/n, n)`` broadcast layout is several times slower).
+for NaN and range, so the image is read once (the ``(H/n, n, W/n, n)`` broadcast layout is several times slower); a bi-level result is written
+as bool, a byte a pixel.
 """
 
 from __future__ import annotations
@@ -74,8 +74,8 @@ def ordered_dither(image, matrix="o8x8", levels: int = 2) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        Same shape; float32 for float32 input, float64 otherwise. Range: exactly the values
-        ``k / (levels - 1)``; for ``levels=2`` exactly 0 (black dot) and 1 (white, no ink).
+        Same shape. ``levels=2``: bool, ``True`` = white (no ink), ``False`` = black (a dot). More
+        levels: float32 for float32 input, float64 otherwise, exactly the values ``k / (levels - 1)``.
 
     Examples
     --------
@@ -100,7 +100,7 @@ def ordered_dither(image, matrix="o8x8", levels: int = 2) -> np.ndarray:
     if c > 1:  # channels last: every channel of a pixel uses the pixel's threshold
         tiled = np.ascontiguousarray(np.repeat(tiled, c, axis=1))
     flat = img.reshape(H, W * c)
-    out = np.empty(img.shape, dtype=arr.dtype)
+    out = np.empty(img.shape, dtype=np.bool_ if levels == 2 else arr.dtype)
     oflat = out.reshape(H, W * c)
     if levels == 2:
         flag = K.ordered_bilevel(flat, tiled, oflat)

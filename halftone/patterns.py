@@ -75,7 +75,7 @@ def pattern_halftone(image, n: int = 3) -> np.ndarray:
     Returns
     -------
     numpy.ndarray
-        ``(n H, n W[, C])``, float32 for float32 input else float64. Range: exactly 0 (black) and 1.
+        ``(n H, n W[, C])`` bool, ``True`` = white, ``False`` = black.
 
     Examples
     --------

@@ -2,10 +2,11 @@
 
 Conventions
 -----------
-* Plates are INK COVERAGE, unlike the rest of :mod:`halftone` (which takes light intensities and gives
-  1 = white paper): the input ``coverage`` is 0 = no ink .. 1 = solid ink (as from
-  :func:`colorproc.rgb_to_cmyk`), and the output is ``bool`` with ``True`` = ink (a dot), ``False`` =
-  paper. ``write_image(plate, mode="1bit")`` writes a bool plate as it is.
+* The input is INK COVERAGE, unlike the rest of :mod:`halftone` (which takes light intensities): the
+  input ``coverage`` is 0 = no ink .. 1 = solid ink (as from :func:`colorproc.rgb_to_cmyk`). The
+  output is the package's bi-level result: ``bool`` with ``True`` = paper (white, no ink), ``False``
+  = ink (a dot), the light image of the printed plate; its inked fraction is ``(~plate).mean()``, and
+  ``write_image(plate)`` writes it as a 1-bit file as it is (ink black).
 * Geometry: the device pixel in row ``y``, column ``x`` of the array has its centre at the GLOBAL
   position ``X = x + origin[1] + 1/2``, ``Y = y + origin[0] + 1/2`` (device pixels, ``Y`` down the
   page). With the cell period ``p = dpi / lpi`` device pixels and the screen angle ``a`` (degrees,
@@ -307,8 +308,8 @@ def screen_thresholds(shape, dpi, lpi, angle=45.0, spot="round", *, origin=(0, 0
 
 @njit(cache=True, nogil=True)
 def _compare_kernel(cov, t, out):  # pragma: no cover - compiled
-    """out = cov > t, and the number of coverages that are NaN or outside [0, 1] (one pass,
-    branch-free so that it vectorises)."""
+    """out = cov <= t (True = paper: no ink where the coverage does not pass the threshold), and the
+    number of coverages that are NaN or outside [0, 1] (one pass, branch-free so that it vectorises)."""
     c1 = cov.ravel()
     t1 = t.ravel()
     o1 = out.ravel()
@@ -316,7 +317,7 @@ def _compare_kernel(cov, t, out):  # pragma: no cover - compiled
     for i in range(c1.shape[0]):
         c = c1[i]
         k += (c < 0.0) | (c > 1.0) | (c != c)
-        o1[i] = c > t1[i]
+        o1[i] = c <= t1[i]
     return k
 
 
@@ -390,13 +391,13 @@ def am_screen(coverage, dpi, lpi, angle=45.0, spot="round", *, origin=(0, 0)) ->
     Returns
     -------
     numpy.ndarray
-        ``(H, W)`` bool, ``True`` = ink.
+        ``(H, W)`` bool, ``True`` = paper, ``False`` = ink (the package's one polarity).
 
     Examples
     --------
     >>> import numpy as np
     >>> plate = am_screen(np.full((64, 64), 0.25), dpi=1200, lpi=150, angle=0)
-    >>> float(plate.mean())
+    >>> float((~plate).mean())  # the inked fraction
     0.25
     """
     p = _check_geometry(dpi, lpi, "am_screen")
@@ -407,10 +408,11 @@ def am_screen(coverage, dpi, lpi, angle=45.0, spot="round", *, origin=(0, 0)) ->
     _check_coverage(cov, "coverage")
     out = np.empty(cov.shape, dtype=np.bool_)
     _screen_plate(cov, p, angle, name, origin, out)
-    return out
+    return np.logical_not(out, out=out)
 
 
-def screen_cmyk(cmyk, dpi, lpi, angles=DEFAULT_ANGLES, spot="round", *, origin=(0, 0)) -> np.ndarray:
+def screen_cmyk(cmyk, dpi, lpi, angles=DEFAULT_ANGLES, spot="round", *, origin=(0, 0),
+                ink: bool = False) -> np.ndarray:
     """Screen the four plates of a CMYK coverage image with AM screens at their own angles.
 
     Parameters
@@ -427,11 +429,14 @@ def screen_cmyk(cmyk, dpi, lpi, angles=DEFAULT_ANGLES, spot="round", *, origin=(
         Spot shape for every plate, or one per plate (see :data:`SPOT_SHAPES`).
     origin : (int, int)
         Global position ``(y0, x0)`` of the first pixel: a tile gives the bits of the whole image.
+    ink : bool
+        Give the ink bits (``True`` = ink) instead of the light image of the plates.
 
     Returns
     -------
     numpy.ndarray
-        ``(H, W, 4)`` bool plates, ``True`` = ink (NOT the 1 = white convention of grey halftones).
+        ``(H, W, 4)`` bool plates, ``True`` = paper, ``False`` = ink (the package's one polarity);
+        with ``ink=True`` the complement: the bits plate files store, without a pass to invert them.
     """
     p = _check_geometry(dpi, lpi, "screen_cmyk")
     arr = as_float_image(cmyk, "cmyk", ndim=(3,))
@@ -455,5 +460,8 @@ def screen_cmyk(cmyk, dpi, lpi, angles=DEFAULT_ANGLES, spot="round", *, origin=(
     for k in range(4):
         cov = np.ascontiguousarray(arr[:, :, k])
         _screen_plate(cov, p, angles[k], spots[k], origin, plate)
-        out[:, :, k] = plate
+        if ink:
+            out[:, :, k] = plate
+        else:
+            np.logical_not(plate, out=out[:, :, k])
     return out

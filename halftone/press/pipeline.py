@@ -241,7 +241,8 @@ def screen(cmyk, dpi=PRINT_DEFAULTS["dpi"], lpi=PRINT_DEFAULTS["lpi"], angles=DE
     ``cmyk`` is at ``ppi`` (None: already at device resolution); ``curves`` (four
     :class:`halftone.press.tone.ToneCurve`, e.g. from :func:`halftone.press.tone.tone_curves` for
     the same dpi, lpi, angles and spot) linearise the plates first; the result is upsampled by nearest
-    neighbour, then :func:`halftone.screen_cmyk` gives ``(H', W', 4)`` bool plates, True = ink.
+    neighbour, then :func:`halftone.screen_cmyk` gives ``(H', W', 4)`` bool plates, True = ink (its
+    ``ink=True`` bits, as plate files store them).
     """
     arr = np.asarray(cmyk, dtype=np.float32)
     if curves is not None:
@@ -253,7 +254,7 @@ def screen(cmyk, dpi=PRINT_DEFAULTS["dpi"], lpi=PRINT_DEFAULTS["lpi"], angles=DE
             raise ValueError("screen: cmyk coverages must be finite and in [0, 1]")
         arr = linearize(arr, curves).astype(np.float32)
     dev = arr if ppi is None else upsample(arr, dpi, ppi)
-    return screen_cmyk(dev, dpi, lpi, angles, spot)
+    return screen_cmyk(dev, dpi, lpi, angles, spot, ink=True)
 
 def screen_plates(device_cmyk, screening: str) -> np.ndarray:
     """Plates (H, W, 4) bool (True = ink) of device-resolution coverages by FM screening (``fm``,
@@ -264,14 +265,14 @@ def screen_plates(device_cmyk, screening: str) -> np.ndarray:
     key = screening_method(screening)
     arr = np.asarray(device_cmyk, dtype=np.float32)
     if key == "fm":
-        return screen_cmyk_fm(arr, "blue-noise")
+        return screen_cmyk_fm(arr, "blue-noise", ink=True)
     if key == "fm-ed":
-        return screen_cmyk_fm(arr, "error-diffusion")
+        return screen_cmyk_fm(arr, "error-diffusion", ink=True)
     if key == "am":
         raise ValueError("screen_plates: AM screens need their geometry; use screen()")
     out = np.empty(arr.shape, dtype=np.bool_)
     for k in range(4):
-        out[..., k] = np.asarray(dither(1.0 - arr[..., k], key)) < 0.5
+        np.logical_not(dither(1.0 - arr[..., k], key), out=out[..., k])  # True = white: ink where False
     return out
 
 def simulate(plates, dpi=PRINT_DEFAULTS["dpi"], ppi=None, yn_n: float = 1.7, *, primaries=None):

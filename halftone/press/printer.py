@@ -165,7 +165,7 @@ def simulate_print(plates, dpi, *, yn_n: float = 1.7, view_ppi=None, primaries=N
     Parameters
     ----------
     plates : array_like, shape (H, W, 4), bool
-        C, M, Y, K plates at device resolution, True = ink (as :func:`halftone.screen_cmyk` gives).
+        C, M, Y, K plates at device resolution, True = ink (as :func:`halftone.screen_cmyk` gives with ``ink=True``).
     dpi : float
         Device resolution of the plates.
     yn_n : float

@@ -506,7 +506,7 @@ class _FMBandScreens:
         self.f = _whole_factor(dpi, ppi, who)
         self.n = _check_n(yn_n)
         self.lut = np.ascontiguousarray(check_primaries(primaries, who) ** (1.0 / self.n))
-        self._fm = FMBands(int(width) * self.f, method)
+        self._fm = FMBands(int(width) * self.f, method, ink=True)
         self.hk = anti_alias_kernel(view_blocks(self.f))
 
     def run(self, arr, row0, who, check=True, levels=None, packed=None, finish=True):

@@ -135,7 +135,7 @@ def tone_response(dpi, lpi, angle, spot="round", levels=None, *, size=None) -> n
     out = np.empty(len(levels))
     for i, v in enumerate(levels):
         plate = am_screen(np.full((size, size), v, np.float32), dpi, lpi, angle, spot)
-        out[i] = plate.mean(dtype=np.float64)
+        out[i] = np.logical_not(plate).mean(dtype=np.float64)  # am_screen: True = paper
     return out
 
 

@@ -144,8 +144,8 @@ def test_a_screened_tint_at_300_mm_is_invisible_at_150_lpi_and_visible_at_25(lpi
     import halftone
 
     spd = cp.samples_per_degree(1200, 300)  # a 1200-dpi print held at 300 mm: 247 samples a degree
-    ink = halftone.am_screen(np.full((384, 384), 0.5, np.float32), 1200, lpi, 45.0)
-    reflectance = np.where(ink, 0.0, 1.0)
+    plate = halftone.am_screen(np.full((384, 384), 0.5, np.float32), 1200, lpi, 45.0)
+    reflectance = plate.astype(np.float64)  # True = paper
     screened = np.repeat(cp.linear_to_srgb(reflectance)[..., None], 3, axis=2)
     contone = np.full_like(screened, float(cp.linear_to_srgb(np.array(reflectance.mean()))))
     de = float(scielab(contone, screened, spd).mean())

@@ -153,7 +153,7 @@ def test_flat_patch_tone_and_binary_output(mask64):
     for g in np.r_[np.linspace(0, 1, 67), np.arange(0, k + 1, 256) / k]:
         for dtype in (np.float64, np.float32):
             out = halftone.dither(np.full((128, 64), g, dtype), "blue-noise")
-            assert out.dtype == dtype and set(np.unique(out)) <= {0.0, 1.0}
+            assert out.dtype == np.bool_
             assert abs(out.mean() - float(dtype(g))) <= 1 / (2 * k) + 1e-9, g
     # exact levels light exactly the k lowest ranks
     assert np.array_equal(halftone.dither(np.full((64, 64), 0.25), "blue-noise"), (mask64 < k // 4) * 1.0)

@@ -101,7 +101,7 @@ def test_cmyk_am_writes_four_plates_equal_to_the_library(tmp_path, capsys):
     out = tmp_path / "plates.tif"
     assert main([str(src), str(out), "--method", "cmyk-am", "--lpi", "150", "--dpi", "1200", "--ppi", "150"]) == 0
     cmyk, _ = separate(load(src), gcr=0.8, ink_limit=3.0)
-    expected = screen_cmyk(upsample(cmyk, 1200, 150), 1200, 150)
+    expected = screen_cmyk(upsample(cmyk, 1200, 150), 1200, 150, ink=True)
     for k, name in enumerate("CMYK"):
         with Image.open(tmp_path / f"plates-{name}.tif") as im:
             assert im.mode == "1" and im.size == (16 * 8, 12 * 8)

@@ -152,7 +152,9 @@ def test_dtypes_colour_and_errors():
     rng = np.random.default_rng(5)
     f = rng.random((9, 11, 3))
     out = error_diffusion(f.astype(np.float32))
-    assert out.dtype == np.float32 and out.shape == f.shape
+    assert out.dtype == np.bool_ and out.shape == f.shape  # bi-level: bool, True = white
+    assert error_diffusion(f.astype(np.float32), levels=3).dtype == np.float32
+    assert error_diffusion(f, levels=3).dtype == np.float64
     for c in range(3):
         assert np.array_equal(error_diffusion(f[..., c]), error_diffusion(f)[..., c])
     u8 = (f[..., 0] * 255).astype(np.uint8)

@@ -49,7 +49,7 @@ def test_fixed_kernel_fast_path_same_bits_as_generic(name, serpentine):
                 a = img.astype(dt)
                 for linear in (False, True):
                     got = error_diffusion(a, name, serpentine=serpentine, linear=linear)
-                    assert got.dtype == dt
+                    assert got.dtype == np.bool_
                     assert np.array_equal(got, _generic(a, dy, dx, k.fractions, serpentine, linear)), (
                         h, w, dt, linear)
 
@@ -119,7 +119,7 @@ def test_varcoeff_fast_path_same_bits_as_generic(method, serpentine):
                 a = img.astype(dt)
                 for linear in (False, True):
                     got = error_diffusion(a, method, serpentine=serpentine, linear=linear, seed=4)
-                    assert got.dtype == dt
+                    assert got.dtype == np.bool_
                     assert np.array_equal(got, _varcoeff_generic(a, method, serpentine, linear, 4)), (
                         h, w, dt, linear)
 
@@ -228,7 +228,7 @@ def test_uint8_input_read_as_it_is_gives_the_float64_bits(name):
         for serp in (False, True):
             for threads in (1, 2):
                 got = error_diffusion(u8, name, serpentine=serp, threads=threads)
-                assert got.dtype == np.float64
+                assert got.dtype == np.bool_
                 assert np.array_equal(got, error_diffusion(f64, name, serpentine=serp, threads=threads)), (
                     shape, serp, threads)
 
@@ -240,5 +240,5 @@ def test_uint8_input_to_variable_coefficients_gives_the_float64_bits(method):
         u8 = rng.integers(0, 256, shape, dtype=np.uint8)
         for threads in (1, 2):
             got = error_diffusion(u8, method, seed=3, threads=threads)
-            assert got.dtype == np.float64
+            assert got.dtype == np.bool_
             assert np.array_equal(got, error_diffusion(u8 / 255.0, method, seed=3, threads=threads))

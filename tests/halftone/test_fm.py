@@ -6,9 +6,29 @@ import numpy as np
 import pytest
 
 from colorproc import ImageValueError
-from halftone import screen_cmyk, screen_cmyk_fm
+from halftone import screen_cmyk
+from halftone import screen_cmyk_fm as light_plates_fm
 from halftone.fm import plate_thresholds
 from halftone.metrics import power_spectrum
+
+
+def screen_cmyk_fm(*args, **kwargs):
+    """The ink bits (True = ink) of :func:`halftone.screen_cmyk_fm`: the tests below count ink."""
+    return light_plates_fm(*args, ink=True, **kwargs)
+
+
+@pytest.mark.parametrize("method", ["blue-noise", "error-diffusion", "zhou-fang", "floyd-steinberg"])
+def test_plates_are_light_images_by_default(method):
+    """The package's one polarity: True = paper; ink=True gives exactly the complement."""
+    from halftone.fm import FMBands
+
+    img = np.random.default_rng(3).uniform(0, 1, (40, 50, 4)).astype(np.float32)
+    img[:, :5] = 0.0
+    light = light_plates_fm(img, method)
+    assert light.dtype == np.bool_ and light[:, :5].all()
+    np.testing.assert_array_equal(screen_cmyk_fm(img, method), ~light)
+    if method != "floyd-steinberg":
+        np.testing.assert_array_equal(FMBands(50, method).push(img), light)
 
 
 def _flat(c, m, y, k, n=128):
@@ -65,7 +85,7 @@ def test_fm_versus_am_flat_tone_error():
     # both are tone-linear on a flat patch; FM is exact per tile, AM within its cell sampling
     img = _flat(0.4, 0.4, 0.4, 0.4, 256)
     fm = screen_cmyk_fm(img).mean(axis=(0, 1))
-    am = screen_cmyk(img, dpi=600, lpi=100).mean(axis=(0, 1))
+    am = screen_cmyk(img, dpi=600, lpi=100, ink=True).mean(axis=(0, 1))
     assert np.abs(fm - 0.4).max() <= np.abs(am - 0.4).max() + 1e-3
 
 
@@ -99,7 +119,7 @@ def test_bands_give_the_whole_page(method):
         for k in range(4):
             np.testing.assert_array_equal(whole[..., k], error_diffusion(1.0 - img[..., k], name, threads=1) < 0.5)
     for rows in (1, 13, 64, 91):
-        bands = FMBands(77, method, threads=2)
+        bands = FMBands(77, method, threads=2, ink=True)
         got = np.concatenate([bands.push(img[a:a + rows]) for a in range(0, 91, rows)])
         np.testing.assert_array_equal(got, whole)
 

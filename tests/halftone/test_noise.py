@@ -21,7 +21,7 @@ def test_random_dither_amplitude_and_errors():
     ramp = np.linspace(0, 1, 101)[None, :].repeat(4, 0)
     assert np.array_equal(halftone.random_dither(ramp, amplitude=0.0), (ramp > 0.5).astype(float))
     assert (halftone.random_dither(np.zeros((3, 3))) == 0).all()
-    assert halftone.random_dither(np.ones((3, 3), np.float32)).dtype == np.float32
+    assert halftone.random_dither(np.ones((3, 3), np.float32)).dtype == np.bool_
     with pytest.raises(ValueError, match="amplitude"):
         halftone.random_dither(ramp, amplitude=2)
     with pytest.raises(ValueError, match="no option"):
@@ -41,5 +41,5 @@ def test_random_dither_thresholds_are_the_documented_noise_and_positional():
     assert np.array_equal(halftone.random_dither(img[:17, :23], seed=7), halftone.random_dither(img, seed=7)[:17, :23])
     rgb = rng.random((10, 12, 3)).astype(np.float32)
     got = halftone.random_dither(rgb, seed=1)
-    assert got.dtype == np.float32 and got.shape == rgb.shape
+    assert got.dtype == np.bool_ and got.shape == rgb.shape
     assert np.array_equal(got.reshape(10, 36), halftone.random_dither(rgb.reshape(10, 36), seed=1))

@@ -12,6 +12,13 @@ from halftone import matrices as M
 from halftone.ordered import ordered_dither
 
 
+def _as_light_thresholds(name, shape):
+    """The thresholds of map ``name`` repeated over ``shape`` (plain numpy)."""
+    t = M.thresholds(M.threshold_map(name))
+    reps = (-(-shape[0] // t.shape[0]), -(-shape[1] // t.shape[1]))
+    return np.tile(t, reps)[:shape[0], :shape[1]]
+
+
 @pytest.mark.parametrize("name", ["o2x2", "o3x3", "o4x4", "o8x8", "h6x6a", "c5x5w", "clustered10"])
 def test_flat_patch_mean_within_half_level_all_256(name):
     d = M.threshold_map(name)
@@ -57,9 +64,12 @@ def test_dtypes_and_binary_output():
     rng = np.random.default_rng(1)
     f64 = rng.random((37, 53))
     out64 = ordered_dither(f64, "o8x8")
-    assert out64.dtype == np.float64 and set(np.unique(out64)) <= {0.0, 1.0}
+    assert out64.dtype == np.bool_  # bi-level: bool, True = white
+    np.testing.assert_array_equal(out64, f64 > _as_light_thresholds("o8x8", f64.shape))
     out32 = ordered_dither(f64.astype(np.float32), "o8x8")
-    assert out32.dtype == np.float32
+    assert out32.dtype == np.bool_
+    assert ordered_dither(f64, "o8x8", levels=3).dtype == np.float64
+    assert ordered_dither(f64.astype(np.float32), "o8x8", levels=3).dtype == np.float32
     assert np.mean(out32 != out64) < 1e-3  # only float32 rounding at thresholds can differ
     u8 = (f64 * 255).round().astype(np.uint8)
     assert np.array_equal(ordered_dither(u8, "o8x8"), ordered_dither(u8 / 255.0, "o8x8"))

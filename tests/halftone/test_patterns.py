@@ -43,7 +43,7 @@ def test_pattern_halftone_blocks_and_tone(n):
 
 def test_pattern_halftone_edges():
     assert pattern_halftone(np.zeros((1, 1))).sum() == 0
-    assert pattern_halftone(np.ones((1, 4), dtype=np.float32)).dtype == np.float32
+    assert pattern_halftone(np.ones((1, 4), dtype=np.float32)).dtype == np.bool_
     assert pattern_halftone(np.full((2, 3, 3), 255, dtype=np.uint8)).shape == (6, 9, 3)
     with pytest.raises(ImageValueError):
         pattern_halftone(np.array([[np.nan]]))

@@ -25,6 +25,34 @@ SPOTS = list(SPOT_SHAPES)
 LEVELS = np.arange(17) / 16.0
 
 
+def ink_am(*args, **kwargs):
+    """The ink bits (True = ink) of :func:`am_screen`, whose result is the plate's light image."""
+    return ~am_screen(*args, **kwargs)
+
+
+def ink_cmyk(*args, **kwargs):
+    return screen_cmyk(*args, ink=True, **kwargs)
+
+
+def test_results_are_the_light_image_of_the_plate(tmp_path):
+    """One polarity with the rest of the package: True = paper (white), False = ink; the ink bits of
+    screen_cmyk(ink=True) are the complement; write_image writes the plate with the ink black."""
+    from colorproc import read_image, write_image
+
+    cov = np.full((32, 48), 0.3)
+    cov[:, :8] = 0.0
+    cov[:, -8:] = 1.0
+    plate = am_screen(cov, 1200, 150, 15)
+    assert plate.dtype == np.bool_
+    assert plate[:, :8].all() and not plate[:, -8:].any()  # no ink: paper; solid: all ink
+    cmyk = np.repeat(cov[..., None], 4, axis=2)
+    assert np.array_equal(screen_cmyk(cmyk, 1200, 150, ink=True), ~screen_cmyk(cmyk, 1200, 150))
+    path = tmp_path / "plate.png"
+    write_image(path, plate)
+    back = read_image(path).pixels
+    assert back[0, 0] == 1.0 and back[0, -1] == 0.0  # paper white, ink black
+
+
 def _cell_coords(shape, dpi, lpi, angle, origin=(0, 0)):
     """(u, v) in [-1, 1) of every pixel centre, plain numpy, from the module's formulas."""
     p = dpi / lpi
@@ -74,11 +102,11 @@ def test_flat_patches_rotated(spot, angle):
     p = dpi / lpi
     tol = 1 / p**2 + 0.5 / TABLE_SIZE**2
     for c in LEVELS:
-        plate = am_screen(np.full((512, 512), c), dpi, lpi, angle, spot)
+        plate = ink_am(np.full((512, 512), c), dpi, lpi, angle, spot)
         assert plate.dtype == np.bool_
         assert abs(plate.mean() - c) <= tol, (c, plate.mean())
-    assert not am_screen(np.zeros((64, 64)), dpi, lpi, angle, spot).any()
-    assert am_screen(np.ones((64, 64)), dpi, lpi, angle, spot).all()
+    assert not ink_am(np.zeros((64, 64)), dpi, lpi, angle, spot).any()
+    assert ink_am(np.ones((64, 64)), dpi, lpi, angle, spot).all()
 
 
 @pytest.mark.parametrize("spot", SPOTS)
@@ -90,16 +118,16 @@ def test_flat_patches_unrotated(spot, dpi, lpi, angle):
     n, _ = _table_layout(dpi / lpi, angle)
     side = n * (240 // n) if n <= 240 else n
     for c in LEVELS:
-        plate = am_screen(np.full((side, side), c), dpi, lpi, angle, spot)
+        plate = ink_am(np.full((side, side), c), dpi, lpi, angle, spot)
         assert abs(plate.mean() - c) <= 0.5 / n**2 + 1e-12, (c, plate.mean())
-    assert not am_screen(np.zeros((side, side)), dpi, lpi, angle, spot).any()
-    assert am_screen(np.ones((side, side)), dpi, lpi, angle, spot).all()
+    assert not ink_am(np.zeros((side, side)), dpi, lpi, angle, spot).any()
+    assert ink_am(np.ones((side, side)), dpi, lpi, angle, spot).all()
 
 
 def test_unrotated_integer_period_is_p_squared_levels():
     # p = 8: every level k/64 is reproduced exactly
     for k in range(65):
-        plate = am_screen(np.full((64, 64), k / 64), 1200, 150, 0, "euclidean")
+        plate = ink_am(np.full((64, 64), k / 64), 1200, 150, 0, "euclidean")
         assert plate.sum() == k * 64
 
 
@@ -110,17 +138,17 @@ def test_tiling_invariance(spot, dpi, lpi, angle):
     rng = np.random.default_rng(1)
     img = rng.random((150, 170))
     g0 = (37, -11)  # the whole image itself sits at a global offset
-    whole = am_screen(img, dpi, lpi, angle, spot, origin=g0)
+    whole = ink_am(img, dpi, lpi, angle, spot, origin=g0)
     for y0, x0, h, w in [(0, 0, 50, 60), (13, 29, 71, 97), (100, 111, 50, 59), (149, 0, 1, 170)]:
-        tile = am_screen(img[y0:y0 + h, x0:x0 + w], dpi, lpi, angle, spot, origin=(g0[0] + y0, g0[1] + x0))
+        tile = ink_am(img[y0:y0 + h, x0:x0 + w], dpi, lpi, angle, spot, origin=(g0[0] + y0, g0[1] + x0))
         assert np.array_equal(tile, whole[y0:y0 + h, x0:x0 + w])
 
 
 def test_tiling_invariance_cmyk():
     rng = np.random.default_rng(2)
     img = rng.random((120, 130, 4))
-    whole = screen_cmyk(img, 1200, 150, spot="euclidean")
-    tile = screen_cmyk(img[40:90, 17:100], 1200, 150, spot="euclidean", origin=(40, 17))
+    whole = ink_cmyk(img, 1200, 150, spot="euclidean")
+    tile = ink_cmyk(img[40:90, 17:100], 1200, 150, spot="euclidean", origin=(40, 17))
     assert np.array_equal(tile, whole[40:90, 17:100])
 
 
@@ -130,7 +158,7 @@ def test_kernel_matches_plain_numpy_reference(spot, dpi, lpi, angle):
     rng = np.random.default_rng(3)
     img = rng.random((97, 131))
     ref = _reference(img, dpi, lpi, angle, spot, origin=(5, 9))
-    out = am_screen(img, dpi, lpi, angle, spot, origin=(5, 9))
+    out = ink_am(img, dpi, lpi, angle, spot, origin=(5, 9))
     assert np.array_equal(out, ref)
 
 
@@ -154,7 +182,7 @@ def _fft_peak(plate):
 def test_measured_angle_and_ruling(angle, dpi, lpi):
     # 1024**2 plate at 50 %, p = 10 and 9.02 px: ~100 cells across (measured: angle within 0.11 deg,
     # ruling within 0.25 %)
-    plate = am_screen(np.full((1024, 1024), 0.5), dpi, lpi, angle, "round").astype(np.float64)
+    plate = ink_am(np.full((1024, 1024), 0.5), dpi, lpi, angle, "round").astype(np.float64)
     measured, radius = _fft_peak(plate)
     diff = (measured - angle % 90.0 + 45.0) % 90.0 - 45.0
     assert abs(diff) <= 0.5
@@ -168,7 +196,7 @@ def test_rank_linearisation_matters():
     fs, ft = _cell_coords((512, 512), dpi, lpi, angle)
     s = spot_function("euclidean", 2 * fs - 1, 2 * ft - 1)
     raw = float(((s + 1) / 2 > 1 - c).mean())
-    ranked = float(am_screen(np.full((512, 512), c), dpi, lpi, angle, "euclidean").mean())
+    ranked = float(ink_am(np.full((512, 512), c), dpi, lpi, angle, "euclidean").mean())
     assert abs(ranked - c) < 0.002
     assert raw - c > 0.1  # measured 0.393: 14 points too dark
 
@@ -176,25 +204,25 @@ def test_rank_linearisation_matters():
 def test_screen_cmyk_plates_and_angles():
     rng = np.random.default_rng(4)
     img = rng.random((64, 80, 4)).astype(np.float32)
-    out = screen_cmyk(img, 1200, 150)
+    out = ink_cmyk(img, 1200, 150)
     assert out.shape == (64, 80, 4) and out.dtype == np.bool_
     for k, a in enumerate((15, 75, 0, 45)):
-        assert np.array_equal(out[:, :, k], am_screen(img[:, :, k], 1200, 150, a, "round"))
+        assert np.array_equal(out[:, :, k], ink_am(img[:, :, k], 1200, 150, a, "round"))
     spots = ("round", "line", "diamond", "elliptical")
-    out = screen_cmyk(img, 1200, 150, angles=(0, 30, 60, 45), spot=spots)
+    out = ink_cmyk(img, 1200, 150, angles=(0, 30, 60, 45), spot=spots)
     for k, (a, sp) in enumerate(zip((0, 30, 60, 45), spots)):
-        assert np.array_equal(out[:, :, k], am_screen(img[:, :, k], 1200, 150, a, sp))
+        assert np.array_equal(out[:, :, k], ink_am(img[:, :, k], 1200, 150, a, sp))
 
 
 def test_integer_coverage_is_scaled():
-    plate = am_screen(np.full((64, 64), 64, dtype=np.uint8), 1200, 150, 0)
+    plate = ink_am(np.full((64, 64), 64, dtype=np.uint8), 1200, 150, 0)
     assert plate.sum() == round(64 / 255 * 64) * 64
 
 
 def test_empty_and_one_pixel():
     with pytest.raises(ImageValueError, match="empty"):  # as every colorproc/halftone input
-        am_screen(np.zeros((0, 5)), 1200, 150)
-    assert am_screen(np.ones((1, 1)), 1200, 150).all()
+        ink_am(np.zeros((0, 5)), 1200, 150)
+    assert ink_am(np.ones((1, 1)), 1200, 150).all()
 
 
 @pytest.mark.parametrize("bad", [np.nan, -0.01, 1.01, np.inf])

@@ -137,7 +137,7 @@ def test_output_exactly_binary_dtypes_and_edges(method, small):
     for img in (small, small.astype(np.float32), (small * 255).astype(np.uint8)):
         out = halftone.dither(img, method)
         assert set(np.unique(out)) <= {0.0, 1.0}
-    assert halftone.dither(small.astype(np.float32), method).dtype == np.float32
+    assert halftone.dither(small.astype(np.float32), method).dtype == np.bool_
     assert (halftone.dither(np.zeros((5, 7)), method) == 0).all()
     assert (halftone.dither(np.ones((5, 7)), method) == 1).all()
     assert halftone.dither(np.full((1, 1), 0.7), method).shape == (1, 1)
@@ -208,7 +208,7 @@ def test_bands_carry_the_error_to_the_plain_reference(small, method, seed, dtype
     for rows in (1, 3, 5, 17):
         bands = VariableRows(img.shape[1], method, seed=seed)
         got = np.concatenate([bands.push(img[a:a + rows]) for a in range(0, img.shape[0], rows)])
-        assert got.dtype == dtype and bands.rows_done == img.shape[0]
+        assert got.dtype == np.bool_ and bands.rows_done == img.shape[0]
         np.testing.assert_array_equal(got, want)
 
 

@@ -32,7 +32,7 @@ def _screened_lab(v, dpi=DPI, lpi=LPI, angles=(15.0, 75.0, 0.0, 45.0), size=384,
     """Lab of a flat, tone-linearised, screened and simulated patch (one output pixel)."""
     curves = tone_curves(dpi, lpi, angles)
     patch = np.full((size, size, 4), v, np.float32)
-    plates = screen_cmyk(linearize(patch, curves).astype(np.float32), dpi, lpi, angles, origin=origin)
+    plates = screen_cmyk(linearize(patch, curves).astype(np.float32), dpi, lpi, angles, origin=origin, ink=True)
     return _lab(simulate_print(plates, dpi, view_ppi=dpi / size).xyz[0, 0])
 
 
@@ -52,7 +52,7 @@ def test_departure_is_the_screened_pixels_departure_at_the_nodes():
         # the Y plate's 37 levels put plateau centres on nodes k = 2 mod 4: ties, skipped
         v[2] = rng.choice([k for k in range(17) if k % 4 != 2]) / 16
         plates = screen_cmyk(linearize(np.full((384, 384, 4), v, np.float32), curves).astype(np.float32),
-                             DPI, LPI)
+                             DPI, LPI, ink=True)
         printed = plates.reshape(-1, 4).mean(axis=0)
         joint = ov.joint(v)
         for T in range(1, 16):
@@ -164,7 +164,7 @@ def test_fm_plates_overlap():
     dem, mod = [], []
     for _ in range(12):
         v = rng.random(4)
-        plates = screen_cmyk_fm(np.full((256, 256, 4), v, np.float32), origin=(77, 1031))
+        plates = screen_cmyk_fm(np.full((256, 256, 4), v, np.float32), origin=(77, 1031), ink=True)
         lab = _lab(simulate_print(plates, DPI, view_ppi=DPI / 256).xyz[0, 0])
         dem.append(_de(lab, _lab(contone_xyz(v))))
         mod.append(_de(lab, _lab(contone_xyz(v, overlap=ov))))

@@ -53,7 +53,7 @@ def test_screened_patch_averages_to_contone_prediction(cmyk):
 
     patch = np.full((512, 512, 4), cmyk, np.float32)
     lin = linearize(patch, tone_curves(1200, 150)).astype(np.float32)
-    plates = screen_cmyk(lin, 1200, 150, origin=(7001, 3003))
+    plates = screen_cmyk(lin, 1200, 150, origin=(7001, 3003), ink=True)
     sim = simulate_print(plates, 1200, view_ppi=1200 / 512)  # one output pixel: the whole patch
     assert sim.xyz.shape == (1, 1, 3)
     pred = contone_prediction(np.array(cmyk), overlap=screen_overlap(1200, 150))
@@ -520,7 +520,7 @@ def test_fm_and_named_screenings(tmp_path, screening, capsys):
     cmyk, _ = separate(load(img), overlap=ov)
     plates = screen_plates(upsample(cmyk, 300, 75), screening)
     if screening == "fm":
-        np.testing.assert_array_equal(plates, screen_cmyk_fm(upsample(cmyk, 300, 75)))
+        np.testing.assert_array_equal(plates, screen_cmyk_fm(upsample(cmyk, 300, 75), ink=True))
     # FM runs in bands: the plate files hold the whole page's bits
     fm = screening in ("fm", "fm-ed")
     assert rep["parameters"]["screening_pass"] == ("banded (halftone.press.screening)" if fm else "step by step")

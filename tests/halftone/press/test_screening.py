@@ -24,7 +24,7 @@ def test_plates_and_simulation_equal_the_step_by_step_pipeline(dpi, ppi, lpi, an
     cmyk[3:9, 5:20] = [0.2, 0.5, 0.0, 1.0]  # flat and solid areas too
     packed, sim = screen_and_simulate(cmyk, dpi, ppi, lpi, angles)
     dev = upsample(cmyk, dpi, ppi)
-    ref = screen_cmyk(dev, dpi, lpi, angles)
+    ref = screen_cmyk(dev, dpi, lpi, angles, ink=True)
     f = dpi // ppi
     got = unpack_plates(packed, 37 * f)
     np.testing.assert_array_equal(got, ref)
@@ -188,7 +188,8 @@ def test_fm_bands_equal_the_whole_page(screening, dpi, piece, monkeypatch):
     if piece is not None:
         monkeypatch.setattr("halftone.press.screening.FM_PIECE_DEVICE_PIXELS", piece)
     f = dpi // 300
-    plates = screen_cmyk_fm(upsample(cmyk, dpi, 300), "blue-noise" if screening == "fm" else "error-diffusion")
+    plates = screen_cmyk_fm(upsample(cmyk, dpi, 300), "blue-noise" if screening == "fm" else "error-diffusion",
+                            ink=True)
     sim = simulate_print(plates, dpi, view_ppi=300)
     got = [[] for _ in range(4)]
     bsim, inked, kept = screen_simulate_bands(cmyk, dpi, 300, 150, band_rows=5, screening=screening,

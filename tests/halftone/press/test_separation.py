@@ -334,6 +334,6 @@ def test_pixel_thresholds_are_the_smallest_inking_coverages(angle):
 
     t = pixel_thresholds(1200, 150, angle, "round", size=96)
     assert t.dtype == np.float32 and t.shape == (96, 96)
-    assert am_screen(t, 1200, 150, angle).all()
+    assert not am_screen(t, 1200, 150, angle).any()  # True = paper: every pixel inked
     below = np.nextafter(t, np.float32(-np.inf))
-    assert not am_screen(below, 1200, 150, angle).any()
+    assert am_screen(below, 1200, 150, angle).all()
