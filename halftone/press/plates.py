@@ -7,11 +7,12 @@ made band by band, already packed 8 pixels to a byte, most significant bit first
 row (bit 1 = paper there; the writer inverts the bits), so
 :class:`BilevelTiffWriter` takes those bands as they are made: each full strip is compressed (a zlib
 stream, TIFF's Adobe Deflate, compression 8) on a thread pool while the next band is screened (the
-compressor releases the GIL), and written in order. The file is a baseline TIFF 6.0 bilevel image: little-endian, one IFD
-at the end, PhotometricInterpretation WhiteIsZero with bit 1 = ink (the bilevel convention, as every
-plate of the package is written; the rows come in as :func:`halftone.press.screening.screen_and_simulate`
-makes them, bit 1 = paper, and are inverted on the way), resolution in dots per inch, PageName the
-ink. :class:`StripTiffWriter`
+compressor releases the GIL), and handed in order to tifffile, which writes the container. The file
+is a baseline TIFF 6.0 bilevel image (a BigTIFF where it could pass 4 GiB), little-endian,
+PhotometricInterpretation WhiteIsZero with bit 1 = ink (the bilevel convention, as every plate of the
+package is written; the rows come in as :func:`halftone.press.screening.screen_and_simulate` makes
+them, bit 1 = paper, and are inverted on the way), resolution in dots per inch, PageName the ink.
+:class:`StripTiffWriter`
 is the general writer (also 8/16-bit CMYK separations, PhotometricInterpretation Separated with
 InkSet CMYK), used for the pipeline's ``separation.tif``. Deflate is ISA-L's when installed
 (:mod:`colorproc.deflate`: 5-6x zlib's speed at zlib -6's size). A file is written to a temporary
@@ -25,9 +26,10 @@ the ``with`` block by an exception) removes it.
 
 from __future__ import annotations
 
+import contextlib
 import os
-import struct
-from collections import deque
+import queue
+import threading
 from concurrent.futures import Future
 from fractions import Fraction
 
@@ -46,8 +48,9 @@ __all__ = ["BilevelTiffWriter", "StripTiffWriter", "DEFLATE_LEVEL", "INK_NAMES",
 #: smaller than Ghostscript's Group 4 plates of the same page.
 DEFLATE_LEVEL = 1
 
-_SHORT, _LONG, _RATIONAL, _ASCII = 3, 4, 5, 2
-_SOFTWARE = b"printkit halftone\x00"
+_SOFTWARE = "printkit halftone"
+#: Files that could be this large or larger are written as BigTIFF: a classic TIFF's offsets are 32 bits.
+BIGTIFF_BYTES = 1 << 32
 #: TIFF Compression tag of each compression the writers take.
 COMPRESSION_TAGS = {"deflate": 8, "none": 1, "packbits": 32773}
 #: The PageName of each plate (the ink), by its letter.
@@ -109,11 +112,17 @@ class StripTiffWriter(StagedFile):
 
     ``samples`` per pixel of ``bits`` each (1 for bilevel, 8 or 16), ``photometric`` (0 WhiteIsZero
     or 1 BlackIsZero, 5 Separated: CMYK with InkSet 1), ``invert``: store bilevel rows inverted
-    (bit 1 in, bit 0 stored), ``page_name``: the PageName tag (e.g. the ink of a plate), ``compression`` ``"deflate"`` (level ``level``) or ``"none"``,
-    ``rows_per_strip`` rows per strip (bands need not align with strips), ``pool``: an executor to
-    compress strips on (default: the calling thread). Rows: ``(r, row_bytes)`` uint8 (packed, as
-    stored) or, for 8/16 bits, ``(r, width, samples)`` of uint8/uint16. Use as a context manager or
-    call :meth:`close`."""
+    (bit 1 in, bit 0 stored), ``page_name``: the PageName tag (e.g. the ink of a plate),
+    ``compression`` ``"deflate"`` (level ``level``), ``"packbits"`` or ``"none"``, ``rows_per_strip``
+    rows per strip (bands need not align with strips), ``pool``: an executor to compress strips on
+    (default: the calling thread). Rows: ``(r, row_bytes)`` uint8 (packed, as stored) or, for 8/16
+    bits, ``(r, width, samples)`` of uint8/uint16. Use as a context manager or call :meth:`close`.
+
+    The strips are coded here (TIFF's rules: PackBits codes each row on its own) and the container
+    is tifffile's: it takes the coded strips from a thread that writes them in order as they come,
+    and writes the tags. A file whose uncompressed size could pass 4 GiB is a BigTIFF (64-bit
+    offsets; tifffile, libtiff 4, ImageMagick and GDAL read it, Pillow does not), any other a
+    classic TIFF."""
 
     def __init__(self, path, width: int, height: int, dpi: float, *, samples: int = 1, bits: int = 1,
                  photometric: int = 1, compression: str = "deflate", level: int = DEFLATE_LEVEL,
@@ -139,17 +148,19 @@ class StripTiffWriter(StagedFile):
         self.invert = bool(invert)
         # the padding bits of a row's last byte stay 0 when the row is inverted
         self._pad_mask = (0xFF << (8 - width % 8)) & 0xFF if bits == 1 and width % 8 else None
-        self.page_name = None if page_name is None else str(page_name).encode("ascii") + b"\x00"
+        self.page_name = None if page_name is None else str(page_name)
         self._res = _rational(dpi)
+        raw = self.row_bytes * height
+        # coded strips may pass their raw size a little (PackBits: a byte per 128, deflate: 5 per 16 KiB)
+        self.bigtiff = raw + (raw >> 6) + (1 << 20) >= BIGTIFF_BYTES
         self._rows = 0
         self._buffer: list[np.ndarray] = []
         self._buffered = 0
-        self._pending: deque = deque()
-        self._offsets: list[int] = []
-        self._counts: list[int] = []
         super().__init__(path)
-        self._fh.write(b"II*\x00\x00\x00\x00\x00")  # the IFD offset is patched in by close()
-        self._end = 8  # bytes written so far (tell() on a buffered file costs a system call)
+        self._strips: queue.Queue = queue.Queue(maxsize=8)  # coded (or being coded), in order
+        self._failure: BaseException | None = None
+        self._thread = threading.Thread(target=self._container, name="tiff-container", daemon=True)
+        self._thread.start()
 
     def _as_bytes_rows(self, rows) -> np.ndarray:
         rows = np.asarray(rows)
@@ -201,88 +212,81 @@ class StripTiffWriter(StagedFile):
                    else _done(packbits(data, self.row_bytes)))
         else:
             job = _done(data)
-        self._pending.append(job)
-        while self._pending and (self._pending[0].done() or len(self._pending) > 8):
-            self._write(self._pending.popleft().result())
+        self._put(job)
 
-    def _write(self, blob: bytes) -> None:
-        self._offsets.append(self._end)
-        self._counts.append(len(blob))
-        self._fh.write(blob)
-        self._end += len(blob)
+    def _put(self, item) -> None:
+        """Hand a strip (or the end) to the container thread; its failure is raised here."""
+        while True:
+            if self._failure is not None:
+                raise self._failure
+            try:
+                self._strips.put(item, timeout=0.05)
+                return
+            except queue.Full:
+                if not self._thread.is_alive() and self._failure is None:
+                    raise RuntimeError(f"TIFF writer: {self.path}: the writing thread stopped") from None
 
     # -- file out ------------------------------------------------------------------------------
+    def _coded(self):
+        """The coded strips in order, as the queue gives them; None (an abort) stops the file."""
+        while True:
+            job = self._strips.get()
+            if job is _END:
+                return
+            if job is None:
+                raise _Aborted
+            yield job.result()
+
+    def _container(self) -> None:
+        try:
+            shape = (self.height, self.width) if self.samples == 1 else (self.height, self.width, self.samples)
+            dtype = {1: np.bool_, 8: np.uint8, 16: np.uint16}[self.bits]
+            photometric = {0: "miniswhite", 1: "minisblack", 5: "separated"}[self.photometric]
+            extratags = [] if self.page_name is None else [(285, "s", 0, self.page_name, True)]
+            if self.photometric == 5:
+                extratags.append((332, "H", 1, 1, True))  # InkSet: CMYK
+            with _tifffile().TiffWriter(self._fh, bigtiff=self.bigtiff, byteorder="<") as tw:
+                tw.write(self._coded(), shape=shape, dtype=dtype, photometric=photometric,
+                         planarconfig="contig", compression=COMPRESSION_TAGS[self.compression],
+                         rowsperstrip=self.rows_per_strip, resolution=(self._res, self._res),
+                         resolutionunit="INCH", software=_SOFTWARE, metadata=None, extratags=extratags)
+        except BaseException as exc:  # noqa: BLE001 - handed to the writing side
+            self._failure = exc
+
     def _complete(self) -> None:
         if self._rows != self.height:
             raise ValueError(f"TIFF writer: {self._rows} of {self.height} rows were written")
-        while self._pending:
-            self._write(self._pending.popleft().result())
-        self._finish()
+        self._put(_END)
+        self._thread.join()
+        if self._failure is not None:
+            raise self._failure
 
     def _drop(self) -> None:
-        for job in self._pending:
-            job.cancel()
-        self._pending.clear()
+        while True:  # the strips not yet written: cancelled
+            try:
+                job = self._strips.get_nowait()
+            except queue.Empty:
+                break
+            if isinstance(job, Future):
+                job.cancel()
+        if self._thread.is_alive():
+            with contextlib.suppress(queue.Full):
+                self._strips.put(None, timeout=1.0)
+            self._thread.join(timeout=5.0)
 
-    def _finish(self) -> None:
-        fh = self._fh
-        end = self._end
-        if end + 64 + 8 * len(self._offsets) >= 1 << 32:
-            raise ValueError("TIFF writer: the image exceeds the 4 GiB of a classic TIFF; "
-                             "use compression='deflate'")
-        if end & 1:
-            fh.write(b"\x00")
-        n = len(self._offsets)
-        extra = bytearray()
-        base = fh.tell()
 
-        def place(blob: bytes) -> int:
-            off = base + len(extra)
-            extra.extend(blob)
-            if len(extra) & 1:
-                extra.extend(b"\x00")
-            return off
+#: The end of a file's strips (:class:`StripTiffWriter`'s queue).
+_END = object()
 
-        res_off = place(struct.pack("<II", *self._res))
-        bps = place(struct.pack(f"<{self.samples}H", *([self.bits] * self.samples))) if self.samples > 1 else self.bits
-        soft_off = place(_SOFTWARE)
-        offs = place(struct.pack(f"<{n}I", *self._offsets)) if n > 1 else self._offsets[0]
-        cnts = place(struct.pack(f"<{n}I", *self._counts)) if n > 1 else self._counts[0]
-        entries = [
-            (254, _LONG, 1, 0),
-            (256, _LONG, 1, self.width),
-            (257, _LONG, 1, self.height),
-            (258, _SHORT, self.samples, bps),
-            (259, _SHORT, 1, COMPRESSION_TAGS[self.compression]),
-            (262, _SHORT, 1, self.photometric),  # 0 WhiteIsZero (plates: bit 1 = ink), 5 Separated
-            (273, _LONG, n, offs),
-            (277, _SHORT, 1, self.samples),
-            (278, _LONG, 1, self.rows_per_strip),
-            (279, _LONG, n, cnts),
-            (282, _RATIONAL, 1, res_off),
-            (283, _RATIONAL, 1, res_off),
-            (284, _SHORT, 1, 1),
-            (296, _SHORT, 1, 2),  # inches
-            (305, _ASCII, len(_SOFTWARE), soft_off),
-        ]
-        if self.photometric == 5:
-            entries.append((332, _SHORT, 1, 1))  # InkSet: CMYK
-        if self.page_name is not None:
-            entries.append((285, _ASCII, len(self.page_name), place(self.page_name) if len(self.page_name) > 4
-                            else int.from_bytes(self.page_name.ljust(4, b"\x00"), "little")))
-        entries.sort()
-        fh.write(bytes(extra))
-        ifd = fh.tell()
-        out = bytearray(struct.pack("<H", len(entries)))
-        for tag, typ, count, value in entries:
-            if typ == _SHORT and count == 1:
-                out += struct.pack("<HHIHH", tag, typ, count, value, 0)
-            else:
-                out += struct.pack("<HHII", tag, typ, count, value)
-        out += struct.pack("<I", 0)
-        fh.write(bytes(out))
-        fh.seek(4)
-        fh.write(struct.pack("<I", ifd))
+
+class _Aborted(Exception):
+    """A file's strips stopped by :meth:`StripTiffWriter.abort`."""
+
+
+def _tifffile():
+    from colorproc.io import _tifffile as load
+
+    return load()
 
 
 class BilevelTiffWriter(StripTiffWriter):

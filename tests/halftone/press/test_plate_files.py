@@ -257,3 +257,48 @@ def test_group4_plates_read_the_same_in_imagemagick(tmp_path):
     with Image.open(tmp_path / "g4.pgm") as im:
         np.testing.assert_array_equal(np.asarray(im) < 128, ink)  # dark = ink
     assert _ink(path)[1]["PhotometricInterpretation"] == 0
+
+
+@pytest.mark.parametrize("compression", ["deflate", "packbits", "none"])
+def test_a_plate_that_could_pass_4_gib_is_a_bigtiff_with_the_same_bits(tmp_path, monkeypatch, compression):
+    """Past the 32-bit offsets of a classic TIFF the writer makes a BigTIFF (the limit lowered here so
+    that a small plate takes that path); tifffile and ImageMagick (libtiff) read the same bits."""
+    import subprocess
+
+    from halftone.press import plates
+
+    rng = np.random.default_rng(12)
+    ink = rng.random((301, 517)) < 0.4
+    ink[:, :40] = True
+    small = tmp_path / "classic.tif"
+    plates.write_packed_plate(small, np.packbits(~ink, axis=1), 517, 1200, compression, "M")
+    monkeypatch.setattr(plates, "BIGTIFF_BYTES", 1)
+    big = tmp_path / "big.tif"
+    plates.write_packed_plate(big, np.packbits(~ink, axis=1), 517, 1200, compression, "M")
+    for path, is_big in ((small, False), (big, True)):
+        with tifffile.TiffFile(path) as tf:
+            assert tf.is_bigtiff is is_big
+            page = tf.pages[0]
+            assert page.tags["PageName"].value == "Magenta" and page.photometric == 0
+            np.testing.assert_array_equal(page.asarray(), ink)  # WhiteIsZero: bit 1 = ink
+    tool = imagemagick()
+    if tool is None:
+        pytest.skip("ImageMagick is not installed, or no 'convert'/'magick' here says it is ImageMagick "
+                    "(an independent BigTIFF reader for this check)")
+    subprocess.run([*tool, str(big), str(tmp_path / "big.pgm")], check=True, capture_output=True, timeout=60)
+    with Image.open(tmp_path / "big.pgm") as im:
+        np.testing.assert_array_equal(np.asarray(im) < 128, ink)  # dark = ink
+
+
+def test_a_failing_container_leaves_no_file_and_says_why(tmp_path, monkeypatch):
+    from halftone.press import plates
+
+    def broken(*args, **kwargs):
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(plates, "_tifffile", lambda: type("T", (), {"TiffWriter": broken}))
+    with pytest.raises(OSError, match="No space left"):
+        with plates.BilevelTiffWriter(tmp_path / "p.tif", 64, 600, 600, rows_per_strip=8) as w:
+            for a in range(0, 600, 8):
+                w.write_rows(np.zeros((8, 8), np.uint8))
+    assert list(tmp_path.iterdir()) == []
