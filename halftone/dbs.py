@@ -7,7 +7,7 @@ is ``E = sum_x ((p * (g - f))(x))^2``. DBS starts from a halftone (Floyd-Steinbe
 visits the pixels in raster order; at each it evaluates toggling the pixel and swapping it with each
 of its 8 neighbours of the other value, and applies the change that lowers ``E`` most, if any. With
 ``e = g - f``, the autocorrelation ``c_pp = p (*) p`` and ``c_pe = c_pp * e`` (kept up to date),
-a change of ``a0`` at ``m`` (and ``a1 = -a0`` at ``n`` for a swap) changes the error by
+a change of ``a0`` at ``m`` (and ``a1 = -a0`` at ``n`` for a swap) changes the error by::
 
     dE = a0^2 c_pp(0) + 2 a0 c_pe(m)                                             (toggle)
     dE = 2 c_pp(0) - 2 c_pp(m - n) + 2 a0 (c_pe(m) - c_pe(n))                    (swap, |a0| = 1)

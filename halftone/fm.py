@@ -16,9 +16,9 @@ one polarity); :class:`FMBands` gives the ink bits (``True`` = ink) for plate fi
     as the same mask would give: dot-on-dot). Each plate's ink count over a whole mask tile is
     exact to ``1 / (2 n^2)``. Pure function of the global position, so tiles give the bits of the
     whole plate.
-``method="error-diffusion"`` (or any diffusion name of :func:`halftone.error_diffusion`, e.g.
-``"ostromoukhov"``, ``"floyd-steinberg"``)
-    Each plate diffused on its own (``error-diffusion`` means Ostromoukhov's variable
+``method="error-diffusion"`` (or a diffusion name of :func:`halftone.error_diffusion`)
+    Any error-diffusion name is taken (e.g. ``"ostromoukhov"``, ``"floyd-steinberg"``). Each plate
+    is diffused on its own (``error-diffusion`` means Ostromoukhov's variable
     coefficients with serpentine rows: blue noise without the artefacts of fixed kernels at
     light and dark tones). Error diffusion runs along rows over the whole plate, so it cannot
     be tiled across: ``origin`` must be ``(0, 0)``.

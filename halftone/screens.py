@@ -21,15 +21,19 @@ Conventions
   image.
 * Spot functions ``S(u, v)`` (a larger value is inked at a lower coverage; only their order matters):
 
-  ``round``       ``S = 1 - (u^2 + v^2) / 2``: round dots that merge at the cell corners past 78.5 %.
-  ``euclidean``   ``S = 1 - (u^2 + v^2)`` where ``|u| + |v| <= 1``, else
-                  ``S = (1 - |u|)^2 + (1 - |v|)^2 - 1``: the classic Euclidean dot, round below 50 %,
-                  a square (a checkerboard) at 50 % and round white holes above.
-  ``elliptical``  ``S = 1 - (u^2 + (v / 0.7)^2) / (1 + 1 / 0.7^2)``: elliptical dots with axis ratio
-                  0.7, long axis along the screen direction ``u``, that join first along ``u``
-                  (chains).
-  ``line``        ``S = 1 - |v|``: lines along the screen direction that thicken with coverage.
-  ``diamond``     ``S = 1 - (|u| + |v|) / 2``: square dots turned 45 degrees to the screen.
+  ``round``
+      ``S = 1 - (u^2 + v^2) / 2``: round dots that merge at the cell corners past 78.5 %.
+  ``euclidean``
+      ``S = 1 - (u^2 + v^2)`` where ``|u| + |v| <= 1``, else ``S = (1 - |u|)^2 + (1 - |v|)^2 - 1``:
+      the classic Euclidean dot, round below 50 %, a square (a checkerboard) at 50 % and round white
+      holes above.
+  ``elliptical``
+      ``S = 1 - (u^2 + (v / 0.7)^2) / (1 + 1 / 0.7^2)``: elliptical dots with axis ratio 0.7, long
+      axis along the screen direction ``u``, that join first along ``u`` (chains).
+  ``line``
+      ``S = 1 - |v|``: lines along the screen direction that thicken with coverage.
+  ``diamond``
+      ``S = 1 - (|u| + |v|) / 2``: square dots turned 45 degrees to the screen.
 
 * Tone linearisation by ranking: the spot function is sampled at the centres of a ``64 x 64`` grid of
   sub-cells, ``u_i = -1 + (2 i + 1) / 64``; the sub-cells are sorted by descending ``S`` (ties, from

@@ -12,21 +12,31 @@ the folder: ``allow_paths=``, ``--allow-path DIR``); only regular files are read
 limit (:data:`MAX_SCENE_BYTES`, :data:`MAX_OBJ_BYTES`, :data:`MAX_MTL_BYTES`; images through
 :func:`colorproc.read_image`), and no message shows a file's content.
 
-``format`` : ``"render3d-scene"`` (optional). ``version`` : ``1`` (optional; others are refused).
-``name`` : string.
+``format``
+    ``"render3d-scene"`` (optional).
 
-``camera`` : object
-    ``projection`` ``"perspective"`` (default) or ``"orthographic"``; placement either ``eye``,
+``version``
+    ``1`` (optional; others are refused).
+
+``name``
+    A string.
+
+``camera``
+    An object: ``projection`` ``"perspective"`` (default) or ``"orthographic"``; placement either ``eye``,
     ``target`` (3-vectors) and ``up`` (default ``[0, 1, 0]``), or ``to_world`` (a transform, see
     below; a rotation and translation, camera looking down its -z); ``fov`` full angle, default 45;
     ``fov_axis`` ``"y"`` (default), ``"x"``, ``"smaller"``, ``"larger"``; ``ortho_extent`` full
     view extent for orthographic, default 2; ``near`` default 0.01, ``far`` default 1000;
     ``resolution`` ``[width, height]``, default ``[256, 256]`` (a preference only).
-``materials`` : list of objects (default: one default material)
-    ``name``; ``diffuse`` rgb k_d (0.8); ``ambient`` rgb k_a (same as diffuse); ``specular`` rgb k_s
+
+``materials``
+    A list of objects (default: one default material), each with ``name``; ``diffuse`` rgb k_d (0.8); ``ambient`` rgb k_a (same as diffuse); ``specular`` rgb k_s
     (0); ``shininess`` n (1); ``reflectance`` rgb (0); ``transmittance`` rgb (0); ``ior`` (1);
     ``emission`` rgb radiance (0); ``texture``, ``bump_map`` image files (none); ``bump_scale`` (1).
-``meshes`` : list of objects, each with geometry from exactly one of
+
+``meshes``
+    A list of objects, each with geometry from exactly one of
+
     - ``vertices`` ``[[x, y, z], ...]`` and ``faces`` ``[[i, j, k], ...]`` (0-based, counter-clockwise
       from the front), optional ``normals`` ``[[x, y, z], ...]`` and ``uvs`` ``[[u, v], ...]``
       per vertex;
@@ -41,17 +51,29 @@ limit (:data:`MAX_SCENE_BYTES`, :data:`MAX_OBJ_BYTES`, :data:`MAX_MTL_BYTES`; im
     and ``material`` (index or material name; default 0; for an OBJ file without it, its MTL
     materials are appended to the scene's and the file becomes one mesh per ``usemtl`` run),
     ``to_world`` (a transform, default identity), ``name``.
-``spheres`` : list of ``{"center": [x, y, z], "radius": r, "material": ..., "name": ...}``.
-``lights`` : list of objects with ``type``
+
+``spheres``
+    A list of ``{"center": [x, y, z], "radius": r, "material": ..., "name": ...}``.
+
+``lights``
+    A list of objects with ``type``
+
     - ``"point"``: ``position``, ``color`` rgb (1), ``intensity`` (1), ``k`` (1, the K of 1 / (d + K));
     - ``"directional"``: ``direction`` (travel direction), ``color``, ``intensity``;
     - ``"area"``: ``shape`` ``"rectangle"`` (default; ``to_world`` of the unit square, or
       ``corner``, ``edge1``, ``edge2``; emits towards ``edge1 x edge2`` / the winding normal) or
       ``"sphere"`` (``center``, ``radius``); ``radiance`` rgb (1), ``intensity`` (1), ``one_sided``
       (true), ``material`` (the surface's reflection; default none, black); ``name``.
-``ambient`` rgb ambient intensity I_a (0). ``background`` rgb (0).
-``fog`` : ``{"mode": "linear" | "exponential" | "exponential2", "color": rgb, "start": 0,
-"end": 100, "density": 0.1}`` (default none).
+
+``ambient``
+    rgb ambient intensity I_a (0).
+
+``background``
+    rgb (0).
+
+``fog``
+    ``{"mode": "linear" | "exponential" | "exponential2", "color": rgb, "start": 0, "end": 100, "density": 0.1}``
+    (default none).
 
 A *transform* is a 4 x 4 or 3 x 4 matrix (rows), or a list of steps composed left to right as matrix
 products, so the last step acts on points first (Mitsuba's ``T().translate(..).rotate(..)``):

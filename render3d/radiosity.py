@@ -1004,7 +1004,7 @@ def _iterate(F, rho, E, B, tol, max_iter, jacobi):
 
 def gauss_seidel(F, rho, E, *, tol=1e-6, max_iterations=10_000, B0=None, jacobi=False):
     """Solve ``B = E + rho * (F @ B)`` (per channel) by Gauss-Seidel (or Jacobi) sweeps until the
-    largest change of a sweep is at most ``tol`` times the largest |B|. Returns (B, sweeps, change)."""
+    largest change of a sweep is at most ``tol`` times the largest ``|B|``. Returns (B, sweeps, change)."""
     F = np.ascontiguousarray(F, np.float64)
     B = np.array(E if B0 is None else B0, np.float64, copy=True)
     rho, E = np.ascontiguousarray(rho, np.float64), np.ascontiguousarray(E, np.float64)

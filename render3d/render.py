@@ -94,8 +94,8 @@ def _two_pass(flat, width, height, *, shading, backface, reversed_z, camera, pro
     return image, buffers
 
 
-#: Whole-image methods: name -> function(flat, width, height, *, shading, backface, reversed_z,
-#: camera, progress, **options) -> (image, RasterBuffers of the primary hits).
+#: Whole-image methods: name -> ``function(flat, width, height, *, shading, backface, reversed_z,
+#: camera, progress, **options)`` returning (image, RasterBuffers of the primary hits).
 RENDERERS: dict = {"raytrace": _raytrace, "radiosity": _radiosity, "two-pass": _two_pass}
 _RENDERER_ALIASES = {"ray-trace": "raytrace", "raytracing": "raytrace", "ray-tracing": "raytrace",
                      "whitted": "raytrace", "twopass": "two-pass", "2-pass": "two-pass"}

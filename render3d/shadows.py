@@ -32,7 +32,7 @@ Lookup and bias
 ---------------
 A point P is projected into the map (for a cube: the face whose axis has the largest component of
 P - light, the major axis; ties go to the first of +x, -x, +y, -y, +z, -z), giving its view depth
-z_P and map position (u, v) in NDC. The texel containing (u, v) is compared: P is **lit** when
+z_P and map position (u, v) in NDC. The texel containing (u, v) is compared: P is **lit** when::
 
     z_P <= z_map + bias,   bias = c * texel + s * ( |dz/du| |u_t - u| + |dz/dv| |v_t - v| )
 
@@ -73,7 +73,7 @@ __all__ = ["DEFAULT_SHADOW_BIAS", "SLOPE_CAP", "ShadowMap", "cube_map", "directi
 
 #: (constant in texels, slope scale).
 DEFAULT_SHADOW_BIAS = (0.5, 1.5)
-#: Largest depth slope |dz/dx| the slope-scaled bias uses (grazing angles).
+#: Largest depth slope ``|dz/dx|`` the slope-scaled bias uses (grazing angles).
 SLOPE_CAP = 20.0
 #: Largest shadow-map side accepted.
 MAX_RESOLUTION = 8192

@@ -24,7 +24,7 @@ rounded down, at least 1, every texel the **box-filter** average of the area it 
 level below, odd sizes with fractional weights: OpenCV's INTER_AREA, within 1e-7 of the exact
 weights); a lookup takes bilinear samples of
 the two levels around the level of detail ``lambda = log2(rho)`` and blends them linearly.
-``rho`` is the larger of the two screen-space derivative lengths, in texels of level 0,
+``rho`` is the larger of the two screen-space derivative lengths, in texels of level 0::
 
     rho = max( |(du/dx W, dv/dx H)|, |(du/dy W, dv/dy H)| )
 
@@ -40,11 +40,11 @@ Bump mapping
 ------------
 Blinn (1978): with the surface P(u, v), its derivatives P_u, P_v (per triangle, from the uv-to-world
 map of its corners, :func:`uv_tangents`) and N = P_u x P_v, a height field B(u, v) =
-``bump_scale * h(u, v)`` perturbs the normal to
+``bump_scale * h(u, v)`` perturbs the normal to::
 
     N' = N + (B_u (N x P_v) + B_v (P_u x N)) / |N|,   then normalised,
 
-the normal of the displaced surface P + B N / |N| to first order (exact for a planar surface). It is
+the normal of the displaced surface ``P + B N / |N|`` to first order (exact for a planar surface). It is
 evaluated as ``(P_u + B_u n) x (P_v + B_v n)`` with n the unit base normal, oriented to n's side, so
 heights always displace along the shading normal (also where the uvs are mirrored); a flat height
 field returns n unchanged (bitwise). B_u,

@@ -7,18 +7,18 @@ illuminant D50, 2 degree observer, measured on white backing (ISO 13655), from t
 reference printing condition of ISO 12647-2:2004/Amd 1:2007, paper types 1 and 2 (gloss and matte
 coated), whose data set is FOGRA39 (FOGRA39L, the basis of the ISOcoated_v2 profiles):
 
-========== ======= ======= =======  =============================================
-primary      L*      a*      b*     source
-========== ======= ======= =======  =============================================
-paper       95.0     0.0    -2.0    ISO 12647-2:2004/Amd 1:2007, PT 1/2, white backing
-C           55.0   -37.0   -50.0    same table
-M           48.0    74.0    -3.0    same table
-Y           89.0    -5.0    93.0    same table
-K           16.0     0.0     0.0    same table
-M+Y (red)   47.0    68.0    48.0    same table
-C+Y (green) 50.0   -65.0    27.0    same table
-C+M (blue)  24.0    22.0   -46.0    same table
-========== ======= ======= =======  =============================================
+=========== ======= ======= =======  =============================================
+primary       L*      a*      b*     source
+=========== ======= ======= =======  =============================================
+paper        95.0     0.0    -2.0    ISO 12647-2:2004/Amd 1:2007, PT 1/2, white backing
+C            55.0   -37.0   -50.0    same table
+M            48.0    74.0    -3.0    same table
+Y            89.0    -5.0    93.0    same table
+K            16.0     0.0     0.0    same table
+M+Y (red)    47.0    68.0    48.0    same table
+C+Y (green)  50.0   -65.0    27.0    same table
+C+M (blue)   24.0    22.0   -46.0    same table
+=========== ======= ======= =======  =============================================
 
 The standard gives no three-colour or black overprints. They are DERIVED here, multiplicatively in
 linear XYZ relative to paper (each ink a filter: ``XYZ = paper * prod(XYZ_ink / paper)``):
