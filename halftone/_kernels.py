@@ -373,8 +373,8 @@ def fs_band4_synced(img, out, line, y, mid, lo, hi, prog, band):  # pragma: no c
 
 @njit(cache=True, nogil=True)
 def fs_diffuse(img, out, line, serpentine, mid, lo, hi):
-    """Bi-level Floyd-Steinberg of ``img`` (H, W) into ``out`` (0.0 / 1.0), bit for bit as the generic
-    kernels with the FS weights.
+    """Bi-level Floyd-Steinberg of ``img`` (H, W) into ``out`` (uint8 0 / 1, the bytes of the bool
+    result), bit for bit as the generic kernels with the FS weights.
 
     ``line``: zeros, ``W + 2`` long. int64: ``img`` is uint8 and the arithmetic is
     :func:`diffuse_int8`'s (Pillow's). float64: :func:`diffuse_float`'s with working levels ``lo``,
@@ -837,8 +837,8 @@ def g_band4_synced(img, out, R, Q, y, w, mid, lo, hi, prog, band):  # pragma: no
 
 @njit(cache=True, nogil=True)
 def fixed_diffuse(img, out, w, serpentine, mid, lo, hi):
-    """Bi-level error diffusion of ``img`` (H, W) into ``out`` (0.0 / 1.0) with a fixed kernel, bit for
-    bit as :func:`diffuse_float`; ``w`` is the weight tuple described above (12, 7 or 4 long, in the
+    """Bi-level error diffusion of ``img`` (H, W) into ``out`` (uint8 0 / 1, the bytes of the bool
+    result) with a fixed kernel, bit for bit as :func:`diffuse_float`; ``w`` is the weight tuple described above (12, 7 or 4 long, in the
     order ``(0,1) (0,2) (1,-2) .. (1,2) (2,-2) .. (2,2)``, reach-1 kernels ``(0,1) (1,-1) (1,0) (1,1)``).
     Working levels ``lo``, ``hi``, threshold ``mid`` (ties dark); the input is clamped to [0, 1] on the
     fly. Returns True when some input was NaN or outside [0, 1] (the caller then reports it).

@@ -1,8 +1,8 @@
 """Direct binary search (DBS): the halftone that minimises the eye model's error, as a quality ceiling.
 
 Model (Analoui and Allebach 1992; the efficient form of Lieberman and Allebach 1997): with the
-continuous-tone image ``f``, the binary halftone ``g`` (0 = black dot, 1 = white) and the eye's
-point spread function ``p`` (the Gaussian of :mod:`halftone.metrics`, ``sigma`` pixels), the error
+continuous-tone image ``f``, the binary halftone ``g`` (0 = black dot, 1 = white; returned as bool) and
+the eye's point spread function ``p`` (the Gaussian of :mod:`halftone.metrics`, ``sigma`` pixels), the error
 is ``E = sum_x ((p * (g - f))(x))^2``. DBS starts from a halftone (Floyd-Steinberg by default) and
 visits the pixels in raster order; at each it evaluates toggling the pixel and swapping it with each
 of its 8 neighbours of the other value, and applies the change that lowers ``E`` most, if any. With
