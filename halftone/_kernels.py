@@ -245,7 +245,7 @@ def _fs_px_int(img, out, line, y, x, d, c7, p0, p1, mid, lo, hi):
     q = (a + ((a >> 63) & 15)) >> 4  # C division by 16: toward zero
     v = min(max(np.int64(img[y, x]) + q, 0), 255)
     b = v > 128
-    out[y, x] = b
+    out[y, x] = 1 if b else 0
     e = v - (255 if b else 0)
     line[x + 1 - d] = p0 + 3 * e
     return 7 * e, p1 + 5 * e, e, False
@@ -652,7 +652,7 @@ def _g_decide_ov(img, out, y, x, n1, mid, lo, hi, real):
             f = v != v0  # clamped, or NaN (NaN != anything)
             v = v + n1
             q = 1.0 if v > mid else 0.0  # the levels 0 and 1 (the callers' contract): one select
-            out[y, x] = v > mid  # uint8: the bytes of the bool result
+            out[y, x] = q  # uint8: the bytes of the bool result
             return v - q, f
         return 0.0 * n1, False
 
