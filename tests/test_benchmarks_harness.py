@@ -315,3 +315,25 @@ def test_gi_area_error_metric_and_registration(tmp_path):
     mask = np.ones((4, 4), bool)
     assert _err(ref, ref, mask) == 0.0
     assert _err(ref * 1.1, ref, mask) == pytest.approx(0.1)
+
+
+def test_the_readme_tables_are_the_committed_results():
+    """benchmarks/README.md's measured tables are generated from benchmarks/results (python -m
+    benchmarks.tables): each block equals its area's table of the committed file, and every area
+    has one, so a table cannot drift from the results it shows."""
+    from benchmarks import tables
+
+    text = tables.README.read_text(encoding="utf-8")
+    assert sorted(tables.blocks(text)) == sorted(tables.TABLES)
+    refreshed, changed = tables.refresh(text)
+    assert changed == [], f"out of date: {changed}; run python -m benchmarks.tables"
+    assert refreshed == text
+
+
+def test_a_table_block_that_names_the_wrong_file_is_refused():
+    from benchmarks import tables
+
+    bad = ("<!-- table gi: generated from results/halftone.json by python -m benchmarks.tables; do not edit -->\n"
+           "<!-- end table gi -->")
+    with pytest.raises(ValueError, match="does not pair"):
+        tables.refresh(bad)
