@@ -1,9 +1,10 @@
 """Error diffusion: quantise each pixel and spread its error over the pixels not yet visited.
 
 Light intensities (0 = black, 1 = white); bi-level outputs are bool (True = white, no ink; False =
-a black dot), outputs of more levels hold exactly the levels ``k / (levels - 1)``. Pixels are visited row by row, left to right (raster
-order), or alternately right to left on odd rows (``serpentine=True``, the kernel mirrored). Each pixel
-goes to the nearest output level (ties to the darker); error pushed past the image's edges is dropped.
+a black dot), outputs of more levels hold exactly the levels ``k / (levels - 1)``. Pixels are visited
+row by row, left to right (raster order), or alternately right to left on odd rows
+(``serpentine=True``, the kernel mirrored). Each pixel goes to the nearest output level (ties to the
+darker); error pushed past the image's edges is dropped.
 
 Kernels (weights over the divisor; ``*`` is the current pixel)::
 
@@ -369,7 +370,7 @@ def error_diffusion(
 
 
 #: The byte the bi-level variable-coefficient kernels write for white (the bytes of ``True``).
-WHITE = np.int64(1)
+_WHITE = np.int64(1)
 
 #: From this many pixels on, error diffusion runs on all of numba's threads by default.
 THREADED_PIXELS = 1 << 20
@@ -445,7 +446,7 @@ class VariableRows:
         one = arr.dtype.type(1)
         out = np.empty(arr.shape, dtype=np.bool_)
         flag = K.varcoeff_fixed(arr, np.zeros((0, 0)), out.view(np.uint8), self._tab, self._amp, self._key,
-                                self._mod, True, one - one, one, arr.dtype.type(255.0), WHITE, self._line,
+                                self._mod, True, one - one, one, arr.dtype.type(255.0), _WHITE, self._line,
                                 self.rows_done)
         self.rows_done += arr.shape[0]
         if flag:
@@ -474,7 +475,7 @@ def _variable(image, method: str, serp: bool, linear: bool, seed, threads: int =
         else:
             work = np.zeros((0, 0))
         o = np.empty(p.shape, dtype=np.bool_) if arr.ndim == 3 else out
-        args = (p, work, o.view(np.uint8), tab, amp, key, mod, serp, one - one, one, odt.type(255.0), WHITE)
+        args = (p, work, o.view(np.uint8), tab, amp, key, mod, serp, one - one, one, odt.type(255.0), _WHITE)
         if threads > 1 and p.shape[0] > 1:
             from ._wavefront import varcoeff_pipelined
 

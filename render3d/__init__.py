@@ -24,10 +24,11 @@
 
 import colorproc as _colorproc  # first: it settles numba's cache folder before any kernel is defined
 from colorproc import __version__  # the toolkit's one version
-from . import camera, scenes, shading, visibility
+from . import camera, scenes, shading, tonemap, visibility
 from .errors import Render3dError, SceneError, SceneFileError, SceneWarning
 from .flatten import FlatScene, flatten
 from .render import RenderResult, render
+from .render import method_catalog
 from .render import methods as render_methods
 from .loaders import load_scene, save_scene, scene_from_dict, scene_from_mesh_file, scene_from_obj, scene_to_dict
 from .scenes import open_scene
@@ -37,6 +38,6 @@ __all__ = [
     "Scene", "Camera", "Material", "Mesh", "Sphere", "PointLight", "DirectionalLight", "AreaLight", "Fog",
     "load_scene", "open_scene", "save_scene", "scene_from_dict", "scene_from_mesh_file", "scene_from_obj", "scene_to_dict",
     "flatten", "FlatScene", "scenes", "camera",
-    "render", "render_methods", "RenderResult", "visibility", "shading",
+    "render", "render_methods", "method_catalog", "RenderResult", "visibility", "shading", "tonemap",
     "Render3dError", "SceneError", "SceneFileError", "SceneWarning",
 ]

@@ -117,7 +117,7 @@ _DESCRIPTIONS = {
     "warnock": "area subdivision (Warnock 1969)",
     "octree": "octree: cells of space front to back",
     "raycast": "ray casting (Appel 1968): the first hit of a ray per pixel",
-    "raytrace": "recursive ray tracing (Whitted 1980): mirrors, glass, shadows (--spp, --max-depth)",
+    "raytrace": "recursive ray tracing (Whitted 1980): mirrors, glass and shadows, to a set depth and samples per pixel",
     "radiosity": "radiosity (Goral et al. 1984): diffuse light between patches",
     "two-pass": "radiosity for the diffuse light, ray tracing for the rest (Wallace, Cohen and Greenberg 1987)",
 }

@@ -660,3 +660,17 @@ def test_minus_reads_standard_input_and_writes_standard_output(tmp_path):
         bad = command(*argv)
         assert bad.returncode == 2 and bad.stdout == b"" and bad.stderr.count(b"\n") == 1 and says in bad.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["f.png", "p.png", "photo.png"]
+
+
+def test_both_packages_give_their_method_catalog_at_the_top():
+    """``halftone.method_catalog()`` and ``render3d.method_catalog()``: the same kind of rows, every
+    method once; ``render3d.tonemap`` is reachable from ``import render3d`` as its docstring says."""
+    import halftone
+    import render3d
+
+    names = [name for name, _, _ in render3d.method_catalog()]
+    assert names == ["auto", *render3d.render_methods()]
+    assert [name for name, _, _ in halftone.method_catalog()] == halftone.METHODS
+    for rows in (render3d.method_catalog(), halftone.method_catalog()):
+        assert all(isinstance(text, str) and text and "--" not in text for _, text, _ in rows)
+    assert callable(render3d.tonemap.auto_exposure)

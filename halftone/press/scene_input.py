@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["render_scene", "is_scene_input", "MAX_RENDER_PIXELS", "SCENE_SUFFIXES"]
+__all__ = ["render_scene", "encode_render", "is_scene_input", "MAX_RENDER_PIXELS", "SCENE_SUFFIXES"]
 
 SCENE_SUFFIXES = (".json", ".obj", ".ply", ".stl", ".off", ".glb", ".gltf")  # render3d.loaders.MESH_SUFFIXES too
 #: The largest render the pipeline asks for (width x height).
