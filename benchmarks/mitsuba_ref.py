@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from render3d.estimate import comparison_mask  # the pixels the render's own estimate uses too
+
 __all__ = ["LUMA", "mitsuba_cornell", "comparison_mask", "rel_rmse"]
 
 LUMA = np.array([0.2126, 0.7152, 0.0722])
@@ -28,15 +30,6 @@ def mitsuba_cornell(size: int, spp: int, integrator: str = "path", *, seed: int 
     d["sensor"]["film"].update(width=size, height=size, rfilter={"type": "box"})
     d["sensor"]["sampler"] = {"type": "independent", "sample_count": spp}
     return np.array(mi.render(mi.load_dict(d), spp=spp, seed=seed), dtype=np.float64)[..., :3]
-
-
-def comparison_mask(flat, ids: np.ndarray) -> np.ndarray:
-    """Pixels that see geometry, minus the light and the 2 pixels around it (8-connected)."""
-    from scipy import ndimage
-
-    light = (ids >= 0) & (flat.prim_light[np.maximum(ids, 0)] >= 0)
-    light = ndimage.binary_dilation(light, structure=np.ones((3, 3), bool), iterations=2)
-    return (ids >= 0) & ~light
 
 
 def rel_rmse(img, ref, mask) -> float:

@@ -9,7 +9,8 @@ render's linear RGB times ``--exposure`` (a number, default 1, or ``auto``: the 
 the lit pixels' largest channel maps to 1), encoded to sRGB; ``.png`` 8-bit (or ``--bit-depth
 16``), ``.tif`` 8/16-bit, or 32-bit float linear RGB with ``--bit-depth 32`` (no exposure, no
 encoding: for comparisons with other renderers). ``--buffers out.npz`` also saves the primitive ids
-and depths. Whole-image methods take ``--spp``, ``--max-depth`` and ``--seed``.
+and depths. Whole-image methods take ``--spp``, ``--max-depth`` and ``--seed``; the ray tracer also
+``--target-error`` and ``--time-budget`` (:mod:`render3d.estimate`).
 
 Bad input (unknown scene, method or option value, malformed scene file, impossible size, an
 output that cannot be written) prints one line, ``render3d: error: ...``, and exits with status 2;
@@ -80,6 +81,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--buffers", help="also write primitive ids and depths to this .npz file")
     p.add_argument("--spp", type=int, help="samples per pixel (whole-image methods; ray tracing: at most 65,536)")
     p.add_argument("--max-depth", type=int, help="ray depth (ray tracing)")
+    p.add_argument("--target-error", type=float, metavar="E",
+                   help="ray tracing: sample until the render's estimated relative RMSE is at most E (e.g. 0.02)")
+    p.add_argument("--time-budget", type=float, metavar="SECONDS",
+                   help="ray tracing: sample for at most about this long (with --target-error: whichever comes first)")
     p.add_argument("--seed", type=int, help="random seed (sampling methods)")
     p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
                    help="a folder outside the scene's own that the files it names may be in (repeatable)")
@@ -132,7 +137,8 @@ def _run(args) -> tuple[str, str]:
         _check_npz(args.buffers, protect + [out])
     cw, ch = scene.camera.resolution
     w, h = parse_size(args.size, cw / ch) if args.size else (cw, ch)
-    options = {k: v for k, v in (("spp", args.spp), ("max_depth", args.max_depth), ("seed", args.seed))
+    options = {k: v for k, v in (("spp", args.spp), ("max_depth", args.max_depth), ("seed", args.seed),
+                                 ("target_error", args.target_error), ("time_budget", args.time_budget))
                if v is not None}
     t0 = time.perf_counter()
     result = render(scene, w, h, method=args.method, shading=args.shading, backface=args.backface,

@@ -31,7 +31,9 @@ class RenderResult:
     units; +inf where nothing is hit); ``barycentrics`` (H, W, 2) (b1, b2) in the hit triangle;
     ``depth_buffer`` the float32 NDC depth the test used; ``method``, ``shading``, ``reversed_z``,
     ``backface`` as rendered; ``flat`` the flattened scene (``flat.describe(id)`` names an id);
-    ``reason`` why ``method="auto"`` chose ``method`` (empty otherwise)."""
+    ``reason`` why ``method="auto"`` chose ``method`` and, for a render to a ``target_error`` or a
+    ``time_budget``, what it did (empty otherwise); ``error_estimate`` the estimated relative RMSE of
+    the image's luminance for such a render (:mod:`render3d.estimate`; None otherwise)."""
 
     image: np.ndarray
     primitive_id: np.ndarray
@@ -44,6 +46,7 @@ class RenderResult:
     backface: bool
     flat: FlatScene
     reason: str = ""
+    error_estimate: float | None = None
 
 
 def _no_reversed_z(name, reversed_z):
@@ -189,7 +192,8 @@ def _image_size(width, height) -> tuple[int, int]:
 def render(scene, width: int, height: int, method: str = "zbuffer", shading: str = "phong", *,
            backface: bool = False, reversed_z: bool = False, camera=None, progress: bool = False,
            shadows: bool = False, shadow_samples: int = 16, shadow_bias=None, shadow_resolution=None,
-           shadow_pcf: int = 1, textures=True, fog: bool = True, max_memory=None, **options) -> RenderResult:
+           shadow_pcf: int = 1, textures=True, fog: bool = True, max_memory=None, target_error=None,
+           time_budget=None, **options) -> RenderResult:
     """Render ``scene`` (a :class:`render3d.scene.Scene` or an already flattened
     :class:`render3d.flatten.FlatScene`) at ``width`` x ``height`` through ``camera`` (default the
     scene's). ``method``: a visible-surface method (:func:`render3d.visibility.names`); ``shading``:
@@ -206,6 +210,11 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
     ``max_memory`` (bytes, or a text such as ``"8G"``; default
     :func:`colorproc.memory.memory_limit`): a render estimated above it (:func:`estimate_memory`,
     and radiosity's matrices) raises :class:`colorproc.memory.MemoryLimitError` before it starts.
+    ``target_error`` (a relative RMSE of luminance, e.g. 0.02) and ``time_budget`` (seconds), for the
+    ray tracer: it renders two independent halves in rounds until their estimated error is at most
+    ``target_error`` or the next round would pass ``time_budget`` (:func:`render3d.estimate.
+    render_to_target`; ``spp`` is then chosen, not given), and the result carries the estimate in
+    ``error_estimate`` and what was done in ``reason``.
     """
     width, height = _image_size(width, height)
     if camera is not None and not isinstance(camera, Camera):
@@ -238,13 +247,31 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
         options = {**options, "max_memory": limit}
     if name == "raytrace":
         options = {"textures": textures, **options}
+    if (target_error is not None or time_budget is not None) and name != "raytrace":
+        raise ValueError(f"target_error / time_budget: taken by the ray tracer (method 'raytrace'), not by {name!r}")
     if name in RENDERERS:
-        image, vis = RENDERERS[name](flat, width, height, shading=mode, backface=backface, reversed_z=reversed_z,
-                                     camera=camera, progress=progress, **options)
+        call = dict(shading=mode, backface=backface, reversed_z=reversed_z, camera=camera, progress=progress)
+        estimate = None
+        if target_error is not None or time_budget is not None:
+            from .estimate import comparison_mask, render_to_target
+
+            if "spp" in options:
+                raise ValueError("spp: chosen by target_error / time_budget; give one or the other")
+            base_seed = options.pop("seed", 0)
+
+            def half(spp, seed):
+                return RENDERERS[name](flat, width, height, **call, spp=spp, seed=seed, **options)
+
+            image, vis, estimate = render_to_target(half, lambda v: comparison_mask(flat, v.primitive_id),
+                                                    target_error=target_error, time_budget=time_budget,
+                                                    seed=base_seed)
+            reason = "; ".join(p for p in (reason, estimate.describe(target_error, time_budget)) if p)
+        else:
+            image, vis = RENDERERS[name](flat, width, height, **call, **options)
         return RenderResult(image=image, primitive_id=vis.primitive_id, depth=vis.depth,
                             barycentrics=vis.barycentrics, depth_buffer=vis.depth_buffer, method=name,
                             shading="radiometric", reversed_z=False, backface=bool(backface), flat=flat,
-                            reason=reason)
+                            reason=reason, error_estimate=None if estimate is None else estimate.error)
     fn = _visibility.get(name)
     if options:
         import inspect

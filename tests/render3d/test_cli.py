@@ -211,3 +211,16 @@ def test_the_default_method_is_the_one_the_scene_needs_and_a_plain_one_says_what
         and "without reflection and refraction" in err[0], err
     assert main(["cornell-box", "-o", str(tmp_path / "c.png"), "--size", "16", "--method", "zbuffer"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_target_error_on_the_command_line(tmp_path, capsys):
+    """--target-error renders the ray tracer to an estimated error and says what it did; a method
+    that does not sample is refused in one line with status 2 and nothing written."""
+    out = tmp_path / "box.png"
+    assert main(["cornell-box", "-o", str(out), "--method", "raytrace", "--size", "20x20", "--target-error", "0.15"]) == 0
+    said = capsys.readouterr().out
+    assert out.exists() and "estimated relative RMSE" in said and "the estimate reached the target" in said
+    bad = tmp_path / "bad.png"
+    assert main(["cornell-box", "-o", str(bad), "--method", "zbuffer", "--size", "20x20", "--target-error", "0.1"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1 and "ray tracer" in err and not bad.exists()
