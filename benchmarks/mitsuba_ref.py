@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from colorproc.cie import REC709_LUMA as LUMA
 from render3d.estimate import comparison_mask  # the pixels the render's own estimate uses too
 
 __all__ = ["LUMA", "mitsuba_cornell", "comparison_mask", "rel_rmse"]
-
-LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
 def mitsuba_cornell(size: int, spp: int, integrator: str = "path", *, seed: int = 1, max_depth: int = -1) -> np.ndarray:

@@ -35,6 +35,7 @@ __all__ = [
     "lab_to_rgb",
     "XYZ_FROM_LINEAR_RGB",
     "LINEAR_RGB_FROM_XYZ",
+    "REC709_LUMA",
     "D65_WHITE",
     "D65_XY",
     "D50_XY",
@@ -66,7 +67,10 @@ LINEAR_RGB_FROM_XYZ = np.linalg.inv(XYZ_FROM_LINEAR_RGB)
 #: XYZ of sRGB white under :data:`XYZ_FROM_LINEAR_RGB`, summed in the order the kernels use, so that
 #: RGB white maps onto it bit for bit.
 D65_WHITE = np.array([(m[0] + m[1]) + m[2] for m in XYZ_FROM_LINEAR_RGB])
-for _a in (XYZ_FROM_LINEAR_RGB, LINEAR_RGB_FROM_XYZ, D65_WHITE):
+#: Rec. 709 luminance weights of linear RGB as the standard publishes them (four decimals; the Y row of
+#: :data:`XYZ_FROM_LINEAR_RGB` within 5e-5): the luminance that renders' errors are measured in.
+REC709_LUMA = np.array([0.2126, 0.7152, 0.0722])
+for _a in (XYZ_FROM_LINEAR_RGB, LINEAR_RGB_FROM_XYZ, D65_WHITE, REC709_LUMA):
     _a.setflags(write=False)
 
 

@@ -259,6 +259,10 @@ class HeldRows:
         self.held0, self.received, self.done = 0, 0, 0
         self._buf, self._n, self._drop = None, 0, 0  # the buffer, its rows in use (from held0), rows to let go
 
+    def capacity(self, n: int) -> int:
+        """The rows the buffer holds when bands of ``n`` rows are added (what :meth:`add` allocates)."""
+        return self.chunk + 2 * self.margin + int(n)
+
     def add(self, rows: np.ndarray):
         rows = np.asarray(rows)
         n = rows.shape[0]
@@ -266,12 +270,14 @@ class HeldRows:
             raise ValueError(f"more than the page's {self.height} rows")
         if self._drop:  # the rows the last block no longer needs, let go now that it has been used
             rest = self._n - self._drop
-            self._buf[:rest] = self._buf[self._drop:self._n]
+            # through the flat view: numpy moves overlapping 1-D data in place, a block of rows via a copy
+            flat, k = self._buf.reshape(-1), self._buf[0].size
+            flat[:rest * k] = flat[self._drop * k:self._n * k]
             self._n, self._drop = rest, 0
         need = self._n + n
         buf = self._buf
         if buf is None or buf.shape[0] < need or buf.shape[1:] != rows.shape[1:] or buf.dtype != rows.dtype:
-            grown = np.empty((max(need, self.chunk + 2 * self.margin + n),) + rows.shape[1:], rows.dtype)
+            grown = np.empty((max(need, self.capacity(n)),) + rows.shape[1:], rows.dtype)
             if self._n:
                 grown[:self._n] = buf[:self._n]
             self._buf = buf = grown
@@ -330,7 +336,7 @@ class EyeResolutionBands:
     def held_bytes(self, rows: int, channels: int = 3) -> int:
         """The bytes the filter holds between bands of ``rows`` rows of ``channels`` channels, with a
         band's result."""
-        held = self._rows.chunk + 2 * self.margin + int(rows)
+        held = self._rows.capacity(rows)
         return int((held + int(rows)) * self.width * channels * 4)
 
     def push(self, rows):
@@ -481,7 +487,7 @@ class SCIELABBands:
         plane's copy with its filtered result), besides what is kept per point and the coarse copy."""
         total = 0
         for g in self._grids:
-            held = g.rows.chunk + 2 * g.rows.margin + -(-int(rows) // g.d)
+            held = g.rows.capacity(-(-int(rows) // g.d))
             total += held * g.width * len(g.channels) * 4 + 2 * held * g.width * 4
         return int(total)
 

@@ -97,6 +97,7 @@ __all__ = [
     "RawMosaic",
     "detect_format",
     "read_image",
+    "encoded_srgb",
     "read_raw_mosaic",
     "image_size",
     "check_image_job",
@@ -1034,6 +1035,22 @@ def read_raw_mosaic(path, *, max_pixels=DEFAULT_MAX_PIXELS) -> RawMosaic:
 
 # --------------------------------------------------------------------------------------------------
 # read_image
+
+
+def encoded_srgb(data: ImageData) -> np.ndarray:
+    """``data``'s pixels as gamma-encoded sRGB, the values a halftone or a palette takes: a float
+    CIELab image converted (its colours, not L*, a*, b* taken as R, G, B), linear light clipped to
+    [0, 1] and encoded, any other encoding as it is. CMYK coverage is for the caller to refuse."""
+    px = np.asarray(data.pixels)
+    if data.encoding == "cielab":
+        from .convert import convert
+
+        return convert(px, "lab", "rgb")
+    if data.encoding == "linear":
+        from .transfer import linear_to_srgb
+
+        return linear_to_srgb(np.clip(px, 0, 1))
+    return px
 
 
 def read_image(

@@ -170,11 +170,9 @@ def check_memory(estimate: float, limit: int | None, what: str, advice: str = ""
 def _malloc_trim():
     """glibc's ``malloc_trim``, or None where the C library is not glibc."""
     import ctypes
-    import ctypes.util
 
     try:
-        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
-        trim = libc.malloc_trim
+        trim = ctypes.CDLL(None).malloc_trim  # the C library the process runs on
     except (OSError, AttributeError):
         return None
     trim.argtypes, trim.restype = [ctypes.c_size_t], ctypes.c_int

@@ -54,8 +54,8 @@ def _make_gallery(app):
     out = HERE / "_generated"
     if os.environ.get("PRINTKIT_DOCS_GALLERY") == "keep" and (out / "gallery.rst").exists():
         return
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    subprocess.run([sys.executable, str(HERE / "make_gallery.py"), str(out)], check=True, cwd=ROOT, env=env)
+    # the script puts the checkout first on its own path (the packages the tests compiled)
+    subprocess.run([sys.executable, str(HERE / "make_gallery.py"), str(out)], check=True, cwd=ROOT)
 
 
 def setup(app):

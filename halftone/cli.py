@@ -22,12 +22,10 @@ import numpy as np
 
 from colorproc.commands import (INK_LIMIT_HELP, MIN_PRINT_PPI, PRINT_DEFAULTS, input_ppi, STDIO, Parser, catalog_lines, UsageError as _UsageError, add_max_memory, add_output_option,
                                 ink_limit_percent, max_memory, output_of, run, standard_streams)
+from colorproc.cie import REC709_LUMA as _LUMA
 from colorproc.memory import with_small_pages
 
 __all__ = ["main"]
-
-_LUMA = np.array([0.2126, 0.7152, 0.0722])
-
 
 def _parser() -> argparse.ArgumentParser:
     p = Parser(prog="halftone", description="Halftone an image file by any method of the package.",
@@ -154,7 +152,7 @@ def _run_cmyk(args, method: str) -> str:
 
 
 def _run(args) -> str:
-    from colorproc import linear_to_srgb, read_image, write_image
+    from colorproc import read_image, write_image
 
     from . import dither
 
@@ -164,19 +162,13 @@ def _run(args) -> str:
     method = str(args.method).strip().lower().replace("_", "-")
     if method in CMYK_METHODS:
         return _run_cmyk(args, method)
-    from colorproc.io import check_image_job
+    from colorproc.io import check_image_job, encoded_srgb
 
     check_image_job(args.input, "halftoning", BYTES_PER_PIXEL, max_memory(args), "lower the resolution")
     data = read_image(args.input, alpha="composite", max_memory=max_memory(args))
     if data.encoding == "coverage":
         raise _UsageError(f"{args.input}: CMYK input is not supported; give a grey or RGB image")
-    img = np.asarray(data.pixels)
-    if data.encoding == "cielab":  # a float CIELab TIFF: its colours, not L*, a*, b* taken as R, G, B
-        from colorproc import convert
-
-        img = convert(img, "lab", "rgb")
-    if data.encoding == "linear":
-        img = linear_to_srgb(np.clip(img, 0, 1))
+    img = encoded_srgb(data)
     if args.palette is not None:
         return _run_palette(args, img, data.dpi)
     if args.space != "linear":

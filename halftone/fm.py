@@ -78,6 +78,14 @@ def _blue_noise(arr, y0: int, x0: int, size: int, seed: int, out, ink: bool) -> 
         compare(arr[:, :, k], rows, out=out[:, :, k])
 
 
+def _store(white, out, ink: bool) -> None:
+    """A plate diffused as light (True = white, paper) into ``out``: as it is, or its ink bits."""
+    if ink:
+        np.logical_not(white, out=out)
+    else:
+        np.copyto(out, white)
+
+
 def _method_key(method) -> str:
     key = str(method).strip().lower().replace("_", "-")
     if key in ("blue-noise", "bluenoise", "blue"):
@@ -152,12 +160,7 @@ class FMBands:
 
             def plates(a, b):
                 for k in range(a, b):
-                    # light intensities diffused: True = white, paper
-                    white = self._rows[k].push(1.0 - arr[:, :, k])
-                    if self.ink:
-                        np.logical_not(white, out=out[:, :, k])
-                    else:
-                        out[:, :, k] = white
+                    _store(self._rows[k].push(1.0 - arr[:, :, k]), out[:, :, k], self.ink)
 
             try:
                 run_in_batches(4, plates, 1, threads=self.threads)
@@ -204,12 +207,7 @@ def screen_cmyk_fm(cmyk, method: str = "blue-noise", *, origin=(0, 0), size: int
     out = np.empty((H, W, 4), dtype=np.bool_)
     try:
         for k in range(4):
-            # error_diffusion halftones light intensities: True = white, paper
-            white = error_diffusion(1.0 - arr[:, :, k], key)
-            if ink:
-                np.logical_not(white, out=out[:, :, k])
-            else:
-                out[:, :, k] = white
+            _store(error_diffusion(1.0 - arr[:, :, k], key), out[:, :, k], ink)
     except ValueError as exc:
         if "unknown" in str(exc).lower():
             raise ValueError(f"screen_cmyk_fm: unknown method {method!r}; use one of {', '.join(FM_METHODS)} "

@@ -273,7 +273,7 @@ def dither_to_palette(image, palette, method: str = "floyd-steinberg", *, space:
     space = check_choice(space, PALETTE_SPACES, "space")
     pal = check_palette(palette)
     rgb = _check_image(image)
-    rgb = np.clip(rgb, 0.0, 1.0)
+    np.clip(rgb, 0.0, 1.0, out=rgb)
     lo, hi = _BOXES[space]
     colours = _to_space(pal, space)
     lookup = PaletteLookup(colours, lo, hi)
@@ -281,12 +281,15 @@ def dither_to_palette(image, palette, method: str = "floyd-steinberg", *, space:
     out = np.empty(rgb.shape[:2], np.uint16)
     key = str(method).strip().lower()
     args = (work, lookup.colours, lookup.lo, lookup.hi, lookup.inv, lookup.cells, lookup.starts, lookup.candidates)
-    if kernel is not None or _is_kernel_name(key, diffusion_kernel):
-        if kernel is not None:
-            kern, fractions = _user_kernel(kernel)
-        else:
+    if kernel is not None:
+        kern, fractions = _user_kernel(kernel)
+    else:
+        try:
             kern = diffusion_kernel(key)
-            fractions = kern.fractions
+        except ValueError:
+            kern = None
+        fractions = None if kern is None else kern.fractions
+    if kern is not None:
         dy, dx = kern.as_arrays()
         _palette_diffuse(*args, dy, dx, np.ascontiguousarray(fractions, np.float64), bool(serpentine), out)
         return out
@@ -338,14 +341,6 @@ def _check_image(image) -> np.ndarray:
     return rgb
 
 
-def _is_kernel_name(key: str, diffusion_kernel) -> bool:
-    try:
-        diffusion_kernel(key)
-    except ValueError:
-        return False
-    return True
-
-
 def read_palette(spec: str) -> np.ndarray:
     """A palette from the command line: an image file whose distinct colours are the palette (in the
     order they first appear, row by row, as ImageMagick's ``-remap`` takes a palette image), or
@@ -363,19 +358,12 @@ def read_palette(spec: str) -> np.ndarray:
             raise ValueError(f"--palette {text}: no such file, and not colours written as hexadecimal sRGB "
                              "(#rrggbb, separated by commas)")
         from colorproc import read_image
+        from colorproc.io import encoded_srgb
 
         data = read_image(text, alpha="composite")
-        px = np.asarray(data.pixels, np.float64)
         if data.encoding == "coverage":
             raise ValueError(f"--palette {text}: a CMYK image; give an RGB or grey image of the palette's colours")
-        if data.encoding == "cielab":  # its colours, not L*, a*, b* taken as R, G, B
-            import colorproc
-
-            px = np.asarray(colorproc.convert(px, "lab", "rgb"), np.float64)
-        elif data.encoding == "linear":
-            import colorproc
-
-            px = np.asarray(colorproc.linear_to_srgb(np.clip(px, 0.0, 1.0)), np.float64)
+        px = np.asarray(encoded_srgb(data), np.float64)
         if px.ndim == 2:
             px = np.repeat(px[..., None], 3, axis=2)
         codes = np.rint(np.clip(px[..., :3], 0.0, 1.0) * 255.0).astype(np.uint8).reshape(-1, 3)

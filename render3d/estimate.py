@@ -27,10 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["LUMA", "Estimate", "comparison_mask", "relative_error", "render_to_target"]
+from colorproc.cie import REC709_LUMA as LUMA
 
-#: Rec. 709 luminance weights of linear RGB.
-LUMA = np.array([0.2126, 0.7152, 0.0722])
+__all__ = ["LUMA", "Estimate", "comparison_mask", "relative_error", "render_to_target"]
 
 #: Samples per pixel of each half in the first round.
 FIRST_SPP = 4

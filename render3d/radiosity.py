@@ -127,6 +127,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from colorproc.checks import check_choice
+from colorproc.cie import REC709_LUMA as _LUM
 from colorproc.jit import njit
 from colorproc.memory import check_memory, parse_bytes
 from colorproc.parallel import run_over
@@ -150,7 +151,6 @@ _FF_ALIASES = {"ray-cast": "raycast", "ray": "raycast", "rays": "raycast", "ray-
                "hemi-cube": "hemicube"}
 _SOLVER_ALIASES = {"gauss_seidel": "gauss-seidel", "gaussseidel": "gauss-seidel", "gs": "gauss-seidel",
                    "progressive-refinement": "progressive", "shooting": "progressive"}
-_LUM = np.array([0.2126, 0.7152, 0.0722])
 
 
 def _choice(value, where, valid, aliases):

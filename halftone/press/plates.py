@@ -284,9 +284,10 @@ class _Aborted(Exception):
 
 
 def _tifffile():
-    from colorproc.io import _tifffile as load
+    """tifffile, imported when the first container is written."""
+    import tifffile
 
-    return load()
+    return tifffile
 
 
 class BilevelTiffWriter(StripTiffWriter):
