@@ -6,7 +6,7 @@ every contestant of every case, measures its accuracy against a stated reference
 ``benchmarks/results/<area>.json`` and ``<area>.png``. Adding an area (halftone, render3d) is one module
 and one line here. Modules are imported only when their area runs, so one area's missing dependency
 does not stop the others. An area that sweeps scenes rather than timing operations on one image
-(``render``, ``pipeline``, ``gi``, ``compile``) defines ``run(config, out_dir, chart=..., stream=..., log=...)`` instead of
+(``render``, ``pipeline``, ``gi``, ``targets``, ``compile``) defines ``run(config, out_dir, chart=..., stream=..., log=...)`` instead of
 ``build_cases`` and writes the same kind of files.
 """
 
@@ -18,6 +18,7 @@ AREAS: dict[str, str] = {
     "render": "benchmarks.render_bench",
     "pipeline": "benchmarks.pipeline_bench",
     "gi": "benchmarks.gi_bench",
+    "targets": "benchmarks.targets_bench",
     "compile": "benchmarks.compile_bench",
 }
 

@@ -51,6 +51,9 @@ ENTRIES: dict[str, tuple[str, str, str | None]] = {
                                         "halftone.dither(rgb, 'fs', palette=pal)", None),
     "render3d.render cornell-box zbuffer 128x128": (
         "import render3d\nscene = render3d.scenes.load('cornell-box')", "render3d.render(scene, 128, 128)", None),
+    "render3d.render cornell-box two-pass 64x64": (
+        "import render3d\nscene = render3d.scenes.load('cornell-box')",
+        "render3d.render(scene, 64, 64, method='two-pass', max_patches=200)", None),
     "render3d.render still-life raytrace 160x120": (
         "import render3d\nscene = render3d.scenes.load('still-life')",
         "render3d.render(scene, 160, 120, method='raytrace')", None),

@@ -16,7 +16,7 @@ import numpy as np
 from colorproc.cie import REC709_LUMA as LUMA
 from render3d.estimate import comparison_mask  # the pixels the render's own estimate uses too
 
-__all__ = ["LUMA", "mitsuba_cornell", "comparison_mask", "rel_rmse"]
+__all__ = ["LUMA", "mitsuba_cornell", "mitsuba_render", "mitsuba_scene", "comparison_mask", "rel_rmse"]
 
 
 def mitsuba_cornell(size: int, spp: int, integrator: str = "path", *, seed: int = 1, max_depth: int = -1) -> np.ndarray:
@@ -29,6 +29,80 @@ def mitsuba_cornell(size: int, spp: int, integrator: str = "path", *, seed: int 
     d["sensor"]["film"].update(width=size, height=size, rfilter={"type": "box"})
     d["sensor"]["sampler"] = {"type": "independent", "sample_count": spp}
     return np.array(mi.render(mi.load_dict(d), spp=spp, seed=seed), dtype=np.float64)[..., :3]
+
+
+def mitsuba_scene(flat, size: int, spp: int, integrator: str, folder, *, max_depth: int = -1) -> dict:
+    """A Mitsuba 3 scene dict of render3d's flattened scene ``flat``, from its own world-space
+    triangles: each mesh and each rectangle light one OBJ file in ``folder`` (vertex normals as
+    render3d interpolates them, the winding kept, so the front faces agree), diffuse BSDFs of the
+    materials' ``diffuse``, the lights as one-sided ``area`` emitters of their radiance, the camera
+    by ``look_at`` with the same field of view; box pixel filter, ``independent`` sampler. Only the
+    diffuse, untextured scenes the benchmarks use: anything else raises ``ValueError``."""
+    from pathlib import Path
+
+    import mitsuba as mi
+
+    mi.set_variant("scalar_rgb")
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if len(flat.sphere_radii) or flat.area_is_sphere.any() or len(flat.point_rgb) or len(flat.directional_rgb):
+        raise ValueError("mitsuba_scene: triangles and rectangle area lights only")
+    if (flat.mat_specular > 0).any() or (flat.mat_reflectance > 0).any() or (flat.mat_transmittance > 0).any():
+        raise ValueError("mitsuba_scene: diffuse materials only")
+    cam = flat.scene.camera
+    eye = cam.eye
+    d = {"type": "scene",
+         "integrator": {"type": "direct"} if integrator == "direct" else {"type": "path", "max_depth": max_depth},
+         "sensor": {"type": "perspective", "fov": float(cam.fov), "fov_axis": cam.fov_axis,
+                    "near_clip": float(cam.near), "far_clip": float(cam.far),
+                    "to_world": mi.ScalarTransform4f().look_at(origin=eye.tolist(), target=(eye + cam.forward).tolist(),
+                                                              up=cam.to_world[:3, 1].tolist()),
+                    "film": {"type": "hdrfilm", "width": size, "height": size, "rfilter": {"type": "box"}},
+                    "sampler": {"type": "independent", "sample_count": spp}}}
+    groups = {}
+    for t in range(flat.n_triangles):
+        key = ("light", int(flat.tri_light[t])) if flat.tri_light[t] >= 0 else ("mesh", int(flat.tri_source[t]))
+        groups.setdefault(key, []).append(t)
+    for (kind, index), tris in groups.items():
+        path = folder / f"{kind}-{index}.obj"
+        lines = []
+        for k, t in enumerate(tris):
+            for v in flat.tri_vertices[t]:
+                lines.append("v %.17g %.17g %.17g" % tuple(v))
+            for n in flat.tri_normals[t]:
+                lines.append("vn %.17g %.17g %.17g" % tuple(n))
+            a = 3 * k + 1
+            lines.append(f"f {a}//{a} {a + 1}//{a + 1} {a + 2}//{a + 2}")
+        path.write_text("\n".join(lines) + "\n")
+        mat = int(flat.tri_material[tris[0]])
+        rho = [0.0, 0.0, 0.0] if mat < 0 else flat.mat_diffuse[mat].tolist()
+        shape = {"type": "obj", "filename": str(path), "face_normals": False,
+                 "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": rho}}}
+        if kind == "light":
+            if not flat.area_one_sided[index]:
+                raise ValueError("mitsuba_scene: one-sided area lights only")
+            shape["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": flat.area_rgb[index].tolist()}}
+        d[f"{kind}-{index}"] = shape
+    return d
+
+
+def mitsuba_render(name: str, size: int, spp: int, integrator: str = "path", *, seed: int = 1, folder=None,
+                   max_depth: int = -1) -> np.ndarray:
+    """The bundled scene ``name`` rendered by Mitsuba 3, linear RGB float64 (H, W, 3): the Cornell
+    box from Mitsuba's own ``cornell_box()`` (:func:`mitsuba_cornell`), any other from render3d's
+    triangles (:func:`mitsuba_scene`, its OBJ files in ``folder``)."""
+    if name == "cornell-box":
+        return mitsuba_cornell(size, spp, integrator, seed=seed, max_depth=max_depth)
+    import tempfile
+
+    import mitsuba as mi
+
+    import render3d
+
+    flat = render3d.flatten(render3d.scenes.load(name))
+    with tempfile.TemporaryDirectory() as tmp:
+        scene = mi.load_dict(mitsuba_scene(flat, size, spp, integrator, folder or tmp, max_depth=max_depth))
+        return np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float64)[..., :3]
 
 
 def rel_rmse(img, ref, mask) -> float:

@@ -27,7 +27,7 @@ from colorproc import __version__  # the toolkit's one version
 from . import camera, scenes, shading, tonemap, visibility
 from .errors import Render3dError, SceneError, SceneFileError, SceneWarning
 from .flatten import FlatScene, flatten
-from .render import RenderResult, render
+from .render import SAMPLED_METHODS, RenderResult, render
 from .render import method_catalog
 from .render import methods as render_methods
 from .loaders import load_scene, save_scene, scene_from_dict, scene_from_mesh_file, scene_from_obj, scene_to_dict
@@ -38,6 +38,6 @@ __all__ = [
     "Scene", "Camera", "Material", "Mesh", "Sphere", "PointLight", "DirectionalLight", "AreaLight", "Fog",
     "load_scene", "open_scene", "save_scene", "scene_from_dict", "scene_from_mesh_file", "scene_from_obj", "scene_to_dict",
     "flatten", "FlatScene", "scenes", "camera",
-    "render", "render_methods", "method_catalog", "RenderResult", "visibility", "shading", "tonemap",
+    "render", "render_methods", "method_catalog", "SAMPLED_METHODS", "RenderResult", "visibility", "shading", "tonemap",
     "Render3dError", "SceneError", "SceneFileError", "SceneWarning",
 ]

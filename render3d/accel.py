@@ -77,6 +77,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from colorproc.jit import njit
+from colorproc.parallel import run_over
 
 __all__ = ["BVH", "Hits", "RayQueries", "build_bvh", "LEAF_SIZE", "N_BINS", "intersect_triangle", "intersect_sphere",
            "brute_force_closest_hit"]
@@ -784,10 +785,18 @@ class BVH(RayQueries):
         return build_bvh(flat.tri_vertices, flat.sphere_centers, flat.sphere_radii)
 
     def _kernel(self, o, d, lo, hi, backface, any_hit, ids, t, b) -> int:
-        tests = np.zeros(1, np.int64)
-        _traverse(*self.traversal_arrays, o, d, lo, hi, backface, any_hit, new_stack(int(self.max_depth)), ids, t, b,
-                  tests)
-        return int(tests[0])
+        # ranges of rays on numba's threads (the traversal holds no lock); each its own stack and count
+        arrays = self.traversal_arrays
+        counts = []
+
+        def run(a, z):
+            tests = np.zeros(1, np.int64)
+            _traverse(*arrays, o[a:z], d[a:z], lo[a:z], hi[a:z], backface, any_hit, new_stack(int(self.max_depth)),
+                      ids[a:z], t[a:z], b[a:z], tests)
+            counts.append(int(tests[0]))
+
+        run_over(len(o), run, smallest=1 << 14)
+        return sum(counts)
 
 
 def build_bvh(tri_vertices, sphere_centers=None, sphere_radii=None, *, leaf_size: int = LEAF_SIZE,

@@ -9,8 +9,9 @@ render's linear RGB times ``--exposure`` (a number, default 1, or ``auto``: the 
 the lit pixels' largest channel maps to 1), encoded to sRGB; ``.png`` 8-bit (or ``--bit-depth
 16``), ``.tif`` 8/16-bit, or 32-bit float linear RGB with ``--bit-depth 32`` (no exposure, no
 encoding: for comparisons with other renderers). ``--buffers out.npz`` also saves the primitive ids
-and depths. Whole-image methods take ``--spp``, ``--max-depth`` and ``--seed``; the ray tracer also
-``--target-error`` and ``--time-budget`` (:mod:`render3d.estimate`).
+and depths. Whole-image methods take ``--spp``, ``--max-depth`` and ``--seed``; the sampled ones (the ray
+tracer and the two-pass method) also ``--target-error`` and ``--time-budget``
+(:mod:`render3d.estimate`).
 
 Bad input (unknown scene, method or option value, malformed scene file, impossible size, an
 output that cannot be written) prints one line, ``render3d: error: ...``, and exits with status 2;
@@ -82,9 +83,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--spp", type=int, help="samples per pixel (whole-image methods; ray tracing: at most 65,536)")
     p.add_argument("--max-depth", type=int, help="ray depth (ray tracing)")
     p.add_argument("--target-error", type=float, metavar="E",
-                   help="ray tracing: sample until the render's estimated relative RMSE is at most E (e.g. 0.02)")
+                   help="ray tracing, two-pass: sample until the render's estimated relative RMSE is at most E (e.g. 0.02)")
     p.add_argument("--time-budget", type=float, metavar="SECONDS",
-                   help="ray tracing: sample for at most about this long (with --target-error: whichever comes first)")
+                   help="ray tracing, two-pass: sample for at most about this long (with --target-error: whichever "
+                        "comes first)")
     p.add_argument("--seed", type=int, help="random seed (sampling methods)")
     p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
                    help="a folder outside the scene's own that the files it names may be in (repeatable)")

@@ -141,6 +141,10 @@ Sampling
   ``adaptive_threshold`` (default 0.1, Mitchell's criterion) and ``Y_max > 1e-6``, ``adaptive_spp``
   more samples (default ``3 spp``, on their own jittered grid) are taken and the pixel is the mean of
   all of them.
+- ``spp`` may also be an (H, W) array of samples per pixel (each 0 to :data:`MAX_SPP`; a pixel of 0
+  is skipped and left black, with no buffer values): every pixel's samples on its own jittered grid
+  as above (one sample included: jittered, not the centre). :func:`render3d.render` renders to an
+  error this way, more samples to the tiles whose noise costs most (:mod:`render3d.estimate`).
 - Random numbers are a counter-based hash (SplitMix64's finaliser) of ``(seed, pixel, sample index,
   the path's branch sequence, dimension)``: a sample's numbers do not depend on the thread, the
   tile or the order of work.
@@ -851,14 +855,18 @@ def _camera_cone(cam, dx, dy, dz, height):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
-def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, crange, width, height, spp, adaptive,
-                  adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples, seed, falloff,
-                  use_offset, cull, indirect, bvh_depth, image, buf_id, buf_t, buf_b, stats, fbuf, ibuf):
+def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, crange, width, height, spp_map,
+                  centre, adaptive, adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples, seed,
+                  falloff, use_offset, cull, indirect, bvh_depth, image, buf_id, buf_t, buf_b, stats, fbuf, ibuf):
+    """The pixels of ``tiles`` (x0, y0, x1, y1) into ``image`` and the buffers: ``spp_map`` (H, W) the
+    samples of each pixel (0: the pixel is skipped), ``centre`` whether a pixel of one sample takes
+    the ray through its centre (else a jittered one); the other arguments are :func:`raytrace`'s."""
     n_tiles = tiles.shape[0]
     k_stack = 3 * max_depth + 4
     base = _mix64(np.uint64(seed) ^ _GOLD)
-    gx, gy = _grid(spp)
     ax, ay = _grid(max(adaptive_spp, 1))
+    sj = 1 if spp_map.shape[0] > 1 else 0  # a (1, 1) map holds one count for every pixel
+    si = 1 if spp_map.shape[1] > 1 else 0
     for k in range(n_tiles):
         st = stats[k]
         tstack = new_stack(bvh_depth)
@@ -869,13 +877,18 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
         x0, y0, x1, y1 = tiles[k, 0], tiles[k, 1], tiles[k, 2], tiles[k, 3]
         for j in range(y0, y1):
             for i in range(x0, x1):
+                spp = spp_map[j * sj, i * si]
+                if spp == 0:
+                    continue
+                one = centre and spp == 1
+                gx, gy = _grid(spp)
                 pkey = _mix64(base + np.uint64(j * width + i + 1) * _GOLD)
                 acc0, acc1, acc2 = 0.0, 0.0, 0.0
                 ymin, ymax = np.inf, -np.inf
                 n_taken = 0
                 for s in range(spp):
                     skey = _child(pkey, s + 1)
-                    if spp == 1:
+                    if one:
                         ox, oy, oz = co[j, i, 0], co[j, i, 1], co[j, i, 2]
                         dx, dy, dz = cd[j, i, 0], cd[j, i, 1], cd[j, i, 2]
                         tl, th = crange[j, i, 0], crange[j, i, 1]
@@ -887,7 +900,7 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
                     h = _radiance(geo, mats, lights, env, tex, tex_mode, ox, oy, oz, dx, dy, dz, tl, th, skey,
                                   max_depth, min_contribution, light_samples, falloff, use_offset, cull, indirect, rs,
                                   tstack, st, fbuf, ibuf, tmp, res)
-                    if spp == 1:
+                    if one:
                         buf_id[j, i], buf_t[j, i], buf_b[j, i, 0], buf_b[j, i, 1] = h
                     acc0 += res[0]
                     acc1 += res[1]
@@ -915,12 +928,30 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
                 image[j, i, 0] = acc0 / n_taken
                 image[j, i, 1] = acc1 / n_taken
                 image[j, i, 2] = acc2 / n_taken
-                if spp != 1:
+                if not one:
                     st[_S_BUF] += 1
                     h2 = _intersect(geo, co[j, i, 0], co[j, i, 1], co[j, i, 2], cd[j, i, 0], cd[j, i, 1],
                                     cd[j, i, 2], crange[j, i, 0], crange[j, i, 1], cull, _NO, _NONE, _NONE, tstack, st)
                     buf_id[j, i], buf_t[j, i], buf_b[j, i, 0], buf_b[j, i, 1] = h2
 
+
+
+def _spp_arg(spp, width: int, height: int):
+    """``(map, most)``: the samples per pixel as an int64 array the kernel reads at ``[j, i]`` ((1, 1)
+    for one count, broadcast; (H, W) for an array ``spp``) and the largest of them."""
+    if isinstance(spp, (np.ndarray, list, tuple)):
+        a = np.asarray(spp)
+        if a.shape != (height, width):
+            raise ValueError(f"spp: an array of samples per pixel must be {height} x {width} (height x width), "
+                             f"got shape {a.shape}")
+        if a.dtype.kind not in "iu" and not (a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a))):
+            raise ValueError(f"spp: an array of samples per pixel must hold whole numbers, got {a.dtype}")
+        a = np.ascontiguousarray(a, np.int64)
+        if a.size and (a.min() < 0 or a.max() > MAX_SPP):
+            raise ValueError(f"spp: samples per pixel must be 0 to {MAX_SPP:,}, got {int(a.min())} to {int(a.max())}")
+        return a, int(a.max()) if a.size else 0
+    n = _limited(_int_arg(spp, "spp", 1), "spp", MAX_SPP)
+    return np.full((1, 1), n, np.int64), n
 
 
 def _limited(value: int, name: str, most: int) -> int:
@@ -1195,6 +1226,114 @@ def direct_radiance_at(flat, points, normals, towards, materials, *, seed: int =
     return out
 
 
+@njit(cache=True, nogil=True, error_model="numpy")  # x / 0: inf or NaN, untested
+def _gather_points(geo, mats, lights, bvh_depth, patch_bvh, patch_depth, owner, cidx, corner, patch_normal,
+                   patch_mat, origins, normals, tangents, bitangents, ids, salt, k, exact, light_samples, falloff,
+                   use_offset, out, stats, fbuf, ibuf, k0, k1):  # pragma: no cover - compiled
+    """The final gather (:func:`final_gather`) of the points of chunks ``k0 .. k1 - 1`` of
+    :data:`_POINT_CHUNK` points: ``origins`` (offset from the surface), unit ``normals`` and their
+    frame ``tangents`` / ``bitangents`` (N, 3); ``ids`` (N,) each point's counter (its random numbers
+    depend on ``salt``, the counter and the ray only: the same for any chunking or thread count);
+    ``k`` x ``k`` jittered strata of cosine-distributed rays through ``patch_bvh`` (the traversal
+    arrays of the patch triangles, ``owner``: each triangle's patch, ``cidx``: its corners' indices
+    into ``corner`` (patches, 4, 3) radiance); a front-facing hit reads the corner-interpolated
+    radiance and, with ``exact``, adds the direct light reflected there (:func:`_direct`, ``light_samples``
+    samples, material ``patch_mat`` of the patch, its ``patch_normal``). Writes the mean into ``out``."""
+    P, PI, order, tl, n_tri, sc, sr = patch_bvh
+    n = origins.shape[0]
+    n_rays = k * k
+    one = (1.0, 1.0, 1.0)
+    for c in range(k0, k1):
+        st = stats[c]
+        pstack = new_stack(patch_depth)
+        tstack = new_stack(bvh_depth)
+        res = np.empty(3)
+        for i in range(c * _POINT_CHUNK, min(n, (c + 1) * _POINT_CHUNK)):
+            pkey = _mix64(salt + np.uint64(ids[i] + 1) * _GOLD)
+            ox, oy, oz = origins[i, 0], origins[i, 1], origins[i, 2]
+            a0, a1, a2 = 0.0, 0.0, 0.0
+            for r in range(n_rays):
+                rk = _child(pkey, r + 1)
+                u1 = (r // k + _rand(rk, 0)) / k
+                u2 = (r % k + _rand(rk, 1)) / k
+                rr = math.sqrt(u1)
+                phi = 2.0 * math.pi * u2
+                lx, ly, lz = rr * math.cos(phi), rr * math.sin(phi), math.sqrt(max(0.0, 1.0 - u1))
+                dx = lx * tangents[i, 0] + ly * bitangents[i, 0] + lz * normals[i, 0]
+                dy = lx * tangents[i, 1] + ly * bitangents[i, 1] + lz * normals[i, 1]
+                dz = lx * tangents[i, 2] + ly * bitangents[i, 2] + lz * normals[i, 2]
+                st[_S_DIFF] += 1
+                t_id, t, b1, b2, tests = _closest(P, PI, order, tl, n_tri, sc, sr, ox, oy, oz, dx, dy, dz, 0.0,
+                                                  np.inf, _NO, _NO, _NONE, _NONE, pstack)
+                st[_S_TESTS] += tests
+                if t_id < 0:
+                    continue
+                pp = owner[t_id]
+                nx, ny, nz = patch_normal[pp, 0], patch_normal[pp, 1], patch_normal[pp, 2]
+                if dx * nx + dy * ny + dz * nz >= 0.0:
+                    continue  # the back of a patch is black
+                b0 = 1.0 - b1 - b2
+                c0, c1, c2 = cidx[t_id, 0], cidx[t_id, 1], cidx[t_id, 2]
+                v0 = b0 * corner[pp, c0, 0] + b1 * corner[pp, c1, 0] + b2 * corner[pp, c2, 0]
+                v1 = b0 * corner[pp, c0, 1] + b1 * corner[pp, c1, 1] + b2 * corner[pp, c2, 1]
+                v2 = b0 * corner[pp, c0, 2] + b1 * corner[pp, c1, 2] + b2 * corner[pp, c2, 2]
+                if exact:
+                    _direct(geo, mats, lights, ox + t * dx, oy + t * dy, oz + t * dz, nx, ny, nz, nx, ny, nz, -dx,
+                            -dy, -dz, patch_mat[pp], one, _child(rk, n_rays + 1), light_samples, falloff, use_offset,
+                            tstack, st, fbuf, ibuf, res)
+                    v0 += res[0]
+                    v1 += res[1]
+                    v2 += res[2]
+                a0 += v0
+                a1 += v1
+                a2 += v2
+            out[i, 0] = a0 / n_rays
+            out[i, 1] = a1 / n_rays
+            out[i, 2] = a2 / n_rays
+
+
+def final_gather(flat, origins, normals, ids, patch_triangles, owner, cidx, corner, patch_normal, patch_material, *,
+                 rays: int, seed: int = 0, exact: bool = True, bvh: BVH | None = None) -> np.ndarray:
+    """The radiance (N, 3) gathered over the hemisphere of each surface point: the mean over ``rays``
+    (rounded up to a square number, stratified and jittered) cosine-distributed rays from
+    ``origins`` (points already offset off their surface) about unit ``normals`` of the radiance
+    that the patches they reach send back: the corner-interpolated ``corner`` values (patches, 4, 3)
+    of ``patch_triangles`` (T, 3, 3; ``owner`` the patch of each, ``cidx`` its corners), black on a
+    patch's back (``patch_normal``), plus with ``exact`` the direct light reflected there
+    (next-event estimation, one light sample and shadow ray through ``flat``'s ``bvh``, material
+    ``patch_material``). ``ids`` (N,) the points' counters: the random numbers of a point depend on
+    ``seed``, its counter and the ray only. The kernel of :func:`render3d.twopass.gather_indirect`."""
+    from .accel import build_bvh
+
+    k = max(1, int(math.ceil(math.sqrt(rays))))
+    O = np.ascontiguousarray(origins, np.float64).reshape(-1, 3)
+    N = np.ascontiguousarray(normals, np.float64).reshape(-1, 3)
+    sign = np.where(N[:, 2] >= 0.0, 1.0, -1.0)  # Duff et al.'s branchless frame
+    a = -1.0 / (sign + N[:, 2])
+    b = N[:, 0] * N[:, 1] * a
+    T = np.ascontiguousarray(np.stack([1.0 + sign * N[:, 0] ** 2 * a, sign * b, -sign * N[:, 0]], axis=-1))
+    S = np.ascontiguousarray(np.stack([b, sign + N[:, 1] ** 2 * a, -N[:, 1]], axis=-1))
+    if bvh is None:
+        bvh = BVH.from_flat(flat)
+    geo, mats, lights = _scene_arrays(flat, bvh)
+    pbvh = build_bvh(patch_triangles)
+    out = np.zeros((len(O), 3))
+    if len(O):
+        stats = np.zeros(((len(O) + _POINT_CHUNK - 1) // _POINT_CHUNK, len(STATS)), np.int64)
+        salt = np.uint64(_mix64(np.uint64((int(seed) * 0x100000001B3 + 0x5851F42D4C957F2D) % (1 << 64))))
+        c = np.ascontiguousarray
+
+        def run(k0, k1):
+            fbuf = np.empty(1, np.float64)
+            _gather_points(geo, mats, lights, int(bvh.max_depth), pbvh.traversal_arrays, int(pbvh.max_depth),
+                           c(owner, np.int64), c(cidx, np.int64), c(corner, np.float64), c(patch_normal, np.float64),
+                           c(patch_material, np.int64), O, N, T, S, c(ids, np.int64), salt, k, bool(exact), 1,
+                           POINT_FALLOFFS.index("inverse-square"), True, out, stats, fbuf, fbuf.view(np.int64), k0, k1)
+
+        run_over(len(stats), run, smallest=1, per_thread=8)
+    return out
+
+
 def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, min_contribution: float = 1e-3,
              spp: int = 1, adaptive: bool = False, adaptive_threshold: float = 0.1, adaptive_spp: int | None = None,
              seed: int = 0, light_samples: int = 1, backface: bool = False, progress: bool = False,
@@ -1204,7 +1343,8 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     flattened here) at ``width`` x ``height`` through ``camera`` (default the scene's).
 
     ``max_depth`` (>= 0) secondary bounces; ``min_contribution`` (>= 0) the smallest path weight
-    traced; ``spp`` (>= 1) samples per pixel (1: the pixel centre; more: jittered strata);
+    traced; ``spp`` (>= 1) samples per pixel (1: the pixel centre; more: jittered strata), or an
+    (H, W) array of them (``settings["spp"]`` is then their mean);
     ``adaptive`` extra ``adaptive_spp`` samples where the first ones' luminance contrast exceeds
     ``adaptive_threshold``; ``seed`` of the counter-based random numbers; ``light_samples`` (>= 1)
     stratified samples per area light per shading point; ``backface`` culls back-facing triangles for
@@ -1229,13 +1369,15 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     if max_depth > 10_000:
         raise ValueError(f"max_depth must be <= 10000, got {max_depth}")
     min_contribution = _float_arg(min_contribution, "min_contribution", 0.0)
-    spp = _limited(_int_arg(spp, "spp", 1), "spp", MAX_SPP)
+    spp_map, spp = _spp_arg(spp, width, height)
     light_samples = _limited(_int_arg(light_samples, "light_samples", 1), "light_samples", MAX_LIGHT_SAMPLES)
     seed = _int_arg(seed, "seed", 0)
     if seed >= 2**63:
         raise ValueError(f"seed must be < 2**63, got {seed}")
     adaptive = bool(adaptive)
     adaptive_threshold = _float_arg(adaptive_threshold, "adaptive_threshold", 0.0, exclusive=True)
+    if adaptive and spp_map.shape != (1, 1):
+        raise ValueError("adaptive sampling takes one spp for every pixel, not an array")
     if adaptive and spp < 2:
         raise ValueError(f"adaptive sampling needs spp >= 2 (the contrast of one sample is 0), got spp={spp}")
     adaptive_spp = _limited(3 * spp if adaptive_spp is None else _int_arg(adaptive_spp, "adaptive_spp", 1),
@@ -1267,6 +1409,7 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     tex = _texture_arrays(flat, tex_mode is not None, bump_maps, tex_mode == "trilinear")
     tex_mode_i = 0 if tex_mode is None else TEXTURE_MODES.index(tex_mode)
 
+    centre = spp_map.shape == (1, 1) and spp == 1  # the classic tracer's ray through the pixel centre
     samples = spp + (adaptive_spp if adaptive else 0)
     tiles = _tiles(width, height, samples)
     image = np.zeros((height, width, 3))
@@ -1286,7 +1429,7 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
         fbuf = np.empty(1, np.float64)  # the ray offsets' bit view (render3d.offset), made here: a view
         ibuf = fbuf.view(np.int64)  # made in compiled code costs its error-message formatting to compile
         _render_tiles(tiles[a:b], geo, mats, lights, env, tex, tex_mode_i, cam_arr, co, cd, crange, width, height,
-                      spp, adaptive, adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples,
+                      spp_map, centre, adaptive, adaptive_spp, adaptive_threshold, max_depth, min_contribution, light_samples,
                       seed, falloff, use_offset, bool(backface), bool(indirect), int(bvh.max_depth), image, buf_id,
                       buf_t, buf_b, st, fbuf, ibuf)
         with lock:
@@ -1318,7 +1461,8 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     buffers = RasterBuffers(primitive_id=buf_id.astype(np.int32), depth=vd.astype(np.float32),
                             depth_buffer=np.where(hit, z, np.inf).astype(np.float32),
                             barycentrics=np.where(hit[..., None], buf_b, 0.0), reversed_z=False)
-    settings = dict(width=width, height=height, max_depth=max_depth, min_contribution=min_contribution, spp=spp,
+    settings = dict(width=width, height=height, max_depth=max_depth, min_contribution=min_contribution,
+                    spp=spp if spp_map.shape == (1, 1) else float(spp_map.mean()),
                     adaptive=adaptive, adaptive_threshold=adaptive_threshold, adaptive_spp=adaptive_spp, seed=seed,
                     light_samples=light_samples, backface=bool(backface), point_falloff=POINT_FALLOFFS[falloff],
                     offset="ulp" if use_offset else "none", indirect=bool(indirect),

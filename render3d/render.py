@@ -8,6 +8,8 @@ area lights; -1 for nothing).
 
 from __future__ import annotations
 
+import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +23,7 @@ from .flatten import FlatScene, flatten
 from .scene import Camera, Scene
 from .shading import SHADING_MODES, shade
 
-__all__ = ["RenderResult", "render", "methods", "estimate_memory", "RENDERERS"]
+__all__ = ["RenderResult", "render", "methods", "estimate_memory", "RENDERERS", "SAMPLED_METHODS"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,6 +67,11 @@ def _raytrace(flat, width, height, *, shading, backface, reversed_z, camera, pro
 
 
 _DISPLAY = ("supersample", "ambient", "part", "vertex_mode")
+#: The radiosity display's samples per pixel side when none is given: a pixel across a patch edge
+#: or a silhouette is the mean of 16 samples, as a path tracer's pixel is an area mean, instead of
+#: one patch's value (on the Cornell box at 256 x 256 the error against Mitsuba is mostly those
+#: pixels at 1 sample a pixel).
+RADIOSITY_SUPERSAMPLE = 4
 
 
 def _radiosity(flat, width, height, *, shading, backface, reversed_z, camera, progress, **options):
@@ -73,7 +80,7 @@ def _radiosity(flat, width, height, *, shading, backface, reversed_z, camera, pr
     from .radiosity import render_radiosity, solve_radiosity
 
     _no_reversed_z("radiosity", reversed_z)
-    display = {k: options.pop(k) for k in _DISPLAY if k in options}
+    display = {"supersample": RADIOSITY_SUPERSAMPLE, **{k: options.pop(k) for k in _DISPLAY if k in options}}
     solution = solve_radiosity(flat, **options)
     return render_radiosity(solution, width, height, camera=camera, **display)
 
@@ -95,6 +102,68 @@ def _two_pass(flat, width, height, *, shading, backface, reversed_z, camera, pro
     image, buffers, _ = two_pass(flat, width, height, camera=camera, backface=backface, progress=progress,
                                  trace_options=trace, radiosity_options=options, **gather)
     return image, buffers
+
+
+#: The light samples per area light of a render to an error or a time when none are given: a shadow
+#: ray costs less than a camera sample, and four stratified ones take the direct light's noise
+#: down further than four camera samples do (on the Cornell box a sample with four costs 1.4 times
+#: one with one, and about a ninth of the samples reach the same error: a sixth of the time).
+TARGET_LIGHT_SAMPLES = 4
+
+#: The side of the tiles whose samples follow their own noise in a render to an error or a time
+#: (:func:`render3d.estimate.render_to_target`): 256 pixels a tile measure its noise to about 10 %
+#: after the first round.
+TARGET_TILE = 16
+
+#: The methods that render to a ``target_error`` or ``time_budget``, with the options that are then chosen.
+_SAMPLED = {"raytrace": ("spp",), "two-pass": ("spp", "gather")}
+#: The methods that render to a ``target_error`` or ``time_budget`` (sampled: their noise is measured).
+SAMPLED_METHODS = tuple(_SAMPLED)
+
+
+def _noisy(name, flat, options) -> bool:
+    """Whether a render by ``name`` of ``flat`` with ``options`` has sampling noise: the two-pass
+    method's gather always; the ray tracer's with area lights (sampled) or diffuse bounces
+    (``indirect``). A ray tracer of point and directional lights alone traces one exact ray a pixel."""
+    return name == "two-pass" or bool(options.get("indirect")) or len(flat.area_lights) > 0
+
+
+def _parts(name, flat, width, height, call, options):
+    """The independent sampled parts (:class:`render3d.estimate.Part`) of a render by ``name`` to an
+    error or a time: the ray tracer's camera samples; for the two-pass method also its final gather,
+    over one radiosity solution made here."""
+    from .estimate import Part
+    from .raytrace import MAX_SPP
+
+    options = {"light_samples": TARGET_LIGHT_SAMPLES, **options}
+    if name == "raytrace":
+        return [Part("samples per pixel", lambda n, seed: _raytrace(flat, width, height, **call, spp=n, seed=seed,
+                                                                    **options), most=MAX_SPP, tile=TARGET_TILE)]
+    from .radiosity import solve_radiosity
+    from .twopass import MAX_GATHER, prepare_gather
+
+    _no_reversed_z("two-pass", call["reversed_z"])
+    trace = {k: options.pop(k) for k in _TRACE if k in options and k != "seed"}
+    gather = {k: options.pop(k) for k in ("supersample", "gather_direct") if k in options}
+    solution = solve_radiosity(flat, **options)
+    ss = gather.get("supersample", 2)
+    trace_call = {k: call[k] for k in ("backface", "camera", "progress")}
+
+    def traced(n, seed):
+        from .raytrace import raytrace
+
+        res = raytrace(flat, width, height, spp=n, seed=seed, **trace_call, **trace)
+        return res.image, res.buffers
+
+    gather_at = prepare_gather(solution, width, height, call["camera"], supersample=ss,
+                               direct=gather.get("gather_direct", "exact"), jitter=True)
+
+    def gathered(n, seed):
+        return gather_at(n, seed), None
+
+    return [Part("samples per pixel", traced, most=MAX_SPP, tile=TARGET_TILE),
+            Part(f"gather rays at each of {ss} x {ss} points a pixel", gathered, most=MAX_GATHER,
+                 rounded=lambda n: math.ceil(math.sqrt(n)) ** 2)]
 
 
 #: Whole-image methods: name -> ``function(flat, width, height, *, shading, backface, reversed_z,
@@ -211,10 +280,19 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
     :func:`colorproc.memory.memory_limit`): a render estimated above it (:func:`estimate_memory`,
     and radiosity's matrices) raises :class:`colorproc.memory.MemoryLimitError` before it starts.
     ``target_error`` (a relative RMSE of luminance, e.g. 0.02) and ``time_budget`` (seconds), for the
-    ray tracer: it renders two independent halves in rounds until their estimated error is at most
-    ``target_error`` or the next round would pass ``time_budget`` (:func:`render3d.estimate.
-    render_to_target`; ``spp`` is then chosen, not given), and the result carries the estimate in
-    ``error_estimate`` and what was done in ``reason``.
+    sampled methods (:data:`SAMPLED_METHODS`: the ray tracer, also as a path tracer with
+    ``indirect=True``, and the two-pass method): two independent halves are rendered in rounds until
+    their estimated error is at most ``target_error`` or the next round would pass ``time_budget``
+    (:func:`render3d.estimate.render_to_target`). The samples are then chosen, not given: the ray
+    tracer's ``spp`` per tile of :data:`TARGET_TILE` pixels by the noise measured there, and the
+    two-pass method's ``spp`` and ``gather`` rays by what each adds to the error and costs (its
+    radiosity solution made once, first, within the time); ``light_samples`` defaults to
+    :data:`TARGET_LIGHT_SAMPLES`. The result carries the estimate (noise only: not the bias of too
+    shallow paths or of the patches) in ``error_estimate`` and what was done in ``reason``. With
+    none of ``spp``, ``gather``, ``target_error`` and ``time_budget`` given, a sampled render that
+    has noise (the two-pass method; the ray tracer with area lights or ``indirect=True``) is made to
+    :data:`render3d.estimate.DEFAULT_TARGET_ERROR` (0.03; see there why a print does not show it);
+    a ray tracer of point and directional lights alone traces one ray through each pixel centre.
     """
     width, height = _image_size(width, height)
     if camera is not None and not isinstance(camera, Camera):
@@ -247,25 +325,45 @@ def render(scene, width: int, height: int, method: str = "zbuffer", shading: str
         options = {**options, "max_memory": limit}
     if name == "raytrace":
         options = {"textures": textures, **options}
-    if (target_error is not None or time_budget is not None) and name != "raytrace":
-        raise ValueError(f"target_error / time_budget: taken by the ray tracer (method 'raytrace'), not by {name!r}")
+    if (target_error is not None or time_budget is not None) and name not in _SAMPLED:
+        raise ValueError(f"target_error / time_budget: taken by the sampled methods ({', '.join(_SAMPLED)}), "
+                         f"not by {name!r}")
     if name in RENDERERS:
         call = dict(shading=mode, backface=backface, reversed_z=reversed_z, camera=camera, progress=progress)
         estimate = None
+        default = (target_error is None and time_budget is None and name in _SAMPLED
+                   and not any(k in options for k in _SAMPLED[name]) and _noisy(name, flat, options))
+        if default:
+            from .estimate import DEFAULT_TARGET_ERROR
+
+            target_error = DEFAULT_TARGET_ERROR
         if target_error is not None or time_budget is not None:
             from .estimate import comparison_mask, render_to_target
 
-            if "spp" in options:
-                raise ValueError("spp: chosen by target_error / time_budget; give one or the other")
+            started = time.perf_counter()
+            for chosen in _SAMPLED[name]:
+                if chosen in options:
+                    raise ValueError(f"{chosen}: chosen by target_error / time_budget; give one or the other")
             base_seed = options.pop("seed", 0)
+            parts = _parts(name, flat, width, height, {**call, "progress": False}, options)
+            bar = None
+            if progress:
+                from tqdm import tqdm
 
-            def half(spp, seed):
-                return RENDERERS[name](flat, width, height, **call, spp=spp, seed=seed, **options)
-
-            image, vis, estimate = render_to_target(half, lambda v: comparison_mask(flat, v.primitive_id),
-                                                    target_error=target_error, time_budget=time_budget,
-                                                    seed=base_seed)
-            reason = "; ".join(p for p in (reason, estimate.describe(target_error, time_budget)) if p)
+                bar = tqdm(unit="round", desc=f"{name} to {'an error' if target_error else 'a time'}")
+            try:
+                image, vis, estimate = render_to_target(
+                    parts, lambda v: comparison_mask(flat, v.primitive_id), target_error=target_error,
+                    time_budget=time_budget, seed=base_seed, started=started,
+                    progress=None if bar is None else lambda e: (bar.set_postfix_str(f"error {e:.4f}"), bar.update()))
+            finally:
+                if bar is not None:
+                    bar.close()
+            said = estimate.describe(target_error, time_budget)
+            if default:
+                said = (f"no samples, error or time given: rendered to the default error {target_error:g} "
+                        f"(render3d.estimate.DEFAULT_TARGET_ERROR, below what a print shows); {said}")
+            reason = "; ".join(p for p in (reason, said) if p)
         else:
             image, vis = RENDERERS[name](flat, width, height, **call, **options)
         return RenderResult(image=image, primitive_id=vis.primitive_id, depth=vis.depth,

@@ -100,6 +100,10 @@ def _parser():
                    help="compression of the 1-bit plate TIFFs (default deflate)")
     p.add_argument("--render-method", default="auto", help="scenes: render3d method (default auto)")
     p.add_argument("--print-width", type=float, metavar="MM", help="scenes: print width in millimetres")
+    p.add_argument("--render-target-error", type=float, metavar="E",
+                   help="scenes: sample the render until its estimated relative RMSE is at most E (e.g. 0.02)")
+    p.add_argument("--render-time-budget", type=float, metavar="SECONDS",
+                   help="scenes: sample the render for at most about this long")
     p.add_argument("--max-device-pixels", type=int, metavar="N", help="largest plate in device pixels (default "
                    "4294967296 when screened in bands, 268435456 when held whole)")
     p.add_argument("--allow-path", action="append", default=[], metavar="DIR",
@@ -130,7 +134,8 @@ def _options(args, angles) -> dict:
                 angles=angles, spot=args.spot, yn_n=args.yn_n, equalize=args.equalize,
                 separation=args.separation, intent=args.intent, linearize_tone=not args.no_linearize,
                 plate_compression=args.plate_compression, render_method=args.render_method,
-                print_width_mm=args.print_width, screening=args.screening, profile=args.profile,
+                print_width_mm=args.print_width, render_target_error=args.render_target_error,
+                render_time_budget=args.render_time_budget, screening=args.screening, profile=args.profile,
                 black_point_compensation=args.bpc, overlap=args.overlap, max_device_pixels=args.max_device_pixels,
                 max_memory=args.max_memory, allow_paths=tuple(args.allow_path),
                 viewing_distance_mm=args.viewing_distance)
@@ -157,6 +162,8 @@ def _step_bar(quiet: bool, steps):
 def _scene_options_unused(args, name) -> None:
     given = [flag for flag, v in (("--render-method", args.render_method != "auto"),
                                   ("--print-width", args.print_width is not None),
+                                  ("--render-target-error", args.render_target_error is not None),
+                                  ("--render-time-budget", args.render_time_budget is not None),
                                   ("--allow-path", bool(args.allow_path))) if v]
     if given:
         verb = "applies" if len(given) == 1 else "apply"

@@ -43,6 +43,10 @@ render_method : str
     render3d method for scene inputs (``"auto"``: the cheapest that draws the scene right).
 print_width_mm : float or None
     Print width of a rendered scene (None: the scene camera's resolution at ``ppi``).
+render_target_error, render_time_budget : float or None
+    Scene inputs: the relative RMSE the render aims at and the seconds it may take
+    (:func:`render3d.render`'s ``target_error`` and ``time_budget``; a sampled method: with
+    ``render_method="auto"`` the ray tracer where the scene needs no other).
 screening : str
     ``"am"``, ``"fm"``, ``"fm-ed"`` or a :func:`halftone.dither` method (:func:`screening_method`).
 profile : path, bytes or None
@@ -166,6 +170,8 @@ class PressOptions:
     plate_compression: str = "deflate"
     render_method: str = "auto"
     print_width_mm: float | None = None
+    render_target_error: float | None = None
+    render_time_budget: float | None = None
     screening: str = "am"
     profile: object = None
     black_point_compensation: bool = False
@@ -234,6 +240,11 @@ class PressOptions:
         if w is not None and not (isinstance(w, (int, float)) and not isinstance(w, bool) and math.isfinite(w)
                                   and w > 0):
             raise ValueError(f"print width must be a positive number of millimetres, got {w!r}")
+        for name in ("render_target_error", "render_time_budget"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                                  or v <= 0):
+                raise ValueError(f"{name}: expected a positive number or None, got {v!r}")
         gcr = check_real(self.gcr, "gcr")
         if not 0.0 <= gcr <= 1.0:
             raise ValueError(f"gcr: expected a value in [0, 1], got {self.gcr!r}")

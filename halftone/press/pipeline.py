@@ -435,7 +435,7 @@ def load_source(image, opts: PressOptions, steps: Steps | None = None, *, stream
         with steps.step("render"):
             original, info = render_scene(image, ppi=opts.ppi, print_width_mm=opts.print_width_mm,
                                           method=opts.render_method, allow_paths=opts.allow_paths,
-                                          max_memory=opts.memory_limit())
+                                          max_memory=opts.memory_limit(), **_render_targets(opts))
         protect = protect + info["files"]  # every file the scene read is an input too
         return Source(original, ArraySource(original, "<scene>"), True, False, info, protect)
     def check(shape):  # a page decoded whole: its job's memory checked from the file's header first
@@ -996,6 +996,12 @@ def write_outputs(folder: Path, preview, separated: Separated, screened: Screene
             jobs.append(pool.submit(write_plate, folder / f"plate-{n}.tif", screened.plates[..., i], opts.dpi,
                                     opts.plate_compression, n))
     return jobs
+
+
+def _render_targets(opts) -> dict:
+    """The render's ``target_error`` / ``time_budget`` options that ``opts`` asks for."""
+    return {k: v for k, v in (("target_error", opts.render_target_error), ("time_budget", opts.render_time_budget))
+            if v is not None}
 
 
 @with_small_pages

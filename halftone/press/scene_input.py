@@ -124,7 +124,15 @@ def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, me
         method, reason = render3d.auto.choose(flat, w, h, render3d.render_methods())
     else:  # what the method cannot show of the scene: in the report instead of a warning of render3d's
         warning = render3d.auto.missing(flat, canonical_method(method))
-    if canonical_method(method) in render3d.auto.RAY_METHODS:
+    targeted = options.get("target_error") is not None or options.get("time_budget") is not None
+    if targeted and canonical_method(method) not in render3d.SAMPLED_METHODS:
+        if not reason:
+            raise ValueError(f"a render to an error or a time takes a sampled method ({', '.join(render3d.SAMPLED_METHODS)}), "
+                             f"not {method!r}")
+        # auto chose a method without sampling noise: the ray tracer draws what it draws, and more
+        reason = f"{reason}; ray tracing instead, for the requested error or time"
+        method = "raytrace"
+    if canonical_method(method) in render3d.auto.RAY_METHODS and not targeted:
         # a print wants clean soft shadows and edges: a few samples per pixel and per light
         options.setdefault("spp", RAYTRACE_SPP)
         options.setdefault("light_samples", RAYTRACE_LIGHT_SAMPLES)
@@ -137,7 +145,7 @@ def render_scene(spec, *, size=None, print_width_mm=None, ppi: float = 150.0, me
     rgb, k = encode_render(result, exposure)
     info = {
         "scene": scene0.name or str(spec), "width": w, "height": h, "method": result.method,
-        "reason": reason or result.reason, "shading": result.shading, "exposure": k, "seconds": seconds,
+        "reason": "; ".join(p for p in (reason, result.reason) if p), "shading": result.shading, "exposure": k, "seconds": seconds,
         "options": {k_: v for k_, v in options.items() if isinstance(v, (int, float, str, bool))},
         "covered_fraction": float(np.mean(result.primitive_id >= 0)), "warning": warning,
         "files": files,

@@ -2,6 +2,8 @@
 or a scene file.
 
 - ``cornell-box``: Mitsuba 3's ``cornell_box()`` (see :mod:`render3d.scenes.cornell_box`);
+- ``side-light``: the benchmarks' second reference scene, an area light on a wall, a sphere and a
+  tilted box in the Cornell box's room (:mod:`render3d.scenes.side_light`);
 - ``still-life``: the table-top demo showing every feature (:mod:`render3d.scenes.still_life`;
   ``load("still-life", resolution=1024, fog=True)``);
 - ``random-triangles``, ``random-spheres``, ``dense-mesh``: procedural scaling scenes
@@ -19,12 +21,14 @@ from ..loaders import MESH_SUFFIXES, load_scene, scene_from_mesh_file
 from ..scene import Scene
 from .cornell_box import CORNELL_BOX, cornell_box
 from .procedural import dense_mesh, random_spheres, random_triangles
+from .side_light import side_light
 from .still_life import still_life
 
-__all__ = ["load", "names", "open_scene", "cornell_box", "still_life", "random_triangles", "random_spheres", "dense_mesh", "CORNELL_BOX"]
+__all__ = ["load", "names", "open_scene", "cornell_box", "side_light", "still_life", "random_triangles", "random_spheres", "dense_mesh", "CORNELL_BOX"]
 
 _REGISTRY = {
     "cornell-box": (cornell_box, {}),
+    "side-light": (side_light, {}),
     "still-life": (still_life, {"resolution": 512, "fog": False, "tolerance_px": 0.5}),
     "random-triangles": (random_triangles, {"n": 1000, "seed": 0}),
     "random-spheres": (random_spheres, {"n": 1000, "seed": 0}),
@@ -37,7 +41,7 @@ def names() -> list[str]:
     """Names of the bundled scenes.
 
     >>> names()
-    ['cornell-box', 'still-life', 'random-triangles', 'random-spheres', 'dense-mesh']
+    ['cornell-box', 'side-light', 'still-life', 'random-triangles', 'random-spheres', 'dense-mesh']
     """
     return list(_REGISTRY)
 

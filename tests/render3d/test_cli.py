@@ -223,4 +223,4 @@ def test_target_error_on_the_command_line(tmp_path, capsys):
     bad = tmp_path / "bad.png"
     assert main(["cornell-box", "-o", str(bad), "--method", "zbuffer", "--size", "20x20", "--target-error", "0.1"]) == 2
     err = capsys.readouterr().err
-    assert len(err.strip().splitlines()) == 1 and "ray tracer" in err and not bad.exists()
+    assert len(err.strip().splitlines()) == 1 and "sampled methods" in err and not bad.exists()

@@ -117,8 +117,9 @@ def test_given_normals_use_the_inverse_transpose():
 
 
 def test_names_and_load_errors():
-    assert scenes.names() == ["cornell-box", "still-life", "random-triangles", "random-spheres", "dense-mesh"]
-    with pytest.raises(ValueError, match="unknown scene 'teapot'; bundled scenes: cornell-box, still-life"):
+    assert scenes.names() == ["cornell-box", "side-light", "still-life", "random-triangles", "random-spheres",
+                              "dense-mesh"]
+    with pytest.raises(ValueError, match="unknown scene .teapot.; bundled scenes: cornell-box, side-light, still-life"):
         scenes.load("teapot")
     with pytest.raises(TypeError, match="takes no argument"):
         scenes.load("cornell-box", n=3)

@@ -56,7 +56,7 @@ def test_options_are_canonical_and_derived_values_follow():
     assert PressOptions(dpi=1000, ppi=300).banded is False  # a fractional dpi / ppi is screened whole
     with pytest.raises(ValueError, match="gcr"):
         am.replace(gcr=2)  # a copy is checked like a new one
-    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 25
+    assert "dpi" in PressOptions.names() and len(PressOptions.names()) == 27
 
 
 def test_print_preview_checks_the_options_before_it_renders(tmp_path, monkeypatch):

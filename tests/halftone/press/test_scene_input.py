@@ -73,3 +73,23 @@ def test_the_demos_headline_error_is_what_the_eye_sees(tmp_path):
     assert report["color_error"]["metric"].startswith("S-CIELAB (Zhang and Wandell 1997) at 300 mm")
     assert scielab <= alone + 3.0, (scielab, alone)
     assert report["color_error_per_pixel"]["mean"] > scielab + 2.0
+
+
+def test_a_scene_renders_to_an_error_for_print():
+    """A requested error goes to the render: auto's rasteriser (no sampling noise) gives way to the
+    ray tracer, which says what it chose; a method that does not sample is refused."""
+    rgb, info = render_scene("cornell-box", size=(20, 20), target_error=0.15)
+    assert rgb.shape == (20, 20, 3) and info["method"] == "raytrace"
+    assert "ray tracing instead, for the requested error or time" in info["reason"]
+    assert "estimated relative RMSE" in info["reason"]
+    with pytest.raises(ValueError, match="takes a sampled method"):
+        render_scene("cornell-box", size=(20, 20), method="zbuffer", time_budget=1.0)
+
+
+def test_press_options_check_the_render_targets():
+    from halftone.press.options import PressOptions
+
+    assert PressOptions(render_target_error=0.02, render_time_budget=30).render_target_error == 0.02
+    for bad in (0, -1.0, float("inf"), True, "0.1"):
+        with pytest.raises(ValueError, match="render_target_error: expected a positive number"):
+            PressOptions(render_target_error=bad)
