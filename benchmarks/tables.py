@@ -31,6 +31,7 @@ TABLES = {
     "halftone-4096": ("4096/halftone.json", "benchmarks.harness", "markdown_table"),
     "render": ("render.json", "benchmarks.render_bench", "_table"),
     "gi": ("gi.json", "benchmarks.gi_bench", "_table"),
+    "targets": ("targets.json", "benchmarks.targets_bench", "_table"),
     "pipeline": ("pipeline.json", "benchmarks.pipeline_bench", "_table"),
     "compile": ("compile.json", "benchmarks.compile_bench", "_table"),
 }
