@@ -937,8 +937,9 @@ def _render_tiles(tiles, geo, mats, lights, env, tex, tex_mode, cam, co, cd, cra
 
 
 def _spp_arg(spp, width: int, height: int):
-    """``(map, most)``: the samples per pixel as an int64 array the kernel reads at ``[j, i]`` ((1, 1)
-    for one count, broadcast; (H, W) for an array ``spp``) and the largest of them."""
+    """``(map, most, uniform)``: the samples per pixel as an int64 array the kernel reads at ``[j, i]``
+    ((1, 1) for one count, broadcast; (H, W) for an array ``spp``), the largest of them, and whether
+    ``spp`` was one count."""
     if isinstance(spp, (np.ndarray, list, tuple)):
         a = np.asarray(spp)
         if a.shape != (height, width):
@@ -949,9 +950,9 @@ def _spp_arg(spp, width: int, height: int):
         a = np.ascontiguousarray(a, np.int64)
         if a.size and (a.min() < 0 or a.max() > MAX_SPP):
             raise ValueError(f"spp: samples per pixel must be 0 to {MAX_SPP:,}, got {int(a.min())} to {int(a.max())}")
-        return a, int(a.max()) if a.size else 0
+        return a, int(a.max()) if a.size else 0, False
     n = _limited(_int_arg(spp, "spp", 1), "spp", MAX_SPP)
-    return np.full((1, 1), n, np.int64), n
+    return np.full((1, 1), n, np.int64), n, True
 
 
 def _limited(value: int, name: str, most: int) -> int:
@@ -1369,14 +1370,14 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     if max_depth > 10_000:
         raise ValueError(f"max_depth must be <= 10000, got {max_depth}")
     min_contribution = _float_arg(min_contribution, "min_contribution", 0.0)
-    spp_map, spp = _spp_arg(spp, width, height)
+    spp_map, spp, uniform = _spp_arg(spp, width, height)
     light_samples = _limited(_int_arg(light_samples, "light_samples", 1), "light_samples", MAX_LIGHT_SAMPLES)
     seed = _int_arg(seed, "seed", 0)
     if seed >= 2**63:
         raise ValueError(f"seed must be < 2**63, got {seed}")
     adaptive = bool(adaptive)
     adaptive_threshold = _float_arg(adaptive_threshold, "adaptive_threshold", 0.0, exclusive=True)
-    if adaptive and spp_map.shape != (1, 1):
+    if adaptive and not uniform:
         raise ValueError("adaptive sampling takes one spp for every pixel, not an array")
     if adaptive and spp < 2:
         raise ValueError(f"adaptive sampling needs spp >= 2 (the contrast of one sample is 0), got spp={spp}")
@@ -1409,7 +1410,7 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
     tex = _texture_arrays(flat, tex_mode is not None, bump_maps, tex_mode == "trilinear")
     tex_mode_i = 0 if tex_mode is None else TEXTURE_MODES.index(tex_mode)
 
-    centre = spp_map.shape == (1, 1) and spp == 1  # the classic tracer's ray through the pixel centre
+    centre = uniform and spp == 1  # the classic tracer's ray through the pixel centre
     samples = spp + (adaptive_spp if adaptive else 0)
     tiles = _tiles(width, height, samples)
     image = np.zeros((height, width, 3))
@@ -1462,7 +1463,7 @@ def raytrace(flat, width: int, height: int, *, camera=None, max_depth: int = 5, 
                             depth_buffer=np.where(hit, z, np.inf).astype(np.float32),
                             barycentrics=np.where(hit[..., None], buf_b, 0.0), reversed_z=False)
     settings = dict(width=width, height=height, max_depth=max_depth, min_contribution=min_contribution,
-                    spp=spp if spp_map.shape == (1, 1) else float(spp_map.mean()),
+                    spp=spp if uniform else float(spp_map.mean()),
                     adaptive=adaptive, adaptive_threshold=adaptive_threshold, adaptive_spp=adaptive_spp, seed=seed,
                     light_samples=light_samples, backface=bool(backface), point_falloff=POINT_FALLOFFS[falloff],
                     offset="ulp" if use_offset else "none", indirect=bool(indirect),

@@ -146,6 +146,10 @@ def test_a_per_pixel_sample_map_renders_what_the_same_count_renders(cornell):
                          (np.full((16, 20), 1.5), "whole numbers")):
         with pytest.raises(ValueError, match=message):
             raytrace(flat, 20, 16, spp=bad)
+    # an array is per-pixel samples even for one pixel of one sample: jittered, not the pixel centre
+    mapped_one, centre = raytrace(flat, 1, 1, spp=[[1]]), raytrace(flat, 1, 1, spp=1)
+    assert isinstance(mapped_one.settings["spp"], float) and isinstance(centre.settings["spp"], int)
+    assert mapped_one.stats["buffer_rays"] == 1 and centre.stats["buffer_rays"] == 0
     with pytest.raises(ValueError, match="adaptive sampling takes one spp"):
         raytrace(flat, 20, 16, spp=np.full((16, 20), 4), adaptive=True)
 
