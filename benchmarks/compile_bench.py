@@ -123,7 +123,7 @@ def _photo(folder: Path) -> Path:
 
 
 def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
-    from .harness import machine_info, write_json_atomic
+    from .harness import finish_run, machine_info
 
     stream = sys.stdout if stream is None else stream
     out_dir = Path(out_dir)
@@ -180,15 +180,8 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
         shutil.rmtree(work, ignore_errors=True)
     for row in result["commands"]:
         row["args"] = ["photo.png" if a == str(photo) else a for a in row["args"]]
-    if chart and (result["entries"] or result["commands"]):
-        try:
-            _chart(result, out_dir / "compile.png")
-            result["chart"] = "compile.png"
-        except ImportError as exc:
-            result["chart_skipped"] = f"matplotlib is not installed (the 'bench' extra): {exc}"
-    result["duration_s"] = time.perf_counter() - started
-    write_json_atomic(out_dir / "compile.json", result)
-    stream.write(_table(result))
+    finish_run("compile", result, out_dir, chart=chart and bool(result["entries"] or result["commands"]), draw=_chart,
+               table=_table, stream=stream, started=started)
     return result
 
 

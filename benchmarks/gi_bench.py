@@ -20,46 +20,28 @@ and ``gi.png``.
 from __future__ import annotations
 
 import datetime as _dt
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .mitsuba_ref import comparison_mask, mitsuba_cornell, rel_rmse
+from .mitsuba_ref import cached_render, comparison_mask, rel_rmse
 
 TITLE = "global illumination: error against time on the Cornell box, against Mitsuba 3"
 SCHEMA = "printkit-gi-bench/1"
 REFERENCE_SPP = 4096
 
 
-def _cache_dir() -> Path:
-    root = os.environ.get("PRINTKIT_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "printkit")
-    p = Path(root) / "bench"
-    p.mkdir(parents=True, exist_ok=True)
-    return p
-
-
 def _reference(size: int, kind: str, spp: int, log) -> np.ndarray:
-    path = _cache_dir() / f"mitsuba-cbox-{kind}-{size}-{spp}.npy"
-    if path.is_file():
-        return np.load(path)
-    if log:
-        log.write(f"  rendering the Mitsuba {kind} reference, {size}^2 x {spp} spp (cached afterwards)\n")
-        log.flush()
-    img = mitsuba_cornell(size, spp, kind, seed=1)
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
-    np.save(tmp, img)
-    os.replace(tmp, path)
-    return img
+    return cached_render("cornell-box", size, kind, spp, log=log)
 
 
 def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
     import render3d
     from render3d.visibility import raycast
 
-    from .harness import machine_info, write_json_atomic
+    from .harness import finish_run, machine_info, write_json_atomic
 
     stream = sys.stdout if stream is None else stream
     out_dir = Path(out_dir)
@@ -121,15 +103,7 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
         _, tests = raycast.visibility(flat, big, big, accel=accel, stats=True)
         result["rows"].append({"series": f"primary visibility {big}^2 (acceleration)", "x": accel,
                                "seconds": time.perf_counter() - t0, "tests": tests})
-    if chart:
-        try:
-            _chart(result, out_dir / "gi.png")
-            result["chart"] = "gi.png"
-        except ImportError as exc:
-            result["chart_skipped"] = f"matplotlib is not installed (the 'bench' extra): {exc}"
-    result["duration_s"] = time.perf_counter() - started
-    write_json_atomic(out_dir / "gi.json", result)
-    stream.write(_table(result))
+    finish_run("gi", result, out_dir, chart=chart, draw=_chart, table=_table, stream=stream, started=started)
     return result
 
 

@@ -651,6 +651,22 @@ def _json_safe(obj):
     return obj
 
 
+def finish_run(area: str, result: dict, out_dir: Path, *, chart: bool, draw, table, stream, started: float) -> dict:
+    """The end of an area's own ``run``: the chart ``draw(result, path)`` as ``<area>.png`` (when
+    ``chart``; without matplotlib the result says why there is none), the duration, ``<area>.json``
+    written atomically, and the Markdown ``table(result)`` on ``stream``. Returns ``result``."""
+    if chart:
+        try:
+            draw(result, Path(out_dir) / f"{area}.png")
+            result["chart"] = f"{area}.png"
+        except ImportError as exc:
+            result["chart_skipped"] = f"matplotlib is not installed (the 'bench' extra): {exc}"
+    result["duration_s"] = time.perf_counter() - started
+    write_json_atomic(Path(out_dir) / f"{area}.json", result)
+    stream.write(table(result))
+    return result
+
+
 def write_json_atomic(path: Path, data: dict) -> None:
     """Strict JSON (non-finite numbers become null), written to a temp file then renamed."""
     text = json.dumps(_json_safe(data), indent=1, allow_nan=False)

@@ -16,7 +16,8 @@ import numpy as np
 from colorproc.cie import REC709_LUMA as LUMA
 from render3d.estimate import comparison_mask  # the pixels the render's own estimate uses too
 
-__all__ = ["LUMA", "mitsuba_cornell", "mitsuba_render", "mitsuba_scene", "comparison_mask", "rel_rmse"]
+__all__ = ["LUMA", "cache_dir", "cached_render", "mitsuba_cornell", "mitsuba_render", "mitsuba_scene",
+           "comparison_mask", "rel_rmse"]
 
 
 def mitsuba_cornell(size: int, spp: int, integrator: str = "path", *, seed: int = 1, max_depth: int = -1) -> np.ndarray:
@@ -103,6 +104,39 @@ def mitsuba_render(name: str, size: int, spp: int, integrator: str = "path", *, 
     with tempfile.TemporaryDirectory() as tmp:
         scene = mi.load_dict(mitsuba_scene(flat, size, spp, integrator, folder or tmp, max_depth=max_depth))
         return np.array(mi.render(scene, spp=spp, seed=seed), dtype=np.float64)[..., :3]
+
+
+def cache_dir():
+    """The folder of the cached Mitsuba references: ``bench`` in the printkit cache folder
+    (``PRINTKIT_CACHE_DIR``, else ``~/.cache/printkit``), made if missing."""
+    import os
+    from pathlib import Path
+
+    root = os.environ.get("PRINTKIT_CACHE_DIR") or os.path.join(os.path.expanduser("~"), ".cache", "printkit")
+    p = Path(root) / "bench"
+    p.mkdir(parents=True, exist_ok=True)
+    return p
+
+
+def cached_render(scene: str, size: int, integrator: str, spp: int, *, seed: int = 1, log=None) -> np.ndarray:
+    """:func:`mitsuba_render` of the bundled ``scene``, rendered once and kept in :func:`cache_dir`
+    (written atomically); ``log`` (a file) is told when a render is made."""
+    import os
+
+    prefix = "cbox" if scene == "cornell-box" else scene
+    path = cache_dir() / (f"mitsuba-{prefix}-{integrator}-{size}-{spp}.npy" if seed == 1 else
+                          f"mitsuba-{prefix}-{integrator}-{size}-{spp}-seed{seed}.npy")
+    if path.is_file():
+        return np.load(path)
+    if log:
+        log.write(f"  rendering the Mitsuba {integrator} reference of {scene}, {size}^2 x {spp} spp, seed {seed} "
+                  "(cached afterwards)\n")
+        log.flush()
+    img = mitsuba_render(scene, size, spp, integrator, seed=seed)
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
+    np.save(tmp, img)
+    os.replace(tmp, path)
+    return img
 
 
 def rel_rmse(img, ref, mask) -> float:

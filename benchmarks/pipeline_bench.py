@@ -121,7 +121,7 @@ def _ours_row(png, work, repeat, page, root) -> dict:
 
 
 def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
-    from .harness import machine_info, write_json_atomic
+    from .harness import finish_run, machine_info
 
     stream = sys.stdout if stream is None else stream
     out_dir = Path(out_dir)
@@ -164,15 +164,7 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
                             "memory": last["peak_rss_mib"] / first["peak_rss_mib"]}
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    if chart:
-        try:
-            _chart(result, out_dir / "pipeline.png")
-            result["chart"] = "pipeline.png"
-        except ImportError as exc:
-            result["chart_skipped"] = f"matplotlib is not installed (the 'bench' extra): {exc}"
-    result["duration_s"] = time.perf_counter() - started
-    write_json_atomic(out_dir / "pipeline.json", result)
-    stream.write(_table(result))
+    finish_run("pipeline", result, out_dir, chart=chart, draw=_chart, table=_table, stream=stream, started=started)
     return result
 
 

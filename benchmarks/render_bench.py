@@ -173,7 +173,7 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
     import render3d
     from render3d import visibility
 
-    from .harness import machine_info, write_json_atomic
+    from .harness import finish_run, machine_info
 
     stream = sys.stdout if stream is None else stream
     out_dir = Path(out_dir)
@@ -212,15 +212,7 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
         "rows": rows, "memory": memory, "triangle_rate": rate, "ray_throughput": rays, "intersection_tests": tests,
         "chart": None,
     }
-    if chart:
-        try:
-            _chart(result, out_dir / "render.png")
-            result["chart"] = "render.png"
-        except ImportError as exc:
-            result["chart_skipped"] = f"matplotlib is not installed (the 'bench' extra): {exc}"
-    result["duration_s"] = time.perf_counter() - started
-    write_json_atomic(out_dir / "render.json", result)
-    stream.write(_table(result))
+    finish_run("render", result, out_dir, chart=chart, draw=_chart, table=_table, stream=stream, started=started)
     stream.write(f"\nwrote {out_dir.name}/render.json" + (f" and {out_dir.name}/render.png\n" if result["chart"] else "\n"))
     return result
 

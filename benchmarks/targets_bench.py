@@ -31,14 +31,13 @@ from __future__ import annotations
 
 import datetime as _dt
 import math
-import os
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from .mitsuba_ref import comparison_mask, mitsuba_cornell, mitsuba_render, rel_rmse
+from .mitsuba_ref import cached_render, comparison_mask, mitsuba_cornell, rel_rmse
 
 TITLE = "renders to a requested error: the render's own estimate and its error against Mitsuba 3, against time"
 SCHEMA = "printkit-targets-bench/1"
@@ -51,35 +50,16 @@ PEER_SPP = 1024
 HAND_PICKED = {"max_patches": 2000, "gather": 256, "spp": 64, "light_samples": 4}
 
 
-def _cached(scene: str, size: int, kind: str, spp: int, seed: int, log) -> np.ndarray:
-    from .gi_bench import _cache_dir
-
-    prefix = "cbox" if scene == "cornell-box" else scene  # the gi area's Cornell box files
-    path = _cache_dir() / (f"mitsuba-{prefix}-{kind}-{size}-{spp}.npy" if seed == 1 else
-                           f"mitsuba-{prefix}-{kind}-{size}-{spp}-seed{seed}.npy")
-    if path.is_file():
-        return np.load(path)
-    if log:
-        log.write(f"  rendering the Mitsuba {kind} reference of {scene}, {size}^2 x {spp} spp, seed {seed} "
-                  "(cached afterwards)\n")
-        log.flush()
-    img = mitsuba_render(scene, size, spp, kind, seed=seed)
-    tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npy")
-    np.save(tmp, img)
-    os.replace(tmp, path)
-    return img
-
-
 def _reference(scene, size, kind, spp, mask, log):
     """``(reference, its own relative noise)``: the noise from a second render of a quarter of the
     samples, whose difference from the reference has ``sqrt(1 + 4)`` times the reference's noise."""
-    ref = _cached(scene, size, kind, spp, 1, log)
-    check = _cached(scene, size, kind, spp // 4, 2, log)
+    ref = cached_render(scene, size, kind, spp, log=log)
+    check = cached_render(scene, size, kind, spp // 4, seed=2, log=log)
     return ref, rel_rmse(check, ref, mask) / math.sqrt(5.0)
 
 
 def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
-    from .harness import machine_info, write_json_atomic
+    from .harness import finish_run, machine_info, write_json_atomic
 
     stream = sys.stdout if stream is None else stream
     out_dir = Path(out_dir)
@@ -99,15 +79,7 @@ def run(config, out_dir, *, chart=True, stream=None, log=None) -> dict:
     result["references"] = {}
     for scene in SCENES:
         _scene_rows(scene, size, div, result, log)
-    if chart:
-        try:
-            _chart(result, out_dir / "targets.png")
-            result["chart"] = "targets.png"
-        except ImportError as exc:
-            result["chart_skipped"] = f"matplotlib is not installed (the 'bench' extra): {exc}"
-    result["duration_s"] = time.perf_counter() - started
-    write_json_atomic(out_dir / "targets.json", result)
-    stream.write(_table(result))
+    finish_run("targets", result, out_dir, chart=chart, draw=_chart, table=_table, stream=stream, started=started)
     return result
 
 

@@ -215,49 +215,43 @@ def render_to_target(parts, mask_of, *, target_error=None, time_budget=None, see
     K = len(parts)
     sum_a = [None] * K
     sum_b = [None] * K
-    n = [None] * K  # samples of each half so far, per part: a number, or one per tile
+    # samples of each half so far, per tile of each part (one tile, the whole image, for an untiled
+    # part), and each pixel's tile with the pixels of each tile: known from the first render on
+    n = [None] * K
+    tiles = [None] * K
     c = [0.0] * K  # seconds per sample of every pixel (both halves) of the last round, per part
     extra = mask = None
-    tiles = [None] * K  # per tiled part: (tile index of each pixel, pixels a tile)
     rounds = 0
-    step = [p.rounded(p.first) for p in parts]
+    step = [np.array([p.rounded(p.first)], np.int64) for p in parts]
     error = math.inf
     shares = [math.inf] * K
     stopped_by = "rounds"
     while rounds < MAX_ROUNDS:
         for k, part in enumerate(parts):
-            if np.all(np.asarray(step[k]) <= 0):
+            if not np.any(step[k] > 0):
                 continue
-            if part.tile and tiles[k] is not None:
-                per_pixel = step[k][tiles[k][0]]
-            elif part.tile:
-                per_pixel = None  # the first round: the same count everywhere, the shape not yet known
-            else:
-                per_pixel = step[k]
-            given = int(step[k]) if per_pixel is None else per_pixel
+            # a tiled part after the first round takes its samples per pixel; otherwise one count
+            per_pixel = step[k][tiles[k][0]] if part.tile and tiles[k] is not None else None
+            given = int(step[k][0]) if per_pixel is None else per_pixel
             t0 = time.perf_counter()
             a, extra_a = part.render(given, seed + 2 * rounds + _PART_SEEDS * k)
             b, _ = part.render(given, seed + 2 * rounds + 1 + _PART_SEEDS * k)
             seconds = time.perf_counter() - t0
             if extra is None:
                 extra, mask = extra_a, mask_of(extra_a)
-            if part.tile and tiles[k] is None:
+            if tiles[k] is None:
                 tiles[k] = _tile_index(mask, part.tile)
-                step[k] = np.full(len(tiles[k][1]), step[k], np.int64)
-                per_pixel = step[k][tiles[k][0]]
-            if part.tile:
-                c[k] = seconds / max(float(per_pixel.mean()), 1e-12)
-                w = per_pixel[..., None]
-            else:
-                c[k] = seconds / step[k]
-                w = step[k]
+                step[k] = np.full(len(tiles[k][1]), step[k][0], np.int64)
+                n[k] = np.zeros(len(tiles[k][1]), np.int64)
+            w = step[k][tiles[k][0]][..., None]
+            c[k] = seconds / max(float(w.mean()), 1e-12)
             a = np.asarray(a, np.float64) * w
             b = np.asarray(b, np.float64) * w
             sum_a[k] = a if sum_a[k] is None else sum_a[k] + a
             sum_b[k] = b if sum_b[k] is None else sum_b[k] + b
-            n[k] = step[k] if n[k] is None else n[k] + step[k]
+            n[k] = n[k] + step[k]
         rounds += 1
-        var, mean, units_s, units_c, units_n = _measure(parts, tiles, n, c, sum_a, sum_b, mask)
+        var, mean, units_s, units_c, units_n = _measure(tiles, n, c, sum_a, sum_b, mask)
         error = 0.0 if mean <= 0 else math.sqrt(sum(var)) / mean
         shares = [0.0 if mean <= 0 else math.sqrt(v) / mean for v in var]
         if progress is not None:
@@ -272,22 +266,19 @@ def render_to_target(parts, mask_of, *, target_error=None, time_budget=None, see
         want = _plan(units_n, units_s, units_c, None if target_error is None else (target_error * mean) ** 2, left)
         j = 0
         for k, part in enumerate(parts):
-            size = len(tiles[k][1]) if part.tile else 1
-            got = [_step(part, w, part.most - nk) for w, nk in zip(want[j:j + size], units_n[j:j + size])]
-            step[k] = np.array(got, np.int64) if part.tile else got[0]
+            size = len(n[k])
+            step[k] = np.array([_step(part, w, part.most - nk) for w, nk in zip(want[j:j + size], units_n[j:j + size])],
+                               np.int64)
             j += size
-        if all(np.all(np.asarray(nk) >= p.most) for p, nk in zip(parts, n)):
+        if all(np.all(nk >= p.most) for p, nk in zip(parts, n)):
             stopped_by = "samples"
             break
-        if not any(np.any(np.asarray(st) > 0) for st in step):
+        if not any(np.any(st > 0) for st in step):
             stopped_by = "time" if left is not None else "samples"
             break
-    image = 0.0
-    for k, part in enumerate(parts):
-        nn = n[k][tiles[k][0]][..., None] if part.tile else n[k]
-        image = image + (sum_a[k] + sum_b[k]) / (2 * np.maximum(nn, 1))
+    image = sum((sa + sb) / (2 * np.maximum(nk[t[0]], 1)[..., None]) for sa, sb, nk, t in zip(sum_a, sum_b, n, tiles))
     image = np.asarray(image, np.float32)
-    samples = [float(np.mean(nk[tiles[k][0]])) if p.tile else nk for k, (p, nk) in enumerate(zip(parts, n))]
+    samples = [float(np.mean(nk[t[0]])) for nk, t in zip(n, tiles)]
     return image, extra, Estimate(error=float(error), spp=round(2 * samples[0]), rounds=rounds,
                                   seconds=time.perf_counter() - start, stopped_by=stopped_by,
                                   parts=tuple((p.name, 2 * sk, float(e)) for p, sk, e in zip(parts, samples, shares)),
@@ -295,38 +286,31 @@ def render_to_target(parts, mask_of, *, target_error=None, time_budget=None, see
                                               if p.tile))
 
 
-def _measure(parts, tiles, n, c, sum_a, sum_b, mask):
+def _measure(tiles, n, c, sum_a, sum_b, mask):
     """What the halves so far say: per part the variance of the image's mean (over ``mask``), the
-    image's mean luminance there, and per unit (a part, or each tile of a tiled part) its variance
-    times its samples (the variance one sample adds), its seconds per sample and its samples."""
+    image's mean luminance there, and per unit (each tile of each part) its variance times its
+    samples (the variance one sample adds), its seconds per sample and its samples."""
     units_s, units_c, units_n, var, mean = [], [], [], [], 0.0
     m_all = max(int(mask.sum()), 1)
-    for k, part in enumerate(parts):
-        if part.tile:
-            index, pixels = tiles[k]
-            nn = np.maximum(n[k][index], 1)[..., None]
-            ya, yb = (sum_a[k] / nn) @ LUMA, (sum_b[k] / nn) @ LUMA
-            d2 = np.where(mask, ((ya - yb) / 2) ** 2, 0.0)
-            per_tile = np.bincount(index.ravel(), d2.ravel(), minlength=len(pixels)) / m_all
-            var.append(float(per_tile.sum()))
-            mean += float(np.sum(np.where(mask, (ya + yb) / 2, 0.0))) / m_all
-            units_s += list(per_tile * n[k])
-            units_c += list(c[k] * pixels / pixels.sum())  # a tile's share of the image's time per sample
-            units_n += list(n[k])
-        else:
-            v, m = _half_variance(sum_a[k] / n[k], sum_b[k] / n[k], mask)
-            var.append(v)
-            mean += m
-            units_s.append(v * n[k])
-            units_c.append(c[k])
-            units_n.append(n[k])
+    for (index, pixels), nk, ck, sa, sb in zip(tiles, n, c, sum_a, sum_b):
+        nn = np.maximum(nk[index], 1)[..., None]
+        ya, yb = (sa / nn) @ LUMA, (sb / nn) @ LUMA
+        d2 = np.where(mask, ((ya - yb) / 2) ** 2, 0.0)
+        per_tile = np.bincount(index.ravel(), d2.ravel(), minlength=len(pixels)) / m_all
+        var.append(float(per_tile.sum()))
+        mean += float(np.sum(np.where(mask, (ya + yb) / 2, 0.0))) / m_all
+        units_s += list(per_tile * nk)
+        units_c += list(ck * pixels / pixels.sum())  # a tile's share of the image's time per sample
+        units_n += list(nk)
     return var, mean, units_s, units_c, units_n
 
 
 def _tile_index(mask, tile):
-    """``(index, pixels)``: each pixel's tile (tiles of ``tile`` x ``tile`` pixels, row by row) and
-    the pixels of each tile."""
+    """``(index, pixels)``: each pixel's tile (tiles of ``tile`` x ``tile`` pixels, row by row; one
+    tile, the whole image, for ``tile`` 0) and the pixels of each tile."""
     h, w = mask.shape
+    if not tile:
+        return np.zeros((h, w), np.int64), np.array([float(h * w)])
     tw = -(-w // tile)
     yy, xx = np.mgrid[0:h, 0:w]
     index = (yy // tile) * tw + xx // tile

@@ -1293,19 +1293,18 @@ def _gather_points(geo, mats, lights, bvh_depth, patch_bvh, patch_depth, owner, 
             out[i, 2] = a2 / n_rays
 
 
-def final_gather(flat, origins, normals, ids, patch_triangles, owner, cidx, corner, patch_normal, patch_material, *,
+def final_gather(flat, origins, normals, ids, patch_bvh, owner, cidx, corner, patch_normal, patch_material, *,
                  rays: int, seed: int = 0, exact: bool = True, bvh: BVH | None = None) -> np.ndarray:
     """The radiance (N, 3) gathered over the hemisphere of each surface point: the mean over ``rays``
     (rounded up to a square number, stratified and jittered) cosine-distributed rays from
     ``origins`` (points already offset off their surface) about unit ``normals`` of the radiance
     that the patches they reach send back: the corner-interpolated ``corner`` values (patches, 4, 3)
-    of ``patch_triangles`` (T, 3, 3; ``owner`` the patch of each, ``cidx`` its corners), black on a
+    of the triangles of ``patch_bvh`` (a :class:`render3d.accel.BVH` of the patch triangles;
+    ``owner`` the patch of each, ``cidx`` its corners), black on a
     patch's back (``patch_normal``), plus with ``exact`` the direct light reflected there
     (next-event estimation, one light sample and shadow ray through ``flat``'s ``bvh``, material
     ``patch_material``). ``ids`` (N,) the points' counters: the random numbers of a point depend on
     ``seed``, its counter and the ray only. The kernel of :func:`render3d.twopass.gather_indirect`."""
-    from .accel import build_bvh
-
     k = max(1, int(math.ceil(math.sqrt(rays))))
     O = np.ascontiguousarray(origins, np.float64).reshape(-1, 3)
     N = np.ascontiguousarray(normals, np.float64).reshape(-1, 3)
@@ -1317,7 +1316,6 @@ def final_gather(flat, origins, normals, ids, patch_triangles, owner, cidx, corn
     if bvh is None:
         bvh = BVH.from_flat(flat)
     geo, mats, lights = _scene_arrays(flat, bvh)
-    pbvh = build_bvh(patch_triangles)
     out = np.zeros((len(O), 3))
     if len(O):
         stats = np.zeros(((len(O) + _POINT_CHUNK - 1) // _POINT_CHUNK, len(STATS)), np.int64)
@@ -1326,7 +1324,7 @@ def final_gather(flat, origins, normals, ids, patch_triangles, owner, cidx, corn
 
         def run(k0, k1):
             fbuf = np.empty(1, np.float64)
-            _gather_points(geo, mats, lights, int(bvh.max_depth), pbvh.traversal_arrays, int(pbvh.max_depth),
+            _gather_points(geo, mats, lights, int(bvh.max_depth), patch_bvh.traversal_arrays, int(patch_bvh.max_depth),
                            c(owner, np.int64), c(cidx, np.int64), c(corner, np.float64), c(patch_normal, np.float64),
                            c(patch_material, np.int64), O, N, T, S, c(ids, np.int64), salt, k, bool(exact), 1,
                            POINT_FALLOFFS.index("inverse-square"), True, out, stats, fbuf, fbuf.view(np.int64), k0, k1)

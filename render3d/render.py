@@ -89,6 +89,15 @@ _TRACE = ("max_depth", "min_contribution", "spp", "adaptive", "adaptive_threshol
           "light_samples", "point_falloff", "offset")
 
 
+def _two_pass_options(options) -> tuple[dict, dict, dict]:
+    """The two-pass method's options split into the ray tracer's, the gather's (``gather``,
+    ``supersample``, ``seed``, ``gather_direct``) and the radiosity solver's (the rest)."""
+    options = dict(options)
+    trace = {k: options.pop(k) for k in _TRACE if k in options and k != "seed"}
+    gather = {k: options.pop(k) for k in ("gather", "supersample", "seed", "gather_direct") if k in options}
+    return trace, gather, options
+
+
 def _two_pass(flat, width, height, *, shading, backface, reversed_z, camera, progress, **options):
     """:func:`render3d.twopass.two_pass`: the radiosity solution (``max_patches``, ``form_factors``,
     ``solver``, ...), gathered at every pixel sample (``gather`` rays, ``supersample``, ``gather_direct``
@@ -97,8 +106,7 @@ def _two_pass(flat, width, height, *, shading, backface, reversed_z, camera, pro
     from .twopass import two_pass
 
     _no_reversed_z("two-pass", reversed_z)
-    trace = {k: options.pop(k) for k in _TRACE if k in options and k != "seed"}
-    gather = {k: options.pop(k) for k in ("gather", "supersample", "seed", "gather_direct") if k in options}
+    trace, gather, options = _two_pass_options(options)
     image, buffers, _ = two_pass(flat, width, height, camera=camera, backface=backface, progress=progress,
                                  trace_options=trace, radiosity_options=options, **gather)
     return image, buffers
@@ -143,8 +151,7 @@ def _parts(name, flat, width, height, call, options):
     from .twopass import MAX_GATHER, prepare_gather
 
     _no_reversed_z("two-pass", call["reversed_z"])
-    trace = {k: options.pop(k) for k in _TRACE if k in options and k != "seed"}
-    gather = {k: options.pop(k) for k in ("supersample", "gather_direct") if k in options}
+    trace, gather, options = _two_pass_options(options)  # (seed and gather: taken out by render)
     solution = solve_radiosity(flat, **options)
     ss = gather.get("supersample", 2)
     trace_call = {k: call[k] for k in ("backface", "camera", "progress")}

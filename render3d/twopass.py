@@ -112,6 +112,7 @@ def prepare_gather(solution, width: int, height: int, camera=None, *, supersampl
     # the patches as the gather's targets
     p = solution.patches
     ptv, owner, cidx = _patch_triangles(p)
+    patch_bvh = build_bvh(ptv)
     corner = vertex_radiosity(p, solution.B_indirect if exact else solution.B - solution.E, "fit") / np.pi
     patch_material = p.surf_material[p.surf]
 
@@ -123,7 +124,7 @@ def prepare_gather(solution, width: int, height: int, camera=None, *, supersampl
         sel, rho, N, origins = fixed if fixed is not None else points(seed)
         out = np.zeros(shape + (3,))
         if len(sel):
-            acc = final_gather(flat, origins, N, sel, ptv, owner, cidx, corner, p.normal, patch_material,
+            acc = final_gather(flat, origins, N, sel, patch_bvh, owner, cidx, corner, p.normal, patch_material,
                                rays=int(gather), seed=seed, exact=exact, bvh=bvh_scene)
             out.reshape(-1, 3)[sel] = rho * acc
         return out.reshape(height, ss, width, ss, 3).mean(axis=(1, 3)).astype(np.float32)

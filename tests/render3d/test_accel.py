@@ -7,6 +7,7 @@ import pytest
 
 from render3d.accel import LEAF_SIZE, build_bvh, brute_force_closest_hit, intersect_sphere, intersect_triangle
 from render3d.loaders import cube_mesh_arrays
+from render3d.scenes.side_light import icosphere
 
 
 def random_triangles(n, rng, spread=1.0, size=0.15):
@@ -154,32 +155,6 @@ def test_rays_exactly_through_shared_edges_and_vertices_hit_exactly_one_triangle
                       (((x.ravel() - y.ravel()) * 2) % 1 == 0)
             ties += on_edge.sum()
     assert ties > 300  # many of these rays really are exact ties
-
-
-def icosphere(level=2):
-    t = (1 + 5 ** 0.5) / 2
-    v = [(-1, t, 0), (1, t, 0), (-1, -t, 0), (1, -t, 0), (0, -1, t), (0, 1, t), (0, -1, -t), (0, 1, -t),
-         (t, 0, -1), (t, 0, 1), (-t, 0, -1), (-t, 0, 1)]
-    f = [(0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4), (11, 10, 2),
-         (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9), (4, 9, 5), (2, 4, 11),
-         (6, 2, 10), (8, 6, 7), (9, 8, 1)]
-    v = [np.array(p, float) / np.linalg.norm(p) for p in v]
-    for _ in range(level):
-        cache, nf = {}, []
-
-        def mid(i, j):
-            key = (min(i, j), max(i, j))
-            if key not in cache:
-                m = v[i] + v[j]
-                v.append(m / np.linalg.norm(m))
-                cache[key] = len(v) - 1
-            return cache[key]
-
-        for a, b, c in f:
-            ab, bc, ca = mid(a, b), mid(b, c), mid(c, a)
-            nf += [(a, ab, ca), (b, bc, ab), (c, ca, bc), (ab, bc, ca)]
-        f = nf
-    return np.array(v), np.array(f)
 
 
 def test_rays_at_vertices_and_edges_of_a_tessellated_sphere_never_leak():
